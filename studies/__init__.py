@@ -1,0 +1,1 @@
+"""Study layer: maps discrete to continuum constants and compares the two models."""

@@ -1,0 +1,1 @@
+"""Command-line interface ``shell-adhesion``: one module per subcommand."""

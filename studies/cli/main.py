@@ -1,0 +1,56 @@
+"""Entry point of ``shell-adhesion``.
+
+Each subcommand lives in its own module of this package and exposes
+``register(subparsers)``, which adds its parser(s) and sets ``func`` to a callable
+taking the parsed namespace and returning an exit code. The library does the work;
+the CLI parses, reports, and turns our own errors into one-line messages.
+"""
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from adhesion_common.errors import ShellAdhesionError
+
+#: modules that contribute subcommands, in help order
+SUBCOMMAND_MODULES = (
+    "studies.cli.relax",
+    "studies.cli.fem",
+    "studies.cli.bench",
+)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="shell-adhesion",
+        description="Elastic spherical shells adhering to a rigid substrate.",
+    )
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    sub.required = True
+    for name in SUBCOMMAND_MODULES:
+        try:
+            module = importlib.import_module(name)
+        except ModuleNotFoundError as exc:
+            if exc.name == name:
+                continue  # subcommand not built yet in this checkout
+            raise
+        module.register(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except ShellAdhesionError as exc:
+        print(f"shell-adhesion {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"shell-adhesion {args.command}: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())
