@@ -157,3 +157,68 @@ def total_energy_and_gradient(x: np.ndarray, mesh: ShellMesh, constants: Elastic
     if np.any(x[:, 2] <= 0.0):
         return np.inf, np.zeros_like(x)
     return total_energy(x, mesh, constants), total_gradient(x, mesh, constants)
+
+
+# ---------------------------------------------------------------- energy object
+class ShellEnergy:
+    """E_tot of one shell as a function of the flat coordinate vector, for the solvers.
+
+    Bundles the mesh, the elastic constants and a backend, so that minimizers see only
+    ``value_and_gradient(xf)`` of a flat (3N,) array. ``backend="numpy"`` is the plain
+    reference above; ``backend="numba"`` uses the compiled kernels of
+    :mod:`discrete.kernels` (same numbers to round-off, tested).
+
+    Parameters
+    ----------
+    mesh : ShellMesh
+    constants : ElasticConstants
+    backend : {"numpy", "numba", "auto"}
+        "auto" takes the compiled kernels when they are available.
+    """
+
+    def __init__(self, mesh: ShellMesh, constants: ElasticConstants, backend: str = "auto") -> None:
+        self.mesh = mesh
+        self.constants = constants
+        self.evaluations = 0
+        self._kernel = None
+        if backend not in ("numpy", "numba", "auto"):
+            from adhesion_common.errors import ParameterError
+
+            raise ParameterError(f"backend must be one of numpy, numba, auto; got {backend!r}")
+        if backend in ("numba", "auto"):
+            try:
+                from .kernels import make_kernel
+            except ImportError:
+                if backend == "numba":
+                    raise
+            else:
+                self._kernel = make_kernel(mesh, constants)
+        self.backend = "numba" if self._kernel is not None else "numpy"
+
+    @property
+    def n_beads(self) -> int:
+        return self.mesh.N
+
+    def value_and_gradient(self, xf: np.ndarray) -> tuple[float, np.ndarray]:
+        """E_tot (eps) and gradient (3N,) (eps/sigma) at flat positions ``xf`` (3N,).
+
+        Returns ``(inf, zeros)`` when a bead is at z <= 0, so that line searches back off.
+        """
+        self.evaluations += 1
+        if self._kernel is not None:
+            return self._kernel.value_and_gradient(xf)
+        E, g = total_energy_and_gradient(xf.reshape(-1, 3), self.mesh, self.constants)
+        return E, g.ravel()
+
+    def terms(self, x: np.ndarray) -> EnergyTerms:
+        """E_s, E_b, W at positions ``x`` (N, 3) (numpy reference)."""
+        return energy_terms(np.asarray(x).reshape(-1, 3), self.mesh, self.constants)
+
+    def hessian(self, xf: np.ndarray):
+        """Sparse Hessian (3N, 3N) of E_tot (eps/sigma^2): analytic when the compiled
+        kernels provide it, else by finite differences of the gradient (graph coloring)."""
+        if self._kernel is not None and hasattr(self._kernel, "hessian"):
+            return self._kernel.hessian(xf)
+        from .hessian_fd import finite_difference_hessian
+
+        return finite_difference_hessian(self, xf)

@@ -107,7 +107,7 @@ def _sqrt3_refine(x: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndar
     return np.vstack([x, m]), new_faces
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)  # identity hash: meshes are cached and used as cache keys
 class ShellMesh:
     """Triangulated spherical shell and its spring network.
 
