@@ -9,7 +9,17 @@ with mean bond length L0 and normal-normal bending C_b:
 * ``h = sqrt(8 C_b L0^2 / C_s)``, ``Y = C_s^(3/2) / (sqrt(6) C_b^(1/2) L0^3)``
 
 This is the single implementation used by the FEM and by the study layer; every
-output that uses it records ``MAPPING_NAME``.
+output that uses it records the mapping's name.
+
+A second mapping, ``"lattice-limit"``, takes the bending rigidity from the continuum
+limit of the normal-normal energy itself: a triangular lattice bent into a cylinder of
+curvature c stores ``C_b c^2 / (2 sqrt(3))`` per unit area, so ``kappa = C_b / sqrt(3)``
+(two thirds of the Seung-Nelson value), and a sphere stores ``4 pi C_b / sqrt(3)``,
+so ``kappa_bar = -kappa`` (tests/test_energy.py checks the sphere value on refined
+meshes). Y h and nu are the same in both mappings; h and Y then follow from
+``kappa = Y h^3 / (12 (1 - nu^2))``. SPEC 2.2 prescribes ``"seung-nelson"``, which is the
+default; the other one is offered so that a comparison can show which one the
+discrete model actually follows.
 """
 from __future__ import annotations
 
@@ -19,6 +29,7 @@ from dataclasses import asdict, dataclass
 from .errors import check_positive_finite
 
 MAPPING_NAME = "seung-nelson"
+MAPPINGS = ("seung-nelson", "lattice-limit")
 POISSON_RATIO = 1.0 / 3.0
 
 
@@ -71,7 +82,7 @@ def effective_thickness(Cs: float, Cb: float, L0: float) -> float:
 
 
 def discrete_to_continuum(Cs: float, Cb: float, L0: float, N: int | None = None,
-                          R: float | None = None) -> ContinuumConstants:
+                          R: float | None = None, mapping: str = MAPPING_NAME) -> ContinuumConstants:
     """Continuum constants of the discrete shell (SPEC 2.2).
 
     Parameters
@@ -84,17 +95,29 @@ def discrete_to_continuum(Cs: float, Cb: float, L0: float, N: int | None = None,
         Number of beads, for the smeared adhesion density.
     R : float, optional
         Radius of the reference sphere (sigma).
+    mapping : {"seung-nelson", "lattice-limit"}
+        Which bending rigidity (see the module docstring).
     """
+    from .errors import ParameterError
+
+    if mapping not in MAPPINGS:
+        raise ParameterError(f"mapping must be one of {', '.join(MAPPINGS)}; got {mapping!r}")
     Cs = check_positive_finite("Cs", Cs)
     Cb = check_positive_finite("Cb", Cb)
     L0 = check_positive_finite("L0", L0)
     nu = POISSON_RATIO
     Yh = 2.0 * Cs / (math.sqrt(3.0) * L0 * L0)
-    h = effective_thickness(Cs, Cb, L0)
-    Y = Cs**1.5 / (math.sqrt(6.0) * math.sqrt(Cb) * L0**3)
-    kappa = Y * h**3 / (12.0 * (1.0 - nu * nu))
-    kappa_bar = -Y * h**3 / (12.0 * (1.0 + nu))
+    if mapping == "seung-nelson":
+        h = effective_thickness(Cs, Cb, L0)
+        Y = Cs**1.5 / (math.sqrt(6.0) * math.sqrt(Cb) * L0**3)
+        kappa = Y * h**3 / (12.0 * (1.0 - nu * nu))
+        kappa_bar = -Y * h**3 / (12.0 * (1.0 + nu))
+    else:
+        kappa = Cb / math.sqrt(3.0)
+        kappa_bar = -kappa
+        h = math.sqrt(12.0 * (1.0 - nu * nu) * kappa / Yh)
+        Y = Yh / h
     tau = Yh * R * R / kappa if R is not None else None
     rho = N / (4.0 * math.pi * R * R) if (N is not None and R is not None) else None
     return ContinuumConstants(Yh=Yh, nu=nu, h=h, Y=Y, kappa=kappa, kappa_bar=kappa_bar,
-                              R=R, foppl_von_karman=tau, bead_density=rho)
+                              R=R, foppl_von_karman=tau, bead_density=rho, mapping=mapping)
