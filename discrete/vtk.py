@@ -23,6 +23,8 @@ run parameters and, optionally, a JSON string of metadata.
 """
 from __future__ import annotations
 
+import contextlib
+import io
 import json
 import os
 import re
@@ -221,10 +223,16 @@ def _read_meshio(path: str | os.PathLike, what: str):
     p = Path(path)
     if not p.is_file():
         raise ParameterError(f"{what} not found: {p}")
+    # meshio prints its complaints and then calls sys.exit(1) on a file it cannot parse;
+    # catch both, so that the caller gets one ParameterError and the terminal stays clean
+    chatter = io.StringIO()
     try:
-        return meshio.read(p, file_format="vtu")
-    except Exception as exc:  # meshio raises many kinds (ReadError, ParseError, KeyError)
-        raise ParameterError(f"{what} {p} is not a readable VTU file ({type(exc).__name__}: {exc})") from None
+        with contextlib.redirect_stdout(chatter), contextlib.redirect_stderr(chatter):
+            return meshio.read(p, file_format="vtu")
+    except (Exception, SystemExit) as exc:  # ReadError, ParseError, KeyError, SystemExit, ...
+        detail = str(exc) if not isinstance(exc, SystemExit) else chatter.getvalue()
+        detail = " ".join(detail.split())[:200] or type(exc).__name__
+        raise ParameterError(f"{what} {p} is not a readable VTU file ({detail})") from None
 
 
 def read_shell_vtu(path: str | os.PathLike) -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray],
