@@ -1,0 +1,407 @@
+"""Energy of the axisymmetric Reissner shell with adhesion: value, residual, tangent.
+
+Pointwise model (SPEC 2.1, 2.2, issue 3); all densities are per unit REFERENCE area
+``dA = 2 pi r0 ds`` unless noted, primes are d/ds on the reference arclength.
+
+Strains (Reissner, measured from the discrete reference, see :mod:`fem_shell.meridian`)::
+
+    e_s = r' cos psi + z' sin psi - a0          meridional stretch
+    e_p = r / r0 - 1                            hoop stretch
+    g   = z' cos psi - r' sin psi - g0          transverse shear (Kirchhoff: g = 0)
+    b_s = psi' - psi0'                          change of meridional curvature
+    b_p = (sin psi - sin psi0) / r0             change of hoop curvature
+
+Energy densities::
+
+    membrane  Yh / (2 (1 - nu^2)) (e_s^2 + 2 nu e_s e_p + e_p^2)
+    shear     (alpha Yh / 2) g^2                stiff penalty, 2-point (reduced) Gauss rule
+    bending   classical:        kappa/2 (b_s + b_p)^2 + kappa_bar b_s b_p
+              zero-spontaneous: kappa/2 (k_s + k_p)^2 with k_s = psi', k_p = sin psi / r0
+    adhesion  rho * eps_scale * W(z)            W the per-bead 12-3 potential
+    loads     pressure p * V (V = int pi r^2 z' ds), pole forces, rigid plate penalty
+
+Zero-spontaneous bending.  The curvatures per reference length (psi', sin psi / r0) are
+the continuum limit of the discrete normal-normal energy, which counts hinges of the
+reference lattice.  Writing k = b + 1/R and integrating the linear term by parts
+exactly (r0 = R sin(s/R) vanishes at both poles, r0' = cos psi0)::
+
+    E_b = int kappa/2 (b_s + b_p)^2 dA + (4 pi kappa / R) int (sin psi - psi cos psi0) ds - 8 pi kappa
+
+whose gradient at the sphere vanishes pointwise, so the discrete sphere is an exact
+equilibrium and E_b(sphere) = 8 pi kappa.  The Gaussian term kappa_bar k_s k_p
+integrates to 2 pi kappa_bar int sin psi psi' ds = 4 pi kappa_bar for ANY closed
+meridian (psi = 0 and pi at the poles; Gauss-Bonnet): a constant that exerts no force.
+``8 pi kappa`` for the sphere means precisely that this constant is left out of E_b;
+it is reported separately as ``E_gauss_const``.
+
+Every term is linear in its coefficient (Yh, kappa, kappa_bar, adhesion density,
+pressure, forces, plate stiffness), which gives exact parameter derivatives of the
+residual for continuation (:meth:`ShellModel.residual` with derivative coefficients).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from adhesion_common.errors import ParameterError, check_positive_finite
+from adhesion_common.potential import WALL_PREFACTOR
+
+from .meridian import Meridian, HALF_BANDWIDTH
+
+BENDING_MODELS = ("classical", "zero-spontaneous")
+TWO_PI = 2.0 * math.pi
+
+
+@dataclass(frozen=True)
+class Coefficients:
+    """Coefficients in which the energy is linear (units eps, sigma).
+
+    Attributes
+    ----------
+    Yh : float
+        Two-dimensional Young's modulus (eps/sigma^2).
+    kappa : float
+        Bending rigidity (eps).
+    kappa_bar : float
+        Gaussian modulus (eps); enters only the classical model's energy.
+    adhesion : float
+        Bead density times well depth, rho * eps_scale (1/sigma^2); 0 switches adhesion off.
+    pressure : float
+        External pressure (eps/sigma^3); positive compresses.
+    force_top : float
+        Downward point force on the top pole (eps/sigma).
+    force_bottom : float
+        Upward point force on the bottom pole (eps/sigma).
+    plate_stiffness : float
+        Penalty stiffness of the rigid frictionless top plate (eps/sigma^4); 0 = no plate.
+    """
+
+    Yh: float = 0.0
+    kappa: float = 0.0
+    kappa_bar: float = 0.0
+    adhesion: float = 0.0
+    pressure: float = 0.0
+    force_top: float = 0.0
+    force_bottom: float = 0.0
+    plate_stiffness: float = 0.0
+
+    def as_array(self) -> np.ndarray:
+        return np.array([self.Yh, self.kappa, self.kappa_bar, self.adhesion, self.pressure,
+                         self.force_top, self.force_bottom, self.plate_stiffness])
+
+    @staticmethod
+    def from_array(a: np.ndarray) -> "Coefficients":
+        return Coefficients(*[float(x) for x in a])
+
+
+@dataclass(frozen=True)
+class ShellModelOptions:
+    """Options that are not continuation coefficients.
+
+    Attributes
+    ----------
+    nu : float
+        Poisson ratio.
+    bending : str
+        ``"classical"`` or ``"zero-spontaneous"``.
+    shear_penalty : float
+        Transverse shear stiffness in units of Yh (dimensionless, >> 1).
+    plate_height : float | None
+        Height of the rigid top plate (sigma); None = no plate.
+    fix_bottom_z : bool
+        Fix z at the bottom pole (removes the rigid translation when there is no adhesion).
+    """
+
+    nu: float = 1.0 / 3.0
+    bending: str = "classical"
+    shear_penalty: float = 1.0e2
+    plate_height: float | None = None
+    fix_bottom_z: bool = False
+
+    def __post_init__(self) -> None:
+        if self.bending not in BENDING_MODELS:
+            raise ParameterError(f"bending must be one of {', '.join(BENDING_MODELS)}, got {self.bending!r}")
+        if not (-1.0 < self.nu < 0.5):
+            raise ParameterError(f"nu must lie in (-1, 0.5), got {self.nu!r}")
+        check_positive_finite("shear_penalty", self.shear_penalty)
+
+
+@dataclass
+class Assembly:
+    """Energy (eps), residual (eps/sigma or eps per rad) and band tangent of one state.
+
+    ``parts`` holds the energy split E_s (membrane), E_shear (penalty), E_b, W
+    (adhesion), E_ext (loads); ``band`` is the (17, ndof) general band storage.
+    """
+
+    energy: float
+    parts: dict
+    grad: np.ndarray | None = None
+    band: np.ndarray | None = None
+
+
+def _wall(z: np.ndarray, order: int) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None]:
+    """Per-bead 12-3 wall energy (and derivatives) of adhesion_common.potential, inlined.
+
+    Inlined (same formula and prefactor) so one pass yields W, W' and W''; z must be > 0.
+    """
+    inv = 1.0 / z
+    inv3 = inv * inv * inv
+    inv12 = inv3 ** 4
+    W = WALL_PREFACTOR * (inv12 - inv3)
+    if order == 0:
+        return W, None, None
+    dW = WALL_PREFACTOR * (-12.0 * inv12 + 3.0 * inv3) * inv
+    d2W = WALL_PREFACTOR * (156.0 * inv12 - 12.0 * inv3) * inv * inv if order >= 2 else None
+    return W, dW, d2W
+
+
+class ShellModel:
+    """Energy functional of the shell on a :class:`~fem_shell.meridian.Meridian`.
+
+    Parameters
+    ----------
+    meridian : Meridian
+    options : ShellModelOptions
+    """
+
+    def __init__(self, meridian: Meridian, options: ShellModelOptions) -> None:
+        self.m = meridian
+        self.opt = options
+        self.R = meridian.R
+        fixed = list(meridian.pole_dofs())
+        if options.fix_bottom_z:
+            fixed.append(meridian.dof(0, 1))
+        self.fixed = np.array(sorted(fixed))
+        self.free = np.setdiff1d(np.arange(meridian.ndof), self.fixed)
+        n = meridian.ndof
+        nb = 2 * HALF_BANDWIDTH + 1
+        mask = np.zeros((nb, n), dtype=bool)
+        for j in self.fixed:
+            mask[:, j] = True                       # column j
+            for k in range(max(0, j - HALF_BANDWIDTH), min(n, j + HALF_BANDWIDTH + 1)):
+                mask[HALF_BANDWIDTH + j - k, k] = True  # row j
+        self._dirichlet_mask = mask
+        self._ztop = meridian.dof(-1, 1)
+        self._zbot = meridian.dof(0, 1)
+
+    def with_options(self, **kw) -> "ShellModel":
+        """A model on the same meridian with some options replaced."""
+        return ShellModel(self.m, replace(self.opt, **kw))
+
+    # ------------------------------------------------------------------ pointwise
+    def _full_point(self, q: np.ndarray, c: Coefficients, order: int):
+        """Energy density per ds (and its q-derivatives) of all terms on the full rule."""
+        Q = self.m.full
+        nu = self.opt.nu
+        r, dr, z, dz, psi, dpsi = q
+        cs, sn = np.cos(psi), np.sin(psi)
+        A = TWO_PI * Q.r0
+        es = dr * cs + dz * sn - Q.a0
+        gg = dz * cs - dr * sn            # shear without g0: the psi-derivative of es
+        ep = r / Q.r0 - 1.0
+        bs = dpsi - Q.dpsi0
+        bp = (sn - np.sin(Q.psi0)) / Q.r0
+        Cm = c.Yh / (1.0 - nu * nu)
+        zs = self.opt.bending == "zero-spontaneous"
+        kb = 0.0 if zs else c.kappa_bar
+        e_mem = A * 0.5 * Cm * (es * es + 2 * nu * es * ep + ep * ep)
+        e_bend = A * (0.5 * c.kappa * (bs + bp) ** 2 + kb * bs * bp)
+        if zs:
+            e_bend = e_bend + (4.0 * math.pi * c.kappa / self.R) * (sn - psi * np.cos(Q.psi0))
+        e_adh = np.zeros_like(r)
+        if c.adhesion != 0.0:
+            W, dW, d2W = _wall(z, order)
+            e_adh = A * c.adhesion * W
+        e_ext = np.zeros_like(r)
+        if c.pressure != 0.0:
+            e_ext = e_ext + c.pressure * math.pi * r * r * dz
+        zp = self.opt.plate_height
+        if c.plate_stiffness != 0.0 and zp is not None:
+            over = np.maximum(z - zp, 0.0)
+            e_ext = e_ext + A * 0.5 * c.plate_stiffness * over * over
+        dens = {"E_s": e_mem, "E_b": e_bend, "W": e_adh, "E_ext": e_ext}
+        if order == 0:
+            return dens, None, None
+        # gradient w.r.t. q = (r, r', z, z', psi, psi') and Hessian, as sums over strains:
+        # d e = sum_k (dF/d eps_k) d eps_k ;  d2 e = sum_kl eps_k' D eps_l' + sum_k dF/d eps_k eps_k''
+        G = np.zeros((6,) + r.shape)
+        H = np.zeros((6, 6) + r.shape) if order >= 2 else None
+        # strain first derivatives (only the nonzero entries)
+        # es: r' -> cs, z' -> sn, psi -> gg ; ep: r -> 1/r0 ; bs: psi' -> 1 ; bp: psi -> cs/r0
+        ses = A * Cm * (es + nu * ep)     # dF/d es (times area)
+        sep = A * Cm * (ep + nu * es)
+        mbs = A * (c.kappa * (bs + bp) + kb * bp)
+        mbp = A * (c.kappa * (bs + bp) + kb * bs)
+        inv_r0 = 1.0 / Q.r0
+        G[0] += sep * inv_r0
+        G[1] += ses * cs
+        G[3] += ses * sn
+        G[4] += ses * gg + mbp * cs * inv_r0
+        G[5] += mbs
+        if zs:
+            G[4] += (4.0 * math.pi * c.kappa / self.R) * (cs - np.cos(Q.psi0))
+        if c.adhesion != 0.0:
+            G[2] += A * c.adhesion * dW
+        if c.pressure != 0.0:
+            G[0] += c.pressure * TWO_PI * r * dz
+            G[3] += c.pressure * math.pi * r * r
+        if c.plate_stiffness != 0.0 and zp is not None:
+            G[2] += A * c.plate_stiffness * over
+        if order >= 2:
+            # material part: eps' D eps', with the strain gradients as vectors in q
+            Dm = A * Cm
+            d_es = {1: cs, 3: sn, 4: gg}
+            d_ep = {0: inv_r0}
+            for i, vi in d_es.items():
+                for j, vj in d_es.items():
+                    H[i, j] += Dm * vi * vj
+                for j, vj in d_ep.items():
+                    H[i, j] += Dm * nu * vi * vj
+                    H[j, i] += Dm * nu * vi * vj
+            H[0, 0] += Dm * inv_r0 * inv_r0
+            # bending: (b_s, b_p) with d b_s = e_psi', d b_p = cs/r0 e_psi
+            dbp = cs * inv_r0
+            H[5, 5] += A * c.kappa
+            H[4, 4] += A * c.kappa * dbp * dbp
+            H[4, 5] += A * (c.kappa + kb) * dbp
+            H[5, 4] += A * (c.kappa + kb) * dbp
+            # geometric part: dF/d es * es'' + dF/d bp * bp''
+            H[1, 4] += -ses * sn
+            H[4, 1] += -ses * sn
+            H[3, 4] += ses * cs
+            H[4, 3] += ses * cs
+            H[4, 4] += -ses * (es + Q.a0) - mbp * sn * inv_r0
+            if zs:
+                H[4, 4] += -(4.0 * math.pi * c.kappa / self.R) * sn
+            if c.adhesion != 0.0:
+                H[2, 2] += A * c.adhesion * d2W
+            if c.pressure != 0.0:
+                H[0, 0] += c.pressure * TWO_PI * dz
+                H[0, 3] += c.pressure * TWO_PI * r
+                H[3, 0] += c.pressure * TWO_PI * r
+            if c.plate_stiffness != 0.0 and zp is not None:
+                H[2, 2] += A * c.plate_stiffness * (over > 0.0)
+        return dens, G, H
+
+    def _shear_point(self, q: np.ndarray, c: Coefficients, order: int):
+        """Shear-penalty density per ds on the reduced (2-point) rule."""
+        Q = self.m.reduced
+        r, dr, z, dz, psi, dpsi = q
+        cs, sn = np.cos(psi), np.sin(psi)
+        A = TWO_PI * Q.r0
+        k = self.opt.shear_penalty * c.Yh
+        g = dz * cs - dr * sn - Q.g0
+        e = A * 0.5 * k * g * g
+        if order == 0:
+            return e, None, None
+        es1 = dr * cs + dz * sn   # = -d g / d psi
+        G = np.zeros((6,) + r.shape)
+        t = A * k * g
+        G[1] = -t * sn
+        G[3] = t * cs
+        G[4] = -t * es1
+        if order < 2:
+            return e, G, None
+        H = np.zeros((6, 6) + r.shape)
+        dg = {1: -sn, 3: cs, 4: -es1}
+        for i, vi in dg.items():
+            for j, vj in dg.items():
+                H[i, j] += A * k * vi * vj
+        # g'' : (r',psi) -> -cs ; (z',psi) -> -sn ; (psi,psi) -> -(g + g0)
+        H[1, 4] += -t * cs
+        H[4, 1] += -t * cs
+        H[3, 4] += -t * sn
+        H[4, 3] += -t * sn
+        H[4, 4] += -t * (g + Q.g0)
+        return e, G, H
+
+    # ------------------------------------------------------------------ assembly
+    def min_height(self, u: np.ndarray) -> float:
+        """Lowest height among nodes and quadrature points (sigma): must stay > 0."""
+        U = np.asarray(u)[self.m.elem_dofs]
+        zq = self.m.full.fields(U)[2]
+        return float(min(zq.min(), self.m.nodal(u)[:, 1].min()))
+
+    def assemble(self, u: np.ndarray, c: Coefficients, order: int = 2,
+                 apply_bc: bool = True) -> Assembly:
+        """Energy, gradient (order >= 1) and band tangent (order 2) at ``u``.
+
+        The gradient is zeroed and the tangent replaced by a scaled identity on the
+        symmetry-fixed unknowns, so the returned objects act on the free unknowns only.
+
+        Raises
+        ------
+        ParameterError
+            If adhesion is on and a point of the shell is at z <= 0 (inside the wall).
+        """
+        u = np.asarray(u, dtype=float)
+        m = self.m
+        U = u[m.elem_dofs]
+        qf = m.full.fields(U)
+        if c.adhesion != 0.0 and qf[2].min() <= 0.0:
+            raise ParameterError("a point of the shell is at z <= 0 (inside the substrate)")
+        dens, Gf, Hf = self._full_point(qf, c, order)
+        qr = m.reduced.fields(U)
+        esh, Gr, Hr = self._shear_point(qr, c, order)
+        wf, wr = m.full.w, m.reduced.w
+        parts = {k: float(np.sum(v * wf)) for k, v in dens.items()}
+        parts["E_shear"] = float(np.sum(esh * wr))
+        if self.opt.bending == "zero-spontaneous":
+            parts["E_b"] -= 8.0 * math.pi * c.kappa
+        # point forces at the poles: potential of the loads
+        parts["E_ext"] += c.force_top * u[self._ztop] - c.force_bottom * u[self._zbot]
+        parts["E_gauss_const"] = 4.0 * math.pi * c.kappa_bar if self.opt.bending == "zero-spontaneous" else 0.0
+        energy = parts["E_s"] + parts["E_shear"] + parts["E_b"] + parts["W"] + parts["E_ext"]
+        out = Assembly(energy=energy, parts=parts)
+        if order == 0:
+            return out
+        ge = (np.einsum("keq,eq,eqka->ea", Gf, wf, m.full.B, optimize=True)
+              + np.einsum("keq,eq,eqka->ea", Gr, wr, m.reduced.B, optimize=True))
+        g = m.assemble_vector(ge)
+        g[self._ztop] += c.force_top
+        g[self._zbot] -= c.force_bottom
+        if apply_bc:
+            g[self.fixed] = 0.0
+        out.grad = g
+        if order >= 2:
+            Ke = self._element_tangent(Hf, wf, m.full.B) + self._element_tangent(Hr, wr, m.reduced.B)
+            band = m.assemble_band(Ke)
+            if apply_bc:
+                scale = float(np.max(np.abs(band[HALF_BANDWIDTH]))) or 1.0
+                band[self._dirichlet_mask] = 0.0
+                band[HALF_BANDWIDTH, self.fixed] = scale
+            out.band = band
+        return out
+
+    @staticmethod
+    def _element_tangent(H: np.ndarray, w: np.ndarray, B: np.ndarray) -> np.ndarray:
+        """K_e = sum_q w B^T H B, shape (n_el, 9, 9)."""
+        Hw = np.moveaxis(H * w, (0, 1), (2, 3))          # (e, q, 6, 6)
+        BT = np.swapaxes(B, 2, 3)                          # (e, q, 9, 6)
+        return np.sum(BT @ Hw @ B, axis=1)
+
+    def energy(self, u: np.ndarray, c: Coefficients) -> float:
+        return self.assemble(u, c, order=0).energy
+
+    def residual(self, u: np.ndarray, c: Coefficients) -> np.ndarray:
+        """Gradient of the energy on the free unknowns (zero on the fixed ones)."""
+        return self.assemble(u, c, order=1).grad
+
+    def part_gradients(self, u: np.ndarray, c: Coefficients) -> dict[str, float]:
+        """Norms of the residual contributions of each term (scale for convergence tests)."""
+        out = {}
+        for name, cc in (("stretch", Coefficients(Yh=c.Yh)), ("bend", Coefficients(kappa=c.kappa, kappa_bar=c.kappa_bar)),
+                         ("adhesion", Coefficients(adhesion=c.adhesion)),
+                         ("loads", Coefficients(pressure=c.pressure, force_top=c.force_top,
+                                                force_bottom=c.force_bottom, plate_stiffness=c.plate_stiffness))):
+            if not np.any(cc.as_array()):
+                out[name] = 0.0
+                continue
+            g = self.assemble(u, cc, order=1).grad
+            if name == "bend" and self.opt.bending == "zero-spontaneous":
+                pass
+            out[name] = float(np.linalg.norm(g))
+        return out

@@ -1,0 +1,291 @@
+"""Band linear algebra and Newton's method with a consistent tangent.
+
+The tangent of the meridian problem is a symmetric band matrix (half-bandwidth 8,
+see :mod:`fem_shell.meridian`), stored in LAPACK general band form
+``band[8 + i - j, j] = K[i, j]``.  Solves use LAPACK's band LU; the Morse index (the
+number of negative eigenvalues, Sylvester's law of inertia) comes from an O(n)
+band LDL^T factorization compiled with numba, which is ~100x cheaper than band
+eigenvalues and so affordable at every continuation point.
+
+Every Newton solve ends with a stated reason, the final residual norm, the norm it
+was compared with, and a ``converged`` flag; :func:`newton` raises
+:class:`~adhesion_common.errors.ConvergenceError` on failure unless asked not to.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Protocol
+
+import numba
+import numpy as np
+from scipy.linalg import eigvals_banded, solve_banded
+
+from adhesion_common.errors import ConvergenceError
+
+from .meridian import HALF_BANDWIDTH
+
+KU = HALF_BANDWIDTH
+
+
+def band_solve(band: np.ndarray, rhs: np.ndarray) -> np.ndarray:
+    """Solve K x = rhs for a (17, n) general band matrix; rhs (n,) or (n, k)."""
+    return solve_banded((KU, KU), band, rhs, overwrite_ab=False, check_finite=False)
+
+
+@numba.njit(cache=True)
+def _band_ldlt_inertia(band: np.ndarray, ku: int) -> tuple[int, int, float]:
+    """Inertia of a symmetric band matrix by LDL^T without pivoting.
+
+    Returns (negatives, zero-or-tiny pivots, smallest |pivot| / largest |pivot|).
+    """
+    n = band.shape[1]
+    # work on the lower triangle L[i, j] (i >= j) as a dense (n, ku+1) array W[j, i-j]
+    W = np.zeros((n, ku + 1))
+    for j in range(n):
+        for k in range(ku + 1):
+            i = j + k
+            if i < n:
+                W[j, k] = band[ku + i - j, j]
+    neg = 0
+    tiny = 0
+    dmax = 0.0
+    dmin = np.inf
+    for j in range(n):
+        d = W[j, 0]
+        ad = abs(d)
+        if ad > dmax:
+            dmax = ad
+        if ad < dmin:
+            dmin = ad
+        if d < 0.0:
+            neg += 1
+        if ad == 0.0:
+            tiny += 1
+            continue
+        # column j of L: l_ij = W[j, i-j] / d ; update trailing block
+        for a in range(1, ku + 1):
+            i = j + a
+            if i >= n:
+                break
+            lij = W[j, a] / d
+            if lij == 0.0:
+                continue
+            for b in range(1, a + 1):
+                k = j + b  # update entry (i, k), i >= k
+                W[k, i - k] -= lij * W[j, b]
+    ratio = dmin / dmax if dmax > 0 else 0.0
+    return neg, tiny, ratio
+
+
+def morse_index(band: np.ndarray) -> int:
+    """Number of negative eigenvalues of the symmetric band matrix (Sylvester inertia).
+
+    Falls back to band eigenvalues when a pivot is too small to trust the
+    unpivoted factorization.
+    """
+    neg, tiny, ratio = _band_ldlt_inertia(np.ascontiguousarray(band), KU)
+    if tiny == 0 and ratio > 1e-13:
+        return int(neg)
+    scale = float(np.max(np.abs(band)))
+    w = eigvals_banded(band[: KU + 1], lower=False, select="v", select_range=(-2 * (2 * KU + 1) * scale, 0.0))
+    return int(np.sum(w < -1e-12 * scale))
+
+
+def lowest_eigenvalues(band: np.ndarray, k: int = 3) -> np.ndarray:
+    """The ``k`` lowest eigenvalues of the symmetric band matrix (ascending)."""
+    return eigvals_banded(band[: KU + 1], lower=False, select="i", select_range=(0, k - 1), check_finite=False)
+
+
+class Problem(Protocol):
+    """What Newton and continuation need from a problem R(u, lam) = 0.
+
+    The shell (:class:`fem_shell.api.ShellProblem`) and small test problems with a
+    known bifurcation diagram implement it.
+    """
+
+    def residual(self, u: np.ndarray, lam: float) -> np.ndarray: ...
+    def residual_jacobian(self, u: np.ndarray, lam: float) -> tuple[np.ndarray, object]: ...
+    def dres_dlam(self, u: np.ndarray, lam: float) -> np.ndarray: ...
+    def solve(self, J: object, rhs: np.ndarray) -> np.ndarray: ...
+    def morse(self, J: object) -> int: ...
+    def max_step(self, u: np.ndarray, du: np.ndarray) -> float: ...
+    def residual_scale(self, u: np.ndarray, lam: float) -> float: ...
+
+
+@dataclass
+class NewtonResult:
+    """Outcome of a Newton solve.
+
+    Attributes
+    ----------
+    u, lam : ndarray, float
+        Final state and parameter.
+    converged : bool
+    residual_norm : float
+        Euclidean norm of the free residual at the end.
+    tolerance : float
+        The norm it had to fall below (rtol * scale + atol).
+    iterations : int
+    reason : str
+        Why the iteration stopped.
+    history : list of float
+        Residual norm at every iterate (for convergence-order checks).
+    J : object
+        Tangent at the final state (when available).
+    """
+
+    u: np.ndarray
+    lam: float
+    converged: bool
+    residual_norm: float
+    tolerance: float
+    iterations: int
+    reason: str
+    history: list = field(default_factory=list)
+    J: object = None
+
+
+def newton(problem: Problem, u0: np.ndarray, lam0: float, *, constraint: tuple | None = None,
+           rtol: float = 1e-10, maxiter: int = 60, raise_on_failure: bool = True,
+           scale: float | None = None) -> NewtonResult:
+    """Solve R(u, lam) = 0 by Newton's method with a feasibility-safe line search.
+
+    Parameters
+    ----------
+    problem : Problem
+    u0, lam0 : initial guess; ``lam0`` is fixed unless ``constraint`` is given.
+    constraint : (c_u, c_lam, eta), optional
+        Solve instead for (u, lam) with the extra linear equation
+        ``c_u . u + c_lam * lam = eta`` (pseudo-arclength, height control, natural
+        parameter all take this form), by block elimination with two band solves.
+    rtol : float
+        Relative tolerance on the residual norm; the scale is the largest norm of the
+        separate energy terms' residuals at the initial guess (problem.residual_scale).
+    maxiter : int
+    raise_on_failure : bool
+        Raise :class:`ConvergenceError` (default) or return with ``converged=False``.
+
+    Notes
+    -----
+    Convergence: ``||R|| <= rtol * scale``; or, when that lies below what double
+    precision can resolve, ``||R||`` at the round-off floor
+    ``eps_machine * max|K| * ||u||`` together with a Newton step below
+    ``1e-10 ||u||`` (the reason string says which).  The floor matters for stiff
+    shells (C_s ~ 1000): a nodal displacement known to 1e-16 R already produces a
+    force error K * 1e-16 R.
+
+    Line search: the step is first cut to keep every point at z > 0
+    (``problem.max_step``, a fraction-to-boundary rule; no trial point ever enters the
+    wall).  Without a constraint and with a positive definite tangent the step is a
+    descent direction of the energy and is accepted by an Armijo test on the energy
+    (robust far from equilibrium); otherwise by an Armijo test on ||R|| (valid at
+    saddles too).
+    """
+    u = np.array(u0, dtype=float)
+    lam = float(lam0)
+    if scale is None:
+        scale = problem.residual_scale(u, lam)
+    tol = rtol * scale
+    hist: list[float] = []
+    cn = _cnorm(constraint)
+    has_energy = hasattr(problem, "energy")
+
+    def cres(u: np.ndarray, lam: float) -> float:
+        if constraint is None:
+            return 0.0
+        return float(constraint[0] @ u + constraint[1] * lam - constraint[2])
+
+    def merit(g: np.ndarray, gc: float) -> float:
+        # the constraint residual is measured in units of the residual scale
+        return math.hypot(float(np.linalg.norm(g)), gc * scale / cn)
+
+    g, J = problem.residual_jacobian(u, lam)
+    gc = cres(u, lam)
+    nrm = merit(g, gc)
+    hist.append(nrm)
+    reason = "iteration limit"
+    converged = False
+    step_norm = np.inf
+    for it in range(maxiter + 1):
+        floor = problem.roundoff_floor(J, u) if hasattr(problem, "roundoff_floor") else 0.0
+        if nrm <= tol:
+            converged = True
+            reason = f"residual norm {nrm:.3e} <= {tol:.3e} (rtol {rtol:g} x scale {scale:.3e})"
+            break
+        if nrm <= floor and step_norm <= 1e-10 * max(1e-300, float(np.linalg.norm(u))):
+            converged = True
+            reason = (f"residual norm {nrm:.3e} at the round-off floor {floor:.3e} "
+                      f"(> rtol x scale = {tol:.3e}) with Newton step {step_norm:.1e}")
+            break
+        if it == maxiter:
+            break
+        if not np.all(np.isfinite(g)):
+            reason = "non-finite residual"
+            break
+        if constraint is None:
+            du = problem.solve(J, -g)
+            dlam = 0.0
+        else:
+            cu, cl, _ = constraint
+            X = problem.solve(J, np.column_stack([-g, problem.dres_dlam(u, lam)]))
+            a, b = X[:, 0], X[:, 1]
+            denom = cl - cu @ b
+            if denom == 0.0:
+                reason = "singular bordered system"
+                break
+            dlam = (-gc - cu @ a) / denom
+            du = a - dlam * b
+        if not np.all(np.isfinite(du)):
+            reason = "non-finite Newton step (singular tangent)"
+            break
+        step_norm = float(np.linalg.norm(du))
+        use_energy = (constraint is None and has_energy and nrm > 1e3 * max(tol, floor)
+                      and problem.morse(J) == 0)
+        if use_energy:
+            e0 = problem.energy(u, lam)
+            slope = float(g @ du)
+        alpha = min(1.0, problem.max_step(u, du))
+        accepted = False
+        for _ in range(40):
+            un, ln = u + alpha * du, lam + alpha * dlam
+            try:
+                if use_energy:
+                    en = problem.energy(un, ln)
+                    ok = np.isfinite(en) and en <= e0 + 1e-4 * alpha * slope
+                else:
+                    gn = problem.residual(un, ln)
+                    nn = merit(gn, cres(un, ln))
+                    ok = np.isfinite(nn) and nn <= (1.0 - 1e-4 * alpha) * nrm
+            except (ValueError, FloatingPointError):
+                ok = False
+            if ok:
+                accepted = True
+                break
+            alpha *= 0.5
+        if not accepted:
+            if nrm <= 10.0 * floor:
+                converged = True
+                reason = (f"residual norm {nrm:.3e} within 10x the round-off floor {floor:.3e}; "
+                          "no further decrease possible")
+            else:
+                reason = f"line search failed at residual norm {nrm:.3e}"
+            break
+        u, lam = un, ln
+        step_norm = alpha * step_norm
+        g, J = problem.residual_jacobian(u, lam)
+        gc = cres(u, lam)
+        nrm = merit(g, gc)
+        hist.append(nrm)
+    res = NewtonResult(u=u, lam=lam, converged=converged, residual_norm=hist[-1], tolerance=tol,
+                       iterations=len(hist) - 1, reason=reason, history=hist, J=J)
+    if not converged and raise_on_failure:
+        raise ConvergenceError(f"Newton did not converge after {res.iterations} iterations: {reason}; "
+                               f"residual norm {res.residual_norm:.3e}, tolerance {tol:.3e}")
+    return res
+
+
+def _cnorm(constraint: tuple | None) -> float:
+    if constraint is None:
+        return 1.0
+    return math.hypot(float(np.linalg.norm(constraint[0])), float(constraint[1]))

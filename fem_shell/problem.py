@@ -1,0 +1,103 @@
+"""The shell as a one-parameter problem R(u, lam) = 0 for Newton and continuation."""
+from __future__ import annotations
+
+from typing import Callable
+
+import numpy as np
+
+from .energy import Coefficients, ShellModel
+from .newton import band_solve, morse_index
+
+
+class ShellProblem:
+    """Residual, tangent and parameter derivative of a :class:`ShellModel`.
+
+    Parameters
+    ----------
+    model : ShellModel
+    coefficients : callable
+        ``lam -> Coefficients``; the continuation parameter enters only through it.
+    name : str
+        Name of the parameter (used in tables, e.g. ``"Cb"``).
+
+    Notes
+    -----
+    The energy is linear in every coefficient, so dR/dlam = R(u; dc/dlam) exactly; the
+    coefficient derivative comes from a central difference of ``coefficients``, which
+    is exact for the linear maps used here (C_s, C_b, eps, pressure, force) and second
+    order accurate otherwise.
+    """
+
+    def __init__(self, model: ShellModel, coefficients: Callable[[float], Coefficients],
+                 name: str = "lam") -> None:
+        self.model = model
+        self.coefficients = coefficients
+        self.name = name
+        m = model.m
+        U = np.ones(m.ndof)
+        U[0::3] = m.R
+        U[1::3] = m.R
+        #: scaling of the unknowns for inner products (r, z in R, psi in rad)
+        self.u_scale = U
+
+    def residual(self, u: np.ndarray, lam: float) -> np.ndarray:
+        return self.model.assemble(u, self.coefficients(lam), order=1).grad
+
+    def residual_jacobian(self, u: np.ndarray, lam: float) -> tuple[np.ndarray, np.ndarray]:
+        a = self.model.assemble(u, self.coefficients(lam), order=2)
+        return a.grad, a.band
+
+    def assemble(self, u: np.ndarray, lam: float, order: int = 2):
+        return self.model.assemble(u, self.coefficients(lam), order=order)
+
+    def energy(self, u: np.ndarray, lam: float) -> float:
+        return self.model.assemble(u, self.coefficients(lam), order=0).energy
+
+    def roundoff_floor(self, J: np.ndarray, u: np.ndarray) -> float:
+        """Residual norm that double precision can resolve: eps * max|K| * ||u||."""
+        return float(np.finfo(float).eps * np.max(np.abs(J)) * np.linalg.norm(u))
+
+    def dcoefficients(self, lam: float) -> Coefficients:
+        h = 1e-4 * max(1.0, abs(lam))
+        a = (self.coefficients(lam + h).as_array() - self.coefficients(lam - h).as_array()) / (2 * h)
+        return Coefficients.from_array(a)
+
+    def dres_dlam(self, u: np.ndarray, lam: float) -> np.ndarray:
+        return self.model.assemble(u, self.dcoefficients(lam), order=1).grad
+
+    def solve(self, J: np.ndarray, rhs: np.ndarray) -> np.ndarray:
+        return band_solve(J, rhs)
+
+    def morse(self, J: np.ndarray) -> int:
+        return morse_index(J)
+
+    def max_step(self, u: np.ndarray, du: np.ndarray) -> float:
+        """Largest step fraction keeping every node and quadrature point at z > 0.
+
+        Only active with adhesion: a point may lose at most 80 % of its height per step,
+        so no line-search trial ever reaches the wall (z <= 0).
+        """
+        m = self.model.m
+        zq = m.full.fields(np.asarray(u)[m.elem_dofs])[2].ravel()
+        dzq = m.full.fields(np.asarray(du)[m.elem_dofs])[2].ravel()
+        zn = m.nodal(u)[:, 1]
+        dzn = m.nodal(du)[:, 1]
+        z = np.concatenate([zq, zn])
+        dz = np.concatenate([dzq, dzn])
+        down = dz < 0
+        if not np.any(down) or np.any(z[down] <= 0):
+            return 1.0
+        return float(min(1.0, np.min(0.8 * z[down] / -dz[down])))
+
+    def residual_scale(self, u: np.ndarray, lam: float) -> float:
+        """Largest residual norm of the separate terms at ``u`` (a force scale).
+
+        Falls back to a characteristic force of the constants when all vanish (the
+        undeformed sphere without loads), so the relative test stays meaningful.
+        """
+        c = self.coefficients(lam)
+        parts = self.model.part_gradients(u, c)
+        R = self.model.R
+        char = (abs(c.Yh) * R * R + abs(c.kappa) + abs(c.adhesion) * R * R
+                + abs(c.pressure) * R ** 3 + (abs(c.force_top) + abs(c.force_bottom)) * R) / R
+        return max(max(parts.values()), 1e-6 * char, 1e-300)

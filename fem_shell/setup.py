@@ -1,0 +1,160 @@
+"""Parameters of an adhering-shell run, from the discrete constants (SPEC 2.2).
+
+:class:`ShellSetup` holds the discrete parameters (N, C_s, C_b, L0, well-depth scale),
+the bending model and the discretization, and turns them into continuum coefficients
+with the single shared mapping :func:`adhesion_common.mapping.discrete_to_continuum`.
+The reference radius R follows from N and L0 through the discrete mesh
+(``discrete.mesh.geodesic_radius``), with the area relation as a fallback.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, replace
+
+from adhesion_common.errors import ParameterError, check_positive_finite
+from adhesion_common.mapping import MAPPING_NAME, discrete_to_continuum
+
+from .energy import BENDING_MODELS, Coefficients, ShellModel, ShellModelOptions
+from .meridian import Meridian
+from .problem import ShellProblem
+
+#: parameters a branch can be continued in
+CONTINUATION_PARAMETERS = ("Cb", "Cs", "eps", "force", "pressure")
+
+
+def check_bead_number(N: int) -> int:
+    """N must be 10 * 3**k + 2 with k >= 1 (the geodesic meshes of SPEC 1.1)."""
+    try:
+        n = int(N)
+    except (TypeError, ValueError):
+        raise ParameterError(f"N must be an integer 10*3^k+2 (k >= 1), got {N!r}") from None
+    if n != N or n < 32:
+        raise ParameterError(f"N must be an integer 10*3^k+2 with k >= 1 (32, 92, 272, 812, ...), got {N!r}")
+    k, rest = 0, n - 2
+    while rest % 3 == 0 and rest > 10:
+        rest //= 3
+        k += 1
+    if rest != 10 or k < 1:
+        raise ParameterError(f"N must be of the form 10*3^k+2 with k >= 1 (32, 92, 272, 812, 2432, ...), got {N}")
+    return n
+
+
+def sphere_radius(N: int, L0: float = 0.1) -> float:
+    """Radius (sigma) of the discrete sphere with N beads and mean bond length L0.
+
+    Uses ``discrete.mesh.geodesic_radius`` when available (exact for the actual
+    geodesic mesh); otherwise the area relation of a triangular lattice,
+    ``4 pi R^2 = N (sqrt(3)/2) L0^2``.
+    """
+    N = check_bead_number(N)
+    L0 = check_positive_finite("L0", L0)
+    try:
+        from discrete.mesh import geodesic_radius
+    except ImportError:
+        return L0 * math.sqrt(math.sqrt(3.0) * N / (8.0 * math.pi))
+    return float(geodesic_radius(N, L0))
+
+
+@dataclass(frozen=True)
+class ShellSetup:
+    """A comparison run specified by the discrete constants.
+
+    Attributes
+    ----------
+    N : int
+        Bead number of the discrete shell it models (sets R and the bead density).
+    Cs, Cb : float
+        Discrete spring and bending constants (eps).
+    L0 : float
+        Mean bond length (sigma).
+    eps : float
+        Well-depth scale of the adhesion (1 = the SPEC potential).
+    bending : str
+        ``"classical"`` or ``"zero-spontaneous"``.
+    n_el : int
+        P2 elements along the meridian.
+    grading : float
+        Element density ratio bottom pole / far field.
+    shear_penalty : float
+        Transverse shear stiffness in units of Yh.
+    """
+
+    N: int = 812
+    Cs: float = 900.0
+    Cb: float = 50.0
+    L0: float = 0.1
+    eps: float = 1.0
+    bending: str = "zero-spontaneous"
+    n_el: int = 200
+    grading: float = 3.0
+    shear_penalty: float = 1.0e2
+
+    def __post_init__(self) -> None:
+        check_bead_number(self.N)
+        for name in ("Cs", "Cb", "L0", "eps", "grading", "shear_penalty"):
+            check_positive_finite(name, getattr(self, name))
+        if self.bending not in BENDING_MODELS:
+            raise ParameterError(f"bending must be one of {', '.join(BENDING_MODELS)}, got {self.bending!r}")
+        if int(self.n_el) != self.n_el or self.n_el < 8:
+            raise ParameterError(f"n_el must be an integer >= 8, got {self.n_el!r}")
+
+    @property
+    def R(self) -> float:
+        return sphere_radius(self.N, self.L0)
+
+    def with_(self, **kw) -> "ShellSetup":
+        return replace(self, **kw)
+
+    def continuum(self, Cs: float | None = None, Cb: float | None = None):
+        """Continuum constants of SPEC 2.2 (adhesion_common.mapping.ContinuumConstants)."""
+        return discrete_to_continuum(self.Cs if Cs is None else Cs, self.Cb if Cb is None else Cb,
+                                     self.L0, N=self.N, R=self.R)
+
+    def coefficients(self, Cs: float | None = None, Cb: float | None = None,
+                     eps: float | None = None) -> Coefficients:
+        """Energy coefficients (Yh, kappa, kappa_bar, adhesion density) of the run."""
+        cc = self.continuum(Cs, Cb)
+        e = self.eps if eps is None else eps
+        return Coefficients(Yh=cc.Yh, kappa=cc.kappa, kappa_bar=cc.kappa_bar, adhesion=cc.bead_density * e)
+
+    def meridian(self) -> Meridian:
+        return _meridian_cache(self.R, self.n_el, self.grading)
+
+    def model(self) -> ShellModel:
+        return ShellModel(self.meridian(), ShellModelOptions(nu=1.0 / 3.0, bending=self.bending,
+                                                             shear_penalty=self.shear_penalty))
+
+    def problem(self, param: str = "Cb") -> ShellProblem:
+        """One-parameter problem in ``param`` (one of CONTINUATION_PARAMETERS[:3])."""
+        if param == "Cb":
+            f = lambda lam: self.coefficients(Cb=lam)  # noqa: E731
+        elif param == "Cs":
+            f = lambda lam: self.coefficients(Cs=lam)  # noqa: E731
+        elif param == "eps":
+            f = lambda lam: self.coefficients(eps=lam)  # noqa: E731
+        else:
+            raise ParameterError(f"continuation parameter must be one of Cb, Cs, eps, got {param!r}")
+        return ShellProblem(self.model(), f, name=param)
+
+    def value(self, param: str) -> float:
+        return float(getattr(self, param))
+
+    def record(self) -> dict:
+        """Everything needed to reproduce the run, with the mapping used."""
+        d = asdict(self)
+        d["R"] = self.R
+        d["mapping"] = MAPPING_NAME
+        d["continuum"] = self.continuum().as_dict()
+        return d
+
+
+_MERIDIANS: dict = {}
+
+
+def _meridian_cache(R: float, n_el: int, grading: float) -> Meridian:
+    key = (R, n_el, grading)
+    if key not in _MERIDIANS:
+        if len(_MERIDIANS) > 16:
+            _MERIDIANS.clear()
+        _MERIDIANS[key] = Meridian(R, n_el, grading)
+    return _MERIDIANS[key]
