@@ -1,0 +1,239 @@
+"""Tests of discrete.observables: shape measures, indentation, contact geometry, regimes.
+
+Expected values come from geometry (brute-force formulas, analytic ellipsoids, synthetic
+flattened and mirror-inverted spheres), never from a previous run.
+"""
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+import pytest
+
+from adhesion_common.contact import CONTACT_TOLERANCE_IN_L0
+from adhesion_common.potential import Z_MIN
+from discrete.energy import bending_energy, adhesion_energy
+from discrete.mesh import geodesic_shell, initial_positions
+from discrete.observables import (OBSERVABLE_KEYS, asphericities, contact_region, indentation_lengths,
+                                  inertia_tensor, measure, per_bead_adhesion, per_face_bending,
+                                  self_intersecting)
+
+
+# ---------------------------------------------------------------- synthetic shapes
+def rotation(theta: float, axis) -> np.ndarray:
+    """Rotation matrix by ``theta`` (rad) about ``axis`` (Rodrigues)."""
+    a = np.asarray(axis, dtype=float)
+    a = a / np.linalg.norm(a)
+    K = np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
+    return np.eye(3) + math.sin(theta) * K + (1.0 - math.cos(theta)) * K @ K
+
+
+def _rotated_sphere(mesh, rot):
+    x = np.array(mesh.positions)
+    return x if rot is None else x @ rot.T
+
+
+def flattened(mesh, depth, rot=None):
+    """Sphere (optionally rolled: the material rotated first) with every bead below the
+    plane ``depth`` above its bottom projected onto that plane, placed on the substrate."""
+    x = _rotated_sphere(mesh, rot)
+    cut = x[:, 2].min() + depth
+    x[x[:, 2] < cut, 2] = cut
+    x[:, 2] += Z_MIN - cut
+    return x
+
+
+def inverted(mesh, depth, rot=None):
+    """Sphere with the cap below the plane ``depth`` above its bottom mirrored in that plane."""
+    x = _rotated_sphere(mesh, rot)
+    cut = x[:, 2].min() + depth
+    below = x[:, 2] < cut
+    x[below, 2] = 2.0 * cut - x[below, 2]
+    x[:, 2] += Z_MIN - x[:, 2].min()
+    return x
+
+
+ROLLS = [None, rotation(0.6, [1.0, 0.3, 0.0]), rotation(1.1, [0.2, 1.0, 0.0])]
+ROLL_IDS = ["pole", "rolled34deg", "rolled63deg"]
+
+
+def disk_radius(R, depth):
+    """Radius of the circle cut from a sphere of radius R by a plane ``depth`` above its bottom."""
+    return math.sqrt(2.0 * R * depth - depth * depth)
+
+
+# ---------------------------------------------------------------- inertia tensor and asphericities
+def brute_force_inertia(x):
+    """SPEC 1.4 double sum, literally."""
+    d = x[:, None, :] - x[None, :, :]
+    return np.einsum("ija,ijb->ab", d, d) / (2.0 * len(x) ** 2)
+
+
+def brute_force_delta(x):
+    l1, l2, l3 = np.sort(np.linalg.eigvals(brute_force_inertia(x)).real)
+    return (l1**2 + l2**2 + l3**2 - (l1 * l2 + l2 * l3 + l3 * l1)) / (l1 + l2 + l3) ** 2
+
+
+def test_inertia_tensor_equals_double_sum(mesh92):
+    rng = np.random.default_rng(1)
+    x = initial_positions(mesh92) + 0.05 * rng.standard_normal((mesh92.N, 3))
+    assert np.allclose(inertia_tensor(x), brute_force_inertia(x), rtol=1e-12, atol=1e-15)
+
+
+def test_sphere_is_isotropic_and_delta_matches_brute_force(mesh92):
+    x = initial_positions(mesh92)
+    g1, delta, S = asphericities(x)
+    assert g1 == pytest.approx(1.0, abs=1e-9)
+    assert delta == pytest.approx(brute_force_delta(x), abs=1e-12)
+    assert delta < 1e-9 and abs(S) < 1e-9
+    # a perturbed shell: Delta still equals the brute-force formula, and is now > 0
+    rng = np.random.default_rng(2)
+    y = x + 0.05 * rng.standard_normal(x.shape)
+    assert asphericities(y)[1] == pytest.approx(brute_force_delta(y), rel=1e-9)
+    assert asphericities(y)[1] > 1e-6
+
+
+@pytest.mark.parametrize("axes", [(1.0, 1.0, 0.6), (1.0, 1.0, 1.5), (1.3, 1.0, 0.7)])
+def test_ellipsoid_asphericities(axes):
+    """Affine image of the uniform bead cloud of the sphere: second moments scale as a^2.
+
+    In the continuum limit the bead cloud of the sphere has isotropic covariance R^2/3,
+    so the ellipsoid (a x, b y, c z) has eigenvalues proportional to a^2, b^2, c^2.
+    """
+    mesh = geodesic_shell(2432)
+    x = np.array(mesh.positions) * np.asarray(axes)
+    l1, l2, l3 = np.sort(np.asarray(axes, dtype=float) ** 2)
+    lm = (l1 + l2 + l3) / 3.0
+    g1, delta, S = asphericities(x)
+    assert g1 == pytest.approx(l1 / l3, rel=1e-3)
+    assert delta == pytest.approx((l1**2 + l2**2 + l3**2 - l1 * l2 - l2 * l3 - l3 * l1) / (3 * lm) ** 2, rel=1e-3)
+    assert S == pytest.approx((l1 - lm) * (l2 - lm) * (l3 - lm) / (2 * lm**3), rel=1e-3, abs=1e-9)
+    a, b, c = axes
+    if a == b and c < a:
+        assert S < 0.0      # oblate
+    if a == b and c > a:
+        assert S > 0.0      # prolate
+
+
+# ---------------------------------------------------------------- indentation of synthetic shapes
+@pytest.mark.parametrize("rot", ROLLS, ids=ROLL_IDS)
+@pytest.mark.parametrize("depth", [0.1, 0.2])
+def test_flattened_sphere(mesh812, rot, depth):
+    x = flattened(mesh812, depth, rot)
+    H1, H2, H = indentation_lengths(x, mesh812.R, mesh812.faces, mesh812.L0)
+    # the flattened bottom is exactly planar: H2 = 0; the top is the untouched sphere
+    assert abs(H2) < 1e-9
+    assert H1 == pytest.approx(depth, abs=0.03 * depth)
+    assert H == pytest.approx(H1 + H2)
+    obs = measure(x, mesh812, 150.0, 9.0)
+    tol = CONTACT_TOLERANCE_IN_L0 * mesh812.L0
+    # the contact region is the disk plus the sphere's band within tol above it
+    # (up to the piecewise-linear discretization, a tenth of a bond)
+    assert disk_radius(mesh812.R, depth) - 0.1 * mesh812.L0 <= obs.d <= disk_radius(mesh812.R, depth + tol) + 0.1 * mesh812.L0
+    assert obs.regime == "disk"
+    assert obs.r is None and obs.w is None and obs.polygon_order is None
+
+
+@pytest.mark.parametrize("rot", ROLLS, ids=ROLL_IDS)
+@pytest.mark.parametrize("depth", [0.1, 0.2])
+def test_mirror_inverted_cap(mesh812, rot, depth):
+    x = inverted(mesh812, depth, rot)
+    obs = measure(x, mesh812, 150.0, 2.0)
+    # the lowest bead sits up to a fraction of a bond above the fold line: allow that
+    assert obs.H1 == pytest.approx(depth, abs=0.1 * depth)
+    assert obs.H2 == pytest.approx(depth, abs=0.1 * depth)
+    assert obs.H == pytest.approx(2 * depth, abs=0.02 * depth)   # the offsets cancel in the sum
+    assert obs.r == pytest.approx(disk_radius(mesh812.R, depth), abs=0.1 * mesh812.L0)
+    assert obs.regime == "isotropic"
+    assert obs.d is None and obs.w is not None and obs.polygon_order is None
+    assert not obs.self_intersecting
+
+
+@pytest.mark.parametrize("kind", [flattened, inverted])
+def test_rolled_shapes_give_the_same_lengths(mesh812, kind):
+    """A rolled shell (material rotated before deforming) measures like the pole-balanced one."""
+    ref = measure(kind(mesh812, 0.15), mesh812, 150.0, 2.0)
+    for rot in ROLLS[1:]:
+        obs = measure(kind(mesh812, 0.15, rot), mesh812, 150.0, 2.0)
+        assert obs.regime == ref.regime
+        for key in ("H1", "H2", "H"):
+            assert getattr(obs, key) == pytest.approx(getattr(ref, key), abs=0.1 * mesh812.L0)
+        for key in ("r", "d"):
+            a, b = getattr(obs, key), getattr(ref, key)
+            assert (a is None) == (b is None)
+            if a is not None:
+                assert a == pytest.approx(b, abs=0.15 * mesh812.L0)
+
+
+def test_contact_lengths_insensitive_to_tolerance(mesh812):
+    """Halving or doubling the contact tolerance moves d and r by little (synthetic shapes)."""
+    for kind, key in ((flattened, "d"), (inverted, "r")):
+        x = kind(mesh812, 0.15, ROLLS[1])
+        vals = [getattr(measure(x, mesh812, 150.0, 2.0, tolerance_factor=f * CONTACT_TOLERANCE_IN_L0), key)
+                for f in (0.5, 1.0, 2.0)]
+        assert max(vals) - min(vals) < 0.1 * vals[1]
+
+
+# ---------------------------------------------------------------- invariances and contract
+@pytest.mark.parametrize("kind", [flattened, inverted])
+def test_invariance_under_xy_translation_and_z_rotation(mesh812, kind):
+    x = kind(mesh812, 0.15, ROLLS[1])
+    ref = measure(x, mesh812, 150.0, 2.0).as_dict()
+    y = x @ rotation(0.7, [0, 0, 1]).T + np.array([0.37, -1.2, 0.0])
+    obs = measure(y, mesh812, 150.0, 2.0).as_dict()
+    for k in OBSERVABLE_KEYS:
+        if isinstance(ref[k], float):
+            assert obs[k] == pytest.approx(ref[k], rel=1e-7, abs=1e-9), k
+        else:
+            assert obs[k] == ref[k], k
+
+
+def test_measure_contract(mesh92):
+    x = initial_positions(mesh92)
+    obs = measure(x, mesh92, 150.0, 2.0)
+    d = obs.as_dict()
+    assert tuple(d) == OBSERVABLE_KEYS
+    for k, v in d.items():
+        assert v is None or type(v) in (float, int, bool, str), (k, type(v))
+    assert d["regime"] == "small"
+    assert d["E_tot"] == pytest.approx(d["E_s"] + d["E_b"] + d["W"])
+    assert d["E_s"] == pytest.approx(0.0, abs=1e-12)
+    assert d["min_height"] == pytest.approx(Z_MIN)
+    assert d["H1"] == pytest.approx(0.0, abs=1e-4) and d["H2"] == pytest.approx(0.0, abs=1e-12)
+    assert d["n_contact"] >= 1
+    # flat arrays are accepted as well (the minimizer works on (3N,) vectors)
+    assert measure(x.ravel(), mesh92, 150.0, 2.0).as_dict() == d
+
+
+def test_per_bead_and_per_face_fields_sum_to_energies(mesh92):
+    rng = np.random.default_rng(3)
+    x = initial_positions(mesh92) + 0.01 * rng.standard_normal((mesh92.N, 3))
+    fb = per_face_bending(x, mesh92, 2.5)
+    assert fb.shape == (len(mesh92.faces),)
+    assert fb.sum() == pytest.approx(bending_energy(x, mesh92.faces, mesh92.hinges, 2.5), rel=1e-12)
+    pa = per_bead_adhesion(x)
+    assert pa.shape == (mesh92.N,)
+    assert pa.sum() == pytest.approx(adhesion_energy(x), rel=1e-12)
+
+
+# ---------------------------------------------------------------- self-intersection
+def test_sphere_and_synthetic_shapes_do_not_self_intersect(mesh812):
+    assert not self_intersecting(initial_positions(mesh812), mesh812.faces)
+    assert not self_intersecting(flattened(mesh812, 0.2), mesh812.faces)
+
+
+def test_cap_pushed_through_the_top_self_intersects(mesh812):
+    x = initial_positions(mesh812)
+    cap = x[:, 2] < x[:, 2].min() + 0.3 * mesh812.R
+    x[cap, 2] += 2.2 * mesh812.R       # the bottom cap now pokes out through the top
+    assert self_intersecting(x, mesh812.faces)
+
+
+def test_self_intersection_is_fast():
+    mesh = geodesic_shell(21872)
+    x = initial_positions(mesh)
+    self_intersecting(x, mesh.faces)          # warm-up (imports, caches)
+    t0 = time.perf_counter()
+    assert not self_intersecting(x, mesh.faces)
+    assert time.perf_counter() - t0 < 1.0
