@@ -201,15 +201,17 @@ def render_views(path_png: str | os.PathLike | None, x: np.ndarray, faces: np.nd
                 y_back = centre[1] + 2.0 * half_w + 0.1
                 wall = pv.Line((centre[0] - ext, y_back, Z_MIN), (centre[0] + ext, y_back, Z_MIN))
                 pl.add_mesh(wall, color=_WALL_LINE, line_width=1.5)
-                # 2-D labels anchored at world points just above the left end of each line
-                # (point labels of pyvista proved unreliable off-screen)
+                # 2-D labels anchored at world points (pyvista's point labels proved
+                # unreliable off-screen): "z = 0" just above the slab, the wall minimum just
+                # below its line, so that no label lies on the shell, which rests on that line
                 x_lab = centre[0] - 0.97 * scale * panel_aspect   # left edge of the panel
-                dz = 0.015 * scale
-                for z_lab, text in ((0.0, "z = 0 (substrate)"), (Z_MIN, f"z = {Z_MIN:.4g} (wall min.)")):
+                sigma_per_px = 2.0 * scale / (window_size[1] * _ROW_WEIGHTS[1] / sum(_ROW_WEIGHTS))
+                for z_lab, text in ((0.0 + 4 * sigma_per_px, "z = 0 (substrate)"),
+                                    (Z_MIN - 18 * sigma_per_px, f"z = {Z_MIN:.4g} (wall min.)")):
                     lab = pl.add_text(text, position=(0, 0), font_size=9, color="#404040")
                     coord = lab.GetPositionCoordinate()
                     coord.SetCoordinateSystemToWorld()
-                    coord.SetValue(x_lab, y_back, z_lab + dz)
+                    coord.SetValue(x_lab, y_back, z_lab)
             pl.add_text(labels[name], position="upper_left", font_size=10, color="black")
             pl.camera_position = cams[name]
             pl.enable_parallel_projection()
