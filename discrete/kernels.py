@@ -1,0 +1,602 @@
+"""Compiled (numba) energy, gradient and Hessian kernels of the discrete shell.
+
+The numpy reference of :mod:`discrete.energy` builds many temporaries per call
+(gathers, cross products, ``bincount`` scatters), which costs ~1 ms at N = 812.
+Here one fused, allocation-free pass does bonds, faces, hinges and beads:
+
+1. bonds: strain, E_s and the spring forces, scattered straight into the gradient;
+2. faces: the unnormalised normal a = (x1 - x0) x (x2 - x0), |a| and n = a/|a|;
+3. hinges: 1 - n_alpha . n_beta and, per face, the sum m of the neighbouring normals;
+4. faces again: dE_b/dn = -C_b m pulled back to the three corners;
+5. beads: the 12-3 wall potential.
+
+The exact sparse Hessian uses the same passes with a fixed block-CSR pattern (3x3
+blocks for every pair of beads that share a hinge); every contribution has a
+precomputed slot in the scalar CSR ``data`` array, so a call only fills numbers
+(no COO assembly, no sort). See :func:`make_kernel`.
+
+All kernels are ``@njit(cache=True, fastmath=False, error_model="numpy")``: strict IEEE arithmetic, so the
+numbers equal the reference to round-off (tested to 1e-12 relative), and compiled
+code is cached on disk so a fresh process does not recompile.
+
+Units: positions sigma, energies eps, gradients eps/sigma, Hessians eps/sigma^2.
+"""
+from __future__ import annotations
+
+import os
+import sys
+import tempfile
+from dataclasses import dataclass
+
+
+def _ensure_cache_dir() -> None:
+    """Point numba's cache somewhere writable before numba is imported.
+
+    numba caches next to the source (``discrete/__pycache__``) and falls back to a
+    user-wide directory; on a read-only install without a usable HOME both can fail
+    and every process would recompile (~10 s). We only set ``NUMBA_CACHE_DIR`` when
+    the user has not and the package directory is not writable.
+    """
+    if os.environ.get("NUMBA_CACHE_DIR"):
+        return
+    here = os.path.dirname(os.path.abspath(__file__))
+    if os.access(here, os.W_OK):
+        return
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    for cand in (os.path.join(base, "shell-adhesion", "numba"),
+                 os.path.join(tempfile.gettempdir(), f"shell-adhesion-numba-{os.getuid()}")):
+        try:
+            os.makedirs(cand, exist_ok=True)
+        except OSError:
+            continue
+        if os.access(cand, os.W_OK):
+            os.environ["NUMBA_CACHE_DIR"] = cand
+            if "numba" in sys.modules:  # already imported: tell its config too
+                import numba.core.config as _cfg
+
+                _cfg.CACHE_DIR = cand
+            return
+
+
+_ensure_cache_dir()
+
+import numpy as np  # noqa: E402
+import scipy.sparse as sp  # noqa: E402
+from numba import njit  # noqa: E402
+
+from adhesion_common.potential import WALL_PREFACTOR  # noqa: E402
+
+from .mesh import ShellMesh  # noqa: E402
+
+
+# ====================================================================== energy
+@njit(cache=True, fastmath=False, error_model="numpy")
+def _energy_gradient(x, edges, rest, inv_rest2, faces, hinges, Cs, Cb, nrm, area, msum, g):  # pragma: no cover (jit)
+    """Fill ``g`` (3N,) with dE/dx and return (E_s, E_b, W, ok).
+
+    ``inv_rest2`` (E,) holds 1/l^2; ``nrm`` (F, 3), ``area`` (F,) (holding 1/|a|) and
+    ``msum`` (F, 3) are scratch buffers. ``ok`` is
+    False (and g zero) when a bead is at z <= 0.
+    """
+    n_beads = x.shape[0] // 3
+    for i in range(x.shape[0]):
+        g[i] = 0.0
+    for i in range(n_beads):
+        if not x[3 * i + 2] > 0.0:  # also catches nan
+            return np.inf, np.inf, np.inf, False
+
+    # ---- bonds: E_s = Cs/2 sum ((L - l)/l)^2
+    es = 0.0
+    for e in range(edges.shape[0]):
+        a = edges[e, 0]
+        b = edges[e, 1]
+        dx = x[3 * b] - x[3 * a]
+        dy = x[3 * b + 1] - x[3 * a + 1]
+        dz = x[3 * b + 2] - x[3 * a + 2]
+        L = np.sqrt(dx * dx + dy * dy + dz * dz)
+        d = L - rest[e]
+        il2 = inv_rest2[e]   # precomputed 1/l^2 saves two divisions per bond
+        es += d * d * il2
+        c = Cs * d * il2 / L
+        g[3 * b] += c * dx
+        g[3 * b + 1] += c * dy
+        g[3 * b + 2] += c * dz
+        g[3 * a] -= c * dx
+        g[3 * a + 1] -= c * dy
+        g[3 * a + 2] -= c * dz
+    es *= 0.5 * Cs
+
+    # ---- faces: unit normals
+    nf = faces.shape[0]
+    for f in range(nf):
+        i0 = 3 * faces[f, 0]
+        i1 = 3 * faces[f, 1]
+        i2 = 3 * faces[f, 2]
+        e1x = x[i1] - x[i0]
+        e1y = x[i1 + 1] - x[i0 + 1]
+        e1z = x[i1 + 2] - x[i0 + 2]
+        e2x = x[i2] - x[i0]
+        e2y = x[i2 + 1] - x[i0 + 1]
+        e2z = x[i2 + 2] - x[i0 + 2]
+        ax = e1y * e2z - e1z * e2y
+        ay = e1z * e2x - e1x * e2z
+        az = e1x * e2y - e1y * e2x
+        # one division per face: store 1/|a| (the reference divides; differences are 1 ulp)
+        ir = 1.0 / np.sqrt(ax * ax + ay * ay + az * az)
+        area[f] = ir
+        nrm[f, 0] = ax * ir
+        nrm[f, 1] = ay * ir
+        nrm[f, 2] = az * ir
+        msum[f, 0] = 0.0
+        msum[f, 1] = 0.0
+        msum[f, 2] = 0.0
+
+    # ---- hinges: E_b = Cb sum (1 - n_a . n_b); m_f = sum of neighbouring normals
+    eb = 0.0
+    for h in range(hinges.shape[0]):
+        fa = hinges[h, 0]
+        fb = hinges[h, 1]
+        eb += Cb * (1.0 - (nrm[fa, 0] * nrm[fb, 0] + nrm[fa, 1] * nrm[fb, 1] + nrm[fa, 2] * nrm[fb, 2]))
+        msum[fa, 0] += nrm[fb, 0]
+        msum[fa, 1] += nrm[fb, 1]
+        msum[fa, 2] += nrm[fb, 2]
+        msum[fb, 0] += nrm[fa, 0]
+        msum[fb, 1] += nrm[fa, 1]
+        msum[fb, 2] += nrm[fa, 2]
+
+    # ---- faces: dE/dn = -Cb m, dE/da = (I - n n^T) dE/dn / |a|, then to the corners
+    for f in range(nf):
+        i0 = 3 * faces[f, 0]
+        i1 = 3 * faces[f, 1]
+        i2 = 3 * faces[f, 2]
+        gnx = -Cb * msum[f, 0]
+        gny = -Cb * msum[f, 1]
+        gnz = -Cb * msum[f, 2]
+        nx = nrm[f, 0]
+        ny = nrm[f, 1]
+        nz = nrm[f, 2]
+        dot = nx * gnx + ny * gny + nz * gnz
+        ir = area[f]
+        qx = (gnx - dot * nx) * ir
+        qy = (gny - dot * ny) * ir
+        qz = (gnz - dot * nz) * ir
+        e1x = x[i1] - x[i0]
+        e1y = x[i1 + 1] - x[i0 + 1]
+        e1z = x[i1 + 2] - x[i0 + 2]
+        e2x = x[i2] - x[i0]
+        e2y = x[i2 + 1] - x[i0 + 1]
+        e2z = x[i2 + 2] - x[i0 + 2]
+        # g1 = e2 x q, g2 = q x e1
+        g1x = e2y * qz - e2z * qy
+        g1y = e2z * qx - e2x * qz
+        g1z = e2x * qy - e2y * qx
+        g2x = qy * e1z - qz * e1y
+        g2y = qz * e1x - qx * e1z
+        g2z = qx * e1y - qy * e1x
+        g[i1] += g1x
+        g[i1 + 1] += g1y
+        g[i1 + 2] += g1z
+        g[i2] += g2x
+        g[i2 + 1] += g2y
+        g[i2 + 2] += g2z
+        g[i0] -= g1x + g2x
+        g[i0 + 1] -= g1y + g2y
+        g[i0 + 2] -= g1z + g2z
+
+    # ---- beads: W = P sum (z^-12 - z^-3)
+    w = 0.0
+    for i in range(n_beads):
+        z = x[3 * i + 2]
+        inv = 1.0 / z
+        inv3 = inv * inv * inv
+        inv12 = inv3 * inv3 * inv3 * inv3
+        w += inv12 - inv3
+        g[3 * i + 2] += WALL_PREFACTOR * (-12.0 * inv12 + 3.0 * inv3) * inv
+    w *= WALL_PREFACTOR
+    return es, eb, w, True
+
+
+@njit(cache=True, fastmath=False, error_model="numpy")
+def _energy_only(x, edges, rest, faces, hinges, Cs, Cb):  # pragma: no cover (jit)
+    """(E_s, E_b, W) without the gradient, allocation-free apart from nothing."""
+    n_beads = x.shape[0] // 3
+    for i in range(n_beads):
+        if not x[3 * i + 2] > 0.0:
+            return np.inf, np.inf, np.inf
+    es = 0.0
+    for e in range(edges.shape[0]):
+        a = edges[e, 0]
+        b = edges[e, 1]
+        dx = x[3 * b] - x[3 * a]
+        dy = x[3 * b + 1] - x[3 * a + 1]
+        dz = x[3 * b + 2] - x[3 * a + 2]
+        s = (np.sqrt(dx * dx + dy * dy + dz * dz) - rest[e]) / rest[e]
+        es += s * s
+    eb = 0.0
+    for h in range(hinges.shape[0]):
+        na = _unit_normal(x, faces, hinges[h, 0])
+        nb = _unit_normal(x, faces, hinges[h, 1])
+        eb += Cb * (1.0 - (na[0] * nb[0] + na[1] * nb[1] + na[2] * nb[2]))
+    w = 0.0
+    for i in range(n_beads):
+        z = x[3 * i + 2]
+        inv3 = 1.0 / (z * z * z)
+        w += inv3 * inv3 * inv3 * inv3 - inv3
+    return 0.5 * Cs * es, eb, WALL_PREFACTOR * w
+
+
+@njit(cache=True, fastmath=False, error_model="numpy", inline="always")
+def _unit_normal(x, faces, f):  # pragma: no cover (jit)
+    i0 = 3 * faces[f, 0]
+    i1 = 3 * faces[f, 1]
+    i2 = 3 * faces[f, 2]
+    e1x = x[i1] - x[i0]
+    e1y = x[i1 + 1] - x[i0 + 1]
+    e1z = x[i1 + 2] - x[i0 + 2]
+    e2x = x[i2] - x[i0]
+    e2y = x[i2 + 1] - x[i0 + 1]
+    e2z = x[i2 + 2] - x[i0 + 2]
+    ax = e1y * e2z - e1z * e2y
+    ay = e1z * e2x - e1x * e2z
+    az = e1x * e2y - e1y * e2x
+    r = np.sqrt(ax * ax + ay * ay + az * az)
+    return (ax / r, ay / r, az / r)
+
+
+# ====================================================================== Hessian
+@njit(cache=True, fastmath=False, error_model="numpy", inline="always")
+def _add_block(data, base, rowlen, p, M, scale, transpose):  # pragma: no cover (jit)
+    """data[block p] += scale * M (or M^T): one 3x3 block of the scalar CSR array."""
+    b = base[p]
+    rl = rowlen[p]
+    for r_ in range(3):
+        for c in range(3):
+            if transpose:
+                data[b + r_ * rl + c] += scale * M[c, r_]
+            else:
+                data[b + r_ * rl + c] += scale * M[r_, c]
+
+
+@njit(cache=True, fastmath=False, error_model="numpy")
+def _hessian(x, edges, rest, faces, hinges, Cs, Cb, bond_blk, face_blk, hinge_blk, diag_blk,
+             base, rowlen, nrm, area, msum, jn, data):  # pragma: no cover (jit)
+    """Fill the CSR ``data`` array with the exact Hessian of E_tot at ``x``.
+
+    Block slots: ``bond_blk`` (E, 4) = (aa, ab, ba, bb); ``face_blk`` (F, 9) = (i, j)
+    corner pairs; ``hinge_blk`` (E, 9) = (corner i of face alpha, corner j of face beta),
+    the transposed block going to (j, i) is found in ``hinge_blk`` of the swapped pair
+    via ``transpose`` below; ``diag_blk`` (N,). ``jn`` (F, 3, 3, 3) scratch holds
+    dn/dx_corner for every face.
+    """
+    for i in range(data.shape[0]):
+        data[i] = 0.0
+    K = np.empty((3, 3))
+    # ---- stretching: per bond the 6x6 [[K, -K], [-K, K]] with
+    # K = Cs/l^2 [u u^T + (1 - l/L)(I - u u^T)]
+    for e in range(edges.shape[0]):
+        a = edges[e, 0]
+        b = edges[e, 1]
+        d0 = x[3 * b] - x[3 * a]
+        d1 = x[3 * b + 1] - x[3 * a + 1]
+        d2 = x[3 * b + 2] - x[3 * a + 2]
+        L = np.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+        u = (d0 / L, d1 / L, d2 / L)
+        l0 = rest[e]
+        c = Cs / (l0 * l0)
+        t = 1.0 - l0 / L
+        for r_ in range(3):
+            for s_ in range(3):
+                uu = u[r_] * u[s_]
+                K[r_, s_] = c * (uu + t * ((1.0 if r_ == s_ else 0.0) - uu))
+        _add_block(data, base, rowlen, bond_blk[e, 0], K, 1.0, False)
+        _add_block(data, base, rowlen, bond_blk[e, 1], K, -1.0, False)
+        _add_block(data, base, rowlen, bond_blk[e, 2], K, -1.0, False)
+        _add_block(data, base, rowlen, bond_blk[e, 3], K, 1.0, False)
+
+    # ---- normals, |a| and neighbour sums m (as in the gradient)
+    nf = faces.shape[0]
+    for f in range(nf):
+        n = _unit_normal(x, faces, f)
+        i0 = 3 * faces[f, 0]
+        i1 = 3 * faces[f, 1]
+        i2 = 3 * faces[f, 2]
+        e1x = x[i1] - x[i0]
+        e1y = x[i1 + 1] - x[i0 + 1]
+        e1z = x[i1 + 2] - x[i0 + 2]
+        e2x = x[i2] - x[i0]
+        e2y = x[i2 + 1] - x[i0 + 1]
+        e2z = x[i2 + 2] - x[i0 + 2]
+        ax = e1y * e2z - e1z * e2y
+        ay = e1z * e2x - e1x * e2z
+        az = e1x * e2y - e1y * e2x
+        area[f] = np.sqrt(ax * ax + ay * ay + az * az)
+        for c in range(3):
+            nrm[f, c] = n[c]
+            msum[f, c] = 0.0
+    for h in range(hinges.shape[0]):
+        fa = hinges[h, 0]
+        fb = hinges[h, 1]
+        for c in range(3):
+            msum[fa, c] += nrm[fb, c]
+            msum[fb, c] += nrm[fa, c]
+
+    # ---- bending, face-local part. With a(x) the unnormalised normal, n = a/r,
+    # P = I - n n^T, J_i = da/dx_i = [x_{i-1} - x_{i+1}]_x (skew matrix of the cross
+    # product), E_face = -Cb m . n:
+    #   H_aa = Cb (q n^T + n q^T + (m.n) P) / r^2,  q = P m
+    #   g_a  = -Cb q / r
+    #   H_ij = J_i^T H_aa J_j + (second derivative of a, bilinear in x):
+    #          block (i, i+1) = -[g_a]_x, block (i+1, i) = +[g_a]_x
+    J = np.empty((3, 3, 3))   # J[i] = da/dx_i
+    Haa = np.empty((3, 3))
+    T = np.empty((3, 3))
+    B = np.empty((3, 3))
+    S = np.empty((3, 3))
+    P = np.empty((3, 3))
+    for f in range(nf):
+        r = area[f]
+        n = (nrm[f, 0], nrm[f, 1], nrm[f, 2])
+        m = (msum[f, 0], msum[f, 1], msum[f, 2])
+        mn = m[0] * n[0] + m[1] * n[1] + m[2] * n[2]
+        q = (m[0] - mn * n[0], m[1] - mn * n[1], m[2] - mn * n[2])
+        for i in range(3):
+            for j in range(3):
+                P[i, j] = (1.0 if i == j else 0.0) - n[i] * n[j]
+                Haa[i, j] = Cb * (q[i] * n[j] + n[i] * q[j] + mn * P[i, j]) / (r * r)
+        for k in range(3):
+            vp = faces[f, (k + 2) % 3]
+            vn = faces[f, (k + 1) % 3]
+            w0 = x[3 * vp] - x[3 * vn]
+            w1 = x[3 * vp + 1] - x[3 * vn + 1]
+            w2 = x[3 * vp + 2] - x[3 * vn + 2]
+            # [w]_x
+            J[k, 0, 0] = 0.0
+            J[k, 0, 1] = -w2
+            J[k, 0, 2] = w1
+            J[k, 1, 0] = w2
+            J[k, 1, 1] = 0.0
+            J[k, 1, 2] = -w0
+            J[k, 2, 0] = -w1
+            J[k, 2, 1] = w0
+            J[k, 2, 2] = 0.0
+            # dn/dx_k = P J_k / r, kept for the hinge cross terms
+            for i in range(3):
+                for j in range(3):
+                    jn[f, k, i, j] = (P[i, 0] * J[k, 0, j] + P[i, 1] * J[k, 1, j] + P[i, 2] * J[k, 2, j]) / r
+        ga = (-Cb * q[0] / r, -Cb * q[1] / r, -Cb * q[2] / r)
+        S[0, 0] = 0.0
+        S[0, 1] = -ga[2]
+        S[0, 2] = ga[1]
+        S[1, 0] = ga[2]
+        S[1, 1] = 0.0
+        S[1, 2] = -ga[0]
+        S[2, 0] = -ga[1]
+        S[2, 1] = ga[0]
+        S[2, 2] = 0.0
+        for i in range(3):
+            # T = H_aa J_i ... we need J_i^T H_aa J_j: first T = J_i^T H_aa
+            for r_ in range(3):
+                for c in range(3):
+                    T[r_, c] = J[i, 0, r_] * Haa[0, c] + J[i, 1, r_] * Haa[1, c] + J[i, 2, r_] * Haa[2, c]
+            for j in range(3):
+                for r_ in range(3):
+                    for c in range(3):
+                        B[r_, c] = T[r_, 0] * J[j, 0, c] + T[r_, 1] * J[j, 1, c] + T[r_, 2] * J[j, 2, c]
+                if j == (i + 1) % 3:
+                    for r_ in range(3):
+                        for c in range(3):
+                            B[r_, c] -= S[r_, c]
+                elif i == (j + 1) % 3:
+                    for r_ in range(3):
+                        for c in range(3):
+                            B[r_, c] += S[r_, c]
+                _add_block(data, base, rowlen, face_blk[f, 3 * i + j], B, 1.0, False)
+
+    # ---- bending, hinge cross part: d2(-Cb n_a . n_b)/dx_i(a) dx_j(b) = -Cb Jn_a,i^T Jn_b,j
+    for h in range(hinges.shape[0]):
+        fa = hinges[h, 0]
+        fb = hinges[h, 1]
+        for i in range(3):
+            for j in range(3):
+                for r_ in range(3):
+                    for c in range(3):
+                        B[r_, c] = (jn[fa, i, 0, r_] * jn[fb, j, 0, c] + jn[fa, i, 1, r_] * jn[fb, j, 1, c]
+                                    + jn[fa, i, 2, r_] * jn[fb, j, 2, c])
+                _add_block(data, base, rowlen, hinge_blk[h, 3 * i + j], B, -Cb, False)
+                _add_block(data, base, rowlen, hinge_blk[h, 9 + 3 * j + i], B, -Cb, True)
+
+    # ---- wall: only zz
+    for i in range(x.shape[0] // 3):
+        z = x[3 * i + 2]
+        inv = 1.0 / z
+        inv3 = inv * inv * inv
+        p = diag_blk[i]
+        data[base[p] + 2 * rowlen[p] + 2] += WALL_PREFACTOR * (156.0 * inv3 * inv3 * inv3 * inv3 - 12.0 * inv3) * inv * inv
+
+
+# ====================================================================== pattern
+@dataclass(frozen=True)
+class HessianPattern:
+    """Fixed CSR pattern of the Hessian (3x3 blocks for beads sharing a hinge).
+
+    Attributes
+    ----------
+    indptr, indices : int arrays
+        Scalar CSR structure of the (3N, 3N) matrix, sorted column indices.
+    base, rowlen : (nnzb,) int arrays
+        For block p: index of its (0, 0) entry in ``data`` and the scalar row length.
+    bond_blk : (E, 4), face_blk : (F, 9), hinge_blk : (E, 18), diag_blk : (N,)
+        Block numbers of every contribution (see :func:`_hessian`).
+    """
+
+    indptr: np.ndarray
+    indices: np.ndarray
+    base: np.ndarray
+    rowlen: np.ndarray
+    bond_blk: np.ndarray
+    face_blk: np.ndarray
+    hinge_blk: np.ndarray
+    diag_blk: np.ndarray
+    n: int
+
+    @property
+    def nnz(self) -> int:
+        return int(self.indptr[-1])
+
+
+def hessian_pattern(mesh: ShellMesh) -> HessianPattern:
+    """Build the block pattern and every contribution's slot for ``mesh`` (once per mesh)."""
+    N = mesh.N
+    hv = mesh.hinge_vertices
+    i = np.repeat(hv, 4, axis=1).ravel()
+    j = np.tile(hv, (1, 4)).ravel()
+    keys = np.unique(i * N + j)                  # block-row-major order
+    brow = keys // N
+    bcol = keys % N
+    bptr = np.zeros(N + 1, dtype=np.int64)
+    np.add.at(bptr, brow + 1, 1)
+    bptr = np.cumsum(bptr)
+    nb_row = np.diff(bptr)
+
+    def blk(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        k = a.astype(np.int64) * N + b
+        p = np.searchsorted(keys, k)
+        assert np.all(keys[p] == k), "contribution outside the Hessian pattern"
+        return p.astype(np.int64)
+
+    base = 9 * bptr[brow] + 3 * (np.arange(len(keys)) - bptr[brow])
+    rowlen = 3 * nb_row[brow]
+    # scalar CSR structure
+    indptr = np.empty(3 * N + 1, dtype=np.int64)
+    indptr[0] = 0
+    row_len = np.repeat(3 * nb_row, 3)
+    indptr[1:] = np.cumsum(row_len)
+    indices = np.empty(9 * len(keys), dtype=np.int64)
+    for r in range(3):
+        # entry (r, c) of block p sits at base + r*rowlen + c
+        for c in range(3):
+            indices[base + r * rowlen + c] = 3 * bcol + c
+    e = mesh.edges
+    bond_blk = np.stack([blk(e[:, 0], e[:, 0]), blk(e[:, 0], e[:, 1]),
+                         blk(e[:, 1], e[:, 0]), blk(e[:, 1], e[:, 1])], axis=1)
+    fv = mesh.faces
+    face_blk = np.stack([blk(fv[:, a], fv[:, b]) for a in range(3) for b in range(3)], axis=1)
+    fa = fv[mesh.hinges[:, 0]]
+    fb = fv[mesh.hinges[:, 1]]
+    hinge_blk = np.stack([blk(fa[:, a], fb[:, b]) for a in range(3) for b in range(3)]
+                         + [blk(fb[:, b], fa[:, a]) for b in range(3) for a in range(3)], axis=1)
+    diag_blk = blk(np.arange(N), np.arange(N))
+    idx_dtype = np.int32 if 9 * len(keys) < 2**31 else np.int64
+    return HessianPattern(indptr=indptr.astype(idx_dtype), indices=indices.astype(idx_dtype),
+                          base=base.astype(np.int64), rowlen=rowlen.astype(np.int64),
+                          bond_blk=np.ascontiguousarray(bond_blk), face_blk=np.ascontiguousarray(face_blk),
+                          hinge_blk=np.ascontiguousarray(hinge_blk), diag_blk=diag_blk, n=3 * N)
+
+
+# ====================================================================== kernel object
+class ShellKernel:
+    """Compiled E_tot, gradient and Hessian for one mesh and one pair of constants.
+
+    Created by :func:`make_kernel`; :class:`discrete.energy.ShellEnergy` calls it.
+    Scratch buffers are allocated once here, so a call allocates only its outputs.
+
+    Parameters
+    ----------
+    mesh : ShellMesh
+    constants : ElasticConstants
+        ``Cs``, ``Cb`` (eps).
+    """
+
+    def __init__(self, mesh: ShellMesh, constants) -> None:
+        self.mesh = mesh
+        self.Cs = float(constants.Cs)
+        self.Cb = float(constants.Cb)
+        self._edges = np.ascontiguousarray(mesh.edges, dtype=np.int64)
+        self._rest = np.ascontiguousarray(mesh.rest_lengths, dtype=np.float64)
+        self._inv_rest2 = 1.0 / self._rest**2
+        self._faces = np.ascontiguousarray(mesh.faces, dtype=np.int64)
+        self._hinges = np.ascontiguousarray(mesh.hinges, dtype=np.int64)
+        nf = len(self._faces)
+        self._nrm = np.empty((nf, 3))
+        self._area = np.empty(nf)
+        self._msum = np.empty((nf, 3))
+        self._pattern: HessianPattern | None = None
+        self._jn: np.ndarray | None = None
+
+    # ------------------------------------------------------------ energy
+    def value_and_gradient(self, xf: np.ndarray) -> tuple[float, np.ndarray]:
+        """E_tot (eps) and a new gradient array (3N,) (eps/sigma) at flat ``xf`` (3N,).
+
+        Returns ``(inf, zeros)`` if a bead is at z <= 0 (or not finite).
+        """
+        g = np.empty(xf.shape[0])
+        es, eb, w, ok = _energy_gradient(xf, self._edges, self._rest, self._inv_rest2, self._faces, self._hinges,
+                                         self.Cs, self.Cb, self._nrm, self._area, self._msum, g)
+        if not ok:
+            return np.inf, g
+        return es + eb + w, g
+
+    def value_and_gradient_into(self, xf: np.ndarray, g: np.ndarray) -> float:
+        """Like :meth:`value_and_gradient` but writes the gradient into ``g`` (3N,)."""
+        es, eb, w, ok = _energy_gradient(xf, self._edges, self._rest, self._inv_rest2, self._faces, self._hinges,
+                                         self.Cs, self.Cb, self._nrm, self._area, self._msum, g)
+        return es + eb + w if ok else np.inf
+
+    def value(self, xf: np.ndarray) -> float:
+        """E_tot (eps) only (inf if a bead is at z <= 0)."""
+        es, eb, w = _energy_only(xf, self._edges, self._rest, self._faces, self._hinges, self.Cs, self.Cb)
+        return es + eb + w
+
+    def terms(self, xf: np.ndarray) -> tuple[float, float, float]:
+        """(E_s, E_b, W) in eps at flat or (N, 3) positions."""
+        xf = np.ascontiguousarray(xf, dtype=np.float64).ravel()
+        return _energy_only(xf, self._edges, self._rest, self._faces, self._hinges, self.Cs, self.Cb)
+
+    # ------------------------------------------------------------ Hessian
+    @property
+    def pattern(self) -> HessianPattern:
+        """The CSR pattern, built on first use (a few ms)."""
+        if self._pattern is None:
+            self._pattern = _cached_pattern(self.mesh)
+            self._jn = np.empty((len(self._faces), 3, 3, 3))
+        return self._pattern
+
+    def hessian_data(self, xf: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        """The CSR ``data`` array of the Hessian in :attr:`pattern` order (filled in place)."""
+        pat = self.pattern
+        data = np.empty(pat.nnz) if out is None else out
+        _hessian(np.ascontiguousarray(xf, dtype=np.float64).ravel(), self._edges, self._rest, self._faces,
+                 self._hinges, self.Cs, self.Cb, pat.bond_blk, pat.face_blk, pat.hinge_blk, pat.diag_blk,
+                 pat.base, pat.rowlen, self._nrm, self._area, self._msum, self._jn, data)
+        return data
+
+    def hessian(self, xf: np.ndarray) -> sp.csr_matrix:
+        """Exact sparse Hessian (3N, 3N) of E_tot (eps/sigma^2), CSR with sorted indices.
+
+        The index arrays are shared between calls (never modify them in place);
+        the data array is new each call.
+        """
+        pat = self.pattern
+        H = sp.csr_matrix((self.hessian_data(xf), pat.indices, pat.indptr), shape=(pat.n, pat.n), copy=False)
+        H.has_sorted_indices = True
+        return H
+
+
+_PATTERNS: dict[int, tuple[ShellMesh, HessianPattern]] = {}
+
+
+def _cached_pattern(mesh: ShellMesh) -> HessianPattern:
+    # meshes hash by identity; keep a strong ref to the mesh so the id stays valid
+    hit = _PATTERNS.get(id(mesh))
+    if hit is not None and hit[0] is mesh:
+        return hit[1]
+    pat = hessian_pattern(mesh)
+    if len(_PATTERNS) > 8:
+        _PATTERNS.clear()
+    _PATTERNS[id(mesh)] = (mesh, pat)
+    return pat
+
+
+def make_kernel(mesh: ShellMesh, constants) -> ShellKernel:
+    """Compiled kernel object for ``mesh`` and ``constants`` (see :class:`ShellKernel`)."""
+    return ShellKernel(mesh, constants)

@@ -1,0 +1,116 @@
+"""The compiled kernels reproduce the numpy reference energies and gradients."""
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import textwrap
+
+import numpy as np
+import pytest
+
+from discrete.energy import (ElasticConstants, ShellEnergy, energy_terms, total_energy_and_gradient)
+from discrete.kernels import make_kernel
+from discrete.mesh import geodesic_shell, initial_positions
+
+REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+def perturbed(N: int, scale: float, seed: int) -> np.ndarray:
+    """The resting sphere with every coordinate moved by a normal deviate of ``scale`` L0."""
+    mesh = geodesic_shell(N)
+    rng = np.random.default_rng(seed)
+    return initial_positions(mesh) + rng.normal(scale=scale * mesh.L0, size=(N, 3))
+
+
+@pytest.mark.parametrize("N", [32, 92, 272, 812, 2432])
+@pytest.mark.parametrize("Cs,Cb", [(150.0, 2.0), (900.0, 3.0), (1.0, 1000.0)])
+def test_kernel_matches_reference(N: int, Cs: float, Cb: float) -> None:
+    mesh = geodesic_shell(N)
+    c = ElasticConstants(Cs, Cb)
+    kern = make_kernel(mesh, c)
+    for seed, scale in ((0, 0.05), (1, 0.3)):
+        x = perturbed(N, scale, seed)
+        E, g = kern.value_and_gradient(x.ravel())
+        E_ref, g_ref = total_energy_and_gradient(x, mesh, c)
+        assert abs(E - E_ref) <= 1e-12 * abs(E_ref)
+        # gradient: componentwise relative to the largest component (entries pass through 0)
+        assert np.max(np.abs(g - g_ref.ravel())) <= 1e-12 * np.max(np.abs(g_ref))
+        # each term separately, and the energy-only path
+        t_ref = energy_terms(x, mesh, c)
+        for got, ref in zip(kern.terms(x), (t_ref.E_s, t_ref.E_b, t_ref.W)):
+            assert abs(got - ref) <= 1e-12 * max(abs(ref), 1e-300)
+        assert abs(kern.value(x.ravel()) - E_ref) <= 1e-12 * abs(E_ref)
+        g2 = np.full(3 * N, np.nan)
+        assert kern.value_and_gradient_into(x.ravel(), g2) == E
+        np.testing.assert_array_equal(g2, g)
+
+
+def test_kernel_gradient_is_new_array_each_call() -> None:
+    # minimizers keep g and g_new side by side: a shared buffer would corrupt them
+    mesh = geodesic_shell(92)
+    kern = make_kernel(mesh, ElasticConstants(100.0, 1.0))
+    x = perturbed(92, 0.1, 3).ravel()
+    _, g1 = kern.value_and_gradient(x)
+    _, g2 = kern.value_and_gradient(x + 1e-3)
+    assert g1 is not g2 and not np.array_equal(g1, g2)
+
+
+@pytest.mark.parametrize("z", [0.0, -0.1, np.nan])
+def test_bead_in_wall_gives_inf_and_zero_gradient(z: float) -> None:
+    mesh = geodesic_shell(92)
+    kern = make_kernel(mesh, ElasticConstants(100.0, 1.0))
+    x = initial_positions(mesh)
+    x[17, 2] = z
+    E, g = kern.value_and_gradient(x.ravel())
+    assert E == np.inf
+    assert g.shape == (3 * 92,) and not np.any(g)
+    assert kern.value(x.ravel()) == np.inf
+
+
+def test_shell_energy_numba_backend_uses_kernel() -> None:
+    mesh = geodesic_shell(272)
+    c = ElasticConstants(300.0, 5.0)
+    fast = ShellEnergy(mesh, c, backend="numba")
+    ref = ShellEnergy(mesh, c, backend="numpy")
+    assert fast.backend == "numba" and ref.backend == "numpy"
+    x = perturbed(272, 0.1, 5).ravel()
+    E1, g1 = fast.value_and_gradient(x)
+    E0, g0 = ref.value_and_gradient(x)
+    assert abs(E1 - E0) <= 1e-12 * abs(E0)
+    assert np.max(np.abs(g1 - g0)) <= 1e-12 * np.max(np.abs(g0))
+
+
+def test_undeformed_sphere_has_no_stretching_energy() -> None:
+    mesh = geodesic_shell(812)
+    kern = make_kernel(mesh, ElasticConstants(900.0, 3.0))
+    E_s, E_b, W = kern.terms(initial_positions(mesh))
+    assert abs(E_s) <= 1e-20
+    assert E_b > 0 and W < 0
+
+
+def test_fresh_process_loads_compiled_kernels_from_cache() -> None:
+    # run twice: the first may compile (and write the cache), the second must not
+    script = textwrap.dedent("""
+        import json
+        from discrete.energy import ElasticConstants
+        from discrete.kernels import make_kernel, _energy_gradient, _energy_only, _hessian
+        from discrete.mesh import geodesic_shell, initial_positions
+        m = geodesic_shell(32)
+        k = make_kernel(m, ElasticConstants(10.0, 1.0))
+        x = initial_positions(m).ravel()
+        k.value_and_gradient(x); k.value(x); k.hessian(x)
+        print(json.dumps({f.__name__: [sum(f.stats.cache_hits.values()), sum(f.stats.cache_misses.values())]
+                          for f in (_energy_gradient, _energy_only, _hessian)}))
+    """)
+    env = dict(os.environ, PYTHONPATH=REPO)
+    out = None
+    for _ in range(2):
+        run = subprocess.run([sys.executable, "-c", script], cwd=REPO, env=env, capture_output=True,
+                             text=True, timeout=300)
+        assert run.returncode == 0, run.stderr
+        out = json.loads(run.stdout.strip().splitlines()[-1])
+    for name, (hits, misses) in out.items():
+        assert misses == 0, f"{name} was recompiled in a fresh process"
+        assert hits >= 1, f"{name} did not come from the cache"
