@@ -203,11 +203,12 @@ def render_views(path_png: str | os.PathLike | None, x: np.ndarray, faces: np.nd
                 pl.add_mesh(wall, color=_WALL_LINE, line_width=1.5)
                 # 2-D labels anchored at world points (pyvista's point labels proved
                 # unreliable off-screen): "z = 0" just above the slab, the wall minimum just
-                # below its line, so that no label lies on the shell, which rests on that line
+                # below its line, short and at the panel's left edge, so that no label lies
+                # on the shell, which rests on that line and may dip a little below it
                 x_lab = centre[0] - 0.97 * scale * panel_aspect   # left edge of the panel
                 sigma_per_px = 2.0 * scale / (window_size[1] * _ROW_WEIGHTS[1] / sum(_ROW_WEIGHTS))
                 for z_lab, text in ((0.0 + 4 * sigma_per_px, "z = 0 (substrate)"),
-                                    (Z_MIN - 18 * sigma_per_px, f"z = {Z_MIN:.4g} (wall min.)")):
+                                    (Z_MIN - 40 * sigma_per_px, f"wall min.\nz = {Z_MIN:.4g}")):
                     lab = pl.add_text(text, position=(0, 0), font_size=9, color="#404040")
                     coord = lab.GetPositionCoordinate()
                     coord.SetCoordinateSystemToWorld()
