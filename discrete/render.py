@@ -8,7 +8,7 @@ One PNG, three panels side by side, as in the publication's figures of shell sta
 * bottom view, from -z looking up through the substrate (x is mirrored with respect to
   the top view, as it must be when a surface is seen from the other side).
 
-All three use parallel projection, the same focal point (the shell's centroid, in the side
+All three use parallel projection, the same focal point (the centre of the shell's bounding box, in the side
 view lowered to show the substrate) and the same scale, so lengths compare across panels.
 One colour map with one colour bar serves all panels.
 
@@ -22,7 +22,6 @@ from __future__ import annotations
 import ctypes.util
 import os
 import sys
-from pathlib import Path
 
 import numpy as np
 
