@@ -147,7 +147,7 @@ def _line_search(fg, x, f0, g0, p, alpha0, c1, c2, max_evals=40):
             a = lo + 0.25 * width if not np.isfinite(f) else lo + 0.5 * width
         if width <= 1e-16 * max(1.0, hi):
             break
-    if best is not None and best[0] > 0 and best[1] <= f0 + eps_f:
+    if best is not None and best[0] > 0 and best[1] < f0:  # a real decrease, not round-off
         return best
     return None
 
