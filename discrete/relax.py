@@ -275,6 +275,9 @@ def write_outputs(result: RelaxResult, out_dir: str | Path, render: bool = True)
         pd, cd = shell_fields(result.x, mesh, Cb)
         title = (f"N={mesh.N} Cs={result.constants.Cs:g} Cb={Cb:g}  {record['regime']}  "
                  f"H/R={record['H'] / mesh.R:.3f}" if record.get("H") is not None else None)
-        render_views(out / "views.png", result.x, mesh.faces, pd["height"], "height (sigma)", title=title)
+        # bending energy per bead shows the flat disk (dark), the ridge of a buckled state
+        # (bright) and polygon corners far better than height does
+        render_views(out / "views.png", result.x, mesh.faces, pd["bead_bending_energy"],
+                     "bending energy per bead (eps)", title=title)
         paths["views.png"] = out / "views.png"
     return paths
