@@ -12,11 +12,14 @@ definitions, tolerances and their justification are documented in
   (``n_contact``) and to the piecewise-linear surface (the *contact region*, whose
   area and radial moments give d, r and the contact-ring width without the bead
   quantization);
-* axis: the vertical line through the area centroid of the contact region, so the
+* axis: the vertical line through the centre of the contact footprint, so the
   indentation lengths stay meaningful when the shell has rolled off its pole;
 * bending strip: the hinges carrying excess bending energy relative to the same
   hinge of the reference sphere; its radial spread is w, its angular Fourier
-  spectrum gives the polygon order of anisotropic states.
+  spectrum gives the polygon order of anisotropic states;
+* regime: from dimensionless comparisons (H2 against H1, the bottom curvature against
+  1/R, the height of a second fold against the effective thickness h, the angular
+  modulation of the strip energy against the mesh's own modulation).
 """
 from __future__ import annotations
 
@@ -126,6 +129,10 @@ class ContactRegion:
         Radii of the annulus with the same area and mean squared radius:
         ``outer^2 = rho2 + area/(2 pi)``, ``inner^2 = rho2 - area/(2 pi)`` (exact for
         an annulus or a disk, inner = 0 for a disk).
+    ring_radius : float
+        Root-mean-square distance from the centre of the outer ring of the region: the
+        clipped pieces farther out than half the farthest one (sigma). Equal to
+        ``sqrt(rho2)`` unless there is a separate contact near the centre.
     """
 
     z_c: float
@@ -136,6 +143,7 @@ class ContactRegion:
     rho2: float
     outer: float
     inner: float
+    ring_radius: float
 
     @property
     def n_contact(self) -> int:
@@ -161,9 +169,10 @@ def _tri_moments(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> tuple[np.ndarra
     return area, m1, m2
 
 
-def _clipped_moments(x: np.ndarray, faces: np.ndarray, level: float) -> tuple[float, np.ndarray, float]:
-    """Projected area, first moment and polar second moment (about the origin) of the
-    part of the piecewise-linear surface below height ``level``."""
+def _clipped_moments_per_face(x: np.ndarray, faces: np.ndarray, level: float
+                              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per triangle: projected area (F,), first moment (F, 2) and polar second moment
+    about the origin (F,) of its part below height ``level``."""
     z = x[:, 2]
     s = z[faces] - level                       # (F, 3), <= 0 below the cut
     below = s <= 0.0
@@ -194,6 +203,13 @@ def _clipped_moments(x: np.ndarray, faces: np.ndarray, level: float) -> tuple[fl
         area[part] = np.where(lone_is_below, ta, fa - ta)
         m1[part] = np.where(lone_is_below[:, None], tm1, fm1 - tm1)
         m2[part] = np.where(lone_is_below, tm2, fm2 - tm2)
+    return area, m1, m2
+
+
+def _clipped_moments(x: np.ndarray, faces: np.ndarray, level: float) -> tuple[float, np.ndarray, float]:
+    """Projected area, first moment and polar second moment (about the origin) of the
+    part of the piecewise-linear surface below height ``level``."""
+    area, m1, m2 = _clipped_moments_per_face(x, faces, level)
     return float(area.sum()), m1.sum(axis=0), float(m2.sum())
 
 
@@ -244,14 +260,26 @@ def contact_region(x: np.ndarray, faces: np.ndarray, L0: float,
     if centre is None:
         centre = contact_centre(x, faces, L0)
     centre = np.asarray(centre, dtype=float)
-    A, m1, m2 = _clipped_moments(x, faces, z_c + tol)
+    fa, fm1, fm2 = _clipped_moments_per_face(x, faces, z_c + tol)
+    A, m1, m2 = float(fa.sum()), fm1.sum(axis=0), float(fm2.sum())
     # second moment about the centre: |p - c|^2 = |p|^2 - 2 c.p + |c|^2
     rho2 = (m2 - 2.0 * centre @ m1) / A + centre @ centre if A > 0.0 else 0.0
+    # the outer ring: pieces farther out than half the farthest piece, so that a second
+    # contact near the centre (a second inversion touching down) does not pull r inwards
+    ring_rho2 = rho2
+    touched = fa > 0.0
+    if touched.any():
+        pc = fm1[touched] / fa[touched, None] - centre
+        dist = np.hypot(pc[:, 0], pc[:, 1])
+        outer_group = dist > 0.5 * dist.max()
+        if outer_group.any():
+            ga, gm1, gm2 = fa[touched][outer_group], fm1[touched][outer_group], fm2[touched][outer_group]
+            ring_rho2 = float((gm2.sum() - 2.0 * centre @ gm1.sum(axis=0)) / ga.sum() + centre @ centre)
     half = A / (2.0 * math.pi)
     outer = math.sqrt(max(rho2 + half, 0.0))
     inner = math.sqrt(max(rho2 - half, 0.0))
     return ContactRegion(z_c=z_c, tolerance=tol, mask=mask, area=A, centre=centre, rho2=max(rho2, 0.0),
-                         outer=outer, inner=inner)
+                         outer=outer, inner=inner, ring_radius=math.sqrt(max(ring_rho2, 0.0)))
 
 
 # ---------------------------------------------------------------- poles on the axis
@@ -545,9 +573,33 @@ class BendingStrip:
 
     @property
     def dominant_mode(self) -> tuple[int, float]:
-        """The mode m >= 2 of largest amplitude and that amplitude."""
-        m = 2 + int(np.argmax(self.fourier[2:]))
+        """The mode m >= 2 of largest amplitude and that amplitude.
+
+        Ties (m sharp peaks give equal amplitudes at m, 2m, ...) go to the lowest mode,
+        the polygon's order; peaks of finite width favour it anyway.
+        """
+        a = self.fourier[2:]
+        m = 2 + int(np.flatnonzero(a >= a.max() - 1e-9)[0])
         return m, float(self.fourier[m])
+
+
+def angular_modes(phi: np.ndarray, weights: np.ndarray, max_order: int = MAX_POLYGON_ORDER) -> np.ndarray:
+    """Normalized angular Fourier amplitudes of a weighted set of directions.
+
+    ``A_m = |sum_k w_k exp(i m phi_k)| / sum_k w_k`` for m = 0..max_order (A_0 = 1). A
+    uniform ring gives A_m = 0 for m >= 1; weight concentrated at m equally spaced
+    angles gives A_m = A_2m = ... = 1; a fraction f of the weight so concentrated, the
+    rest uniform, gives A_m = f.
+
+    Parameters
+    ----------
+    phi : (M,) array
+        Angles (rad).
+    weights : (M,) array
+        Non-negative weights (e.g. eps), not all zero.
+    """
+    m = np.arange(max_order + 1)
+    return np.abs(np.exp(1j * np.outer(m, phi)) @ weights) / float(np.sum(weights))
 
 
 def _weighted_quantiles(v: np.ndarray, w: np.ndarray, qs: tuple[float, ...]) -> np.ndarray:
@@ -577,24 +629,51 @@ def bending_strip(x: np.ndarray, mesh: ShellMesh, Cb: float, centre: np.ndarray,
     rho = np.hypot(dxy[:, 0], dxy[:, 1])
     phi = np.arctan2(dxy[:, 1], dxy[:, 0])
     q1, q2, q3 = _weighted_quantiles(rho, e, (0.25, 0.5, 0.75))
-    m = np.arange(MAX_POLYGON_ORDER + 1)
-    amp = np.abs(np.exp(1j * np.outer(m, phi)) @ e) / tot
+    amp = angular_modes(phi, e)
     return BendingStrip(radius=float(q2), width=float(2.0 * (q3 - q1)), fourier=amp, energy=tot)
 
 
-def _second_inversion(x: np.ndarray, centre: np.ndarray, z_c: float, z_top: float, z_pole: float,
-                      inner: float, L0: float) -> float:
-    """Height (sigma) by which the lower sheet inside the ring rises above the pole.
+def inner_sheet(x: np.ndarray, mesh: ShellMesh, centre: np.ndarray, contact: np.ndarray,
+                bottom_face: int) -> np.ndarray:
+    """Beads of the inverted part of the bottom: the connected piece of the surface around
+    the bottom pole that lies inside the contact ring. (N,) bool.
+
+    The ring's inner edge ``r_cut`` is the smallest distance from the centre among the
+    contact beads of the outer ring (those farther out than half the largest contact
+    distance, so that a second contact near the centre does not count as the ring). The
+    piece is found by a flood fill over bonds, from the corners of the pierced bottom
+    triangle, through beads with ``rho < r_cut``: the outer sheet meets the inverted cap
+    only at the fold, where ``rho >= r_cut``, so it is never reached.
+    """
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    rho = np.linalg.norm(x[:, :2] - centre, axis=1)
+    rc = rho[contact]
+    if rc.size == 0:
+        return np.zeros(len(x), dtype=bool)
+    ring = rc[rc > 0.5 * rc.max()]
+    r_cut = float(ring.min()) if ring.size else float(rc.max())
+    inside = rho < r_cut
+    e = mesh.edges[inside[mesh.edges[:, 0]] & inside[mesh.edges[:, 1]]]
+    n = len(x)
+    g = coo_matrix((np.ones(len(e)), (e[:, 0], e[:, 1])), shape=(n, n))
+    _, label = connected_components(g, directed=False)
+    seeds = [v for v in mesh.faces[bottom_face] if inside[v]]
+    if not seeds:
+        return np.zeros(n, dtype=bool)
+    return inside & np.isin(label, label[seeds])
+
+
+def second_inversion_rise(x: np.ndarray, sheet: np.ndarray, z_pole: float) -> float:
+    """Height (sigma) by which the inverted sheet rises above the bottom pole.
 
     Zero for a single inverted cap (its pole is its highest point); positive when the
-    centre has folded back down (a second inversion). Beads within 2 L0 of the axis are
-    left out, they belong to the pole itself.
+    centre has folded back down, a second inversion inside the first.
     """
-    rho = np.linalg.norm(x[:, :2] - centre, axis=1)
-    sel = (rho > 2.0 * L0) & (rho < inner) & (x[:, 2] < 0.5 * (z_c + z_top))
-    if not sel.any():
+    if not sheet.any():
         return 0.0
-    return max(0.0, float(x[sel, 2].max()) - z_pole)
+    return max(0.0, float(x[sheet, 2].max()) - z_pole)
 
 
 # ---------------------------------------------------------------- all observables
@@ -662,13 +741,15 @@ def classify(H1: float, H2: float, R: float, h: float, tolerance: float, bottom_
         Mean curvature at the bottom pole (1/sigma).
     strip : BendingStrip or None
     rise : float
-        Height of the lower sheet inside the ring above the pole (sigma).
+        Height by which the inverted sheet rises above the pole (sigma),
+        :func:`second_inversion_rise`.
     """
+    # a second inversion first: its pole may come back down to the plane (small H2)
+    if rise > MULTI_PROMINENCE_IN_H * h and rise > 2.0 * tolerance:
+        return "multi", None
     inverted = H2 > tolerance and H2 > INVERSION_RATIO * H1
     if not inverted:
         return ("disk" if bottom_curvature * R < FLATNESS_RATIO else "small"), None
-    if rise > MULTI_PROMINENCE_IN_H * h and rise > 2.0 * tolerance:
-        return "multi", None
     if strip is not None:
         m, amp = strip.dominant_mode
         if amp >= ANISOTROPY_THRESHOLD:
@@ -703,10 +784,11 @@ def measure(x: np.ndarray, mesh: ShellMesh, Cs: float, Cb: float,
     H2 = pl.z_pole - z_c
     h = effective_thickness(Cs, Cb, mesh.L0)
     strip = bending_strip(x, mesh, Cb, region.centre, z_c, pl.z_top)
-    rise = _second_inversion(x, region.centre, z_c, pl.z_top, pl.z_pole, region.inner, mesh.L0)
+    sheet = inner_sheet(x, mesh, region.centre, region.mask, pl.bottom_face)
+    rise = second_inversion_rise(x, sheet, pl.z_pole)
     regime, order = classify(H1, H2, mesh.R, h, region.tolerance, pl.bottom_curvature, strip, rise)
     buckled = regime in ("isotropic", "anisotropic", "multi")
-    r = region.mid_radius if buckled else None
+    r = region.ring_radius if buckled else None
     w = (strip.width if strip is not None else None) if buckled else None
     d = None if buckled else region.outer
     details = {

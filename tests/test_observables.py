@@ -15,9 +15,9 @@ from adhesion_common.contact import CONTACT_TOLERANCE_IN_L0
 from adhesion_common.potential import Z_MIN
 from discrete.energy import bending_energy, adhesion_energy
 from discrete.mesh import geodesic_shell, initial_positions
-from discrete.observables import (OBSERVABLE_KEYS, asphericities, contact_region, indentation_lengths,
-                                  inertia_tensor, measure, per_bead_adhesion, per_face_bending,
-                                  self_intersecting)
+from discrete.observables import (ANISOTROPY_THRESHOLD, OBSERVABLE_KEYS, REGIMES, angular_modes,
+                                  asphericities, classify, indentation_lengths, inertia_tensor, measure,
+                                  per_bead_adhesion, per_face_bending, self_intersecting)
 
 
 # ---------------------------------------------------------------- synthetic shapes
@@ -50,6 +50,21 @@ def inverted(mesh, depth, rot=None):
     cut = x[:, 2].min() + depth
     below = x[:, 2] < cut
     x[below, 2] = 2.0 * cut - x[below, 2]
+    x[:, 2] += Z_MIN - x[:, 2].min()
+    return x
+
+
+def doubly_inverted(mesh, depth, depth2):
+    """Mirror-inverted cap whose central part (within ``depth2`` of the inverted pole) is
+    mirrored back down: a second inversion inside the first. The pole ends at
+    ``depth - 2 depth2`` above the ring, the second fold ``depth - depth2`` above it."""
+    x = np.array(mesh.positions)
+    cut1 = x[:, 2].min() + depth
+    first = x[:, 2] < cut1
+    x[first, 2] = 2.0 * cut1 - x[first, 2]
+    cut2 = cut1 + depth - depth2
+    second = first & (x[:, 2] > cut2)
+    x[second, 2] = 2.0 * cut2 - x[second, 2]
     x[:, 2] += Z_MIN - x[:, 2].min()
     return x
 
@@ -237,3 +252,122 @@ def test_self_intersection_is_fast():
     t0 = time.perf_counter()
     assert not self_intersecting(x, mesh.faces)
     assert time.perf_counter() - t0 < 1.0
+
+
+# ---------------------------------------------------------------- regime label
+def test_angular_modes():
+    rng = np.random.default_rng(4)
+    phi = rng.uniform(-np.pi, np.pi, 20000)
+    assert np.all(angular_modes(phi, np.ones_like(phi))[1:] < 0.05)        # uniform ring
+    for m in (2, 3, 5, 7):
+        spikes = 0.4 + 2 * np.pi * np.arange(m) / m
+        ph = np.concatenate([phi, spikes])
+        w = np.concatenate([np.full(phi.size, 0.7 / phi.size), np.full(m, 0.3 / m)])
+        a = angular_modes(ph, w)
+        assert a[0] == pytest.approx(1.0)
+        assert a[m] == pytest.approx(0.3, abs=0.03)         # the concentrated fraction
+        assert a[m] > ANISOTROPY_THRESHOLD and (2 + int(np.argmax(a[2:]))) % m == 0
+
+
+def test_classify_decision_order():
+    R, h, tol = 0.75, 0.03, 0.01
+
+    class Strip:            # stand-in with a chosen dominant mode
+        def __init__(self, m, a):
+            self.dominant_mode = (m, a)
+
+    assert classify(0.01, 0.0, R, h, tol, 1.0 / R, Strip(5, 0.1), 0.0) == ("small", None)
+    assert classify(0.1, 0.001, R, h, tol, 0.1 / R, Strip(5, 0.1), 0.0) == ("disk", None)
+    assert classify(0.3, 0.28, R, h, tol, -1.0 / R, Strip(5, 0.1), 0.0) == ("isotropic", None)
+    assert classify(0.3, 0.28, R, h, tol, -1.0 / R, Strip(4, 0.4), 0.0) == ("anisotropic", 4)
+    assert classify(0.3, 0.05, R, h, tol, 1.0 / R, Strip(4, 0.4), 2 * h) == ("multi", None)
+    # a shallow dimple (H2 << H1) is a flattened bottom, not an inversion
+    assert classify(0.1, 0.01, R, h, tol, -0.5 / R, None, 0.0)[0] == "disk"
+
+
+@pytest.mark.parametrize("depth2", [0.08, 0.15])
+def test_second_inversion_is_multi(depth2):
+    mesh = geodesic_shell(2432)
+    obs = measure(doubly_inverted(mesh, 0.3, depth2), mesh, 50.0, 1.0)
+    assert obs.regime == "multi"
+    assert obs.H2 == pytest.approx(0.3 - 2 * depth2, abs=0.1 * mesh.L0)
+    assert obs.r == pytest.approx(disk_radius(mesh.R, 0.3), abs=0.1 * mesh.L0)
+    assert obs.details["second_inversion_rise"] == pytest.approx(depth2, abs=0.1 * mesh.L0)
+    # a single inversion of the same depth is not
+    assert measure(inverted(mesh, 0.3), mesh, 50.0, 1.0).regime == "isotropic"
+
+
+# ---------------------------------------------------------------- real minimized states (slow)
+REGIME_EXAMPLES = [((1000.0, 1000.0), "small"), ((150.0, 9.0), "disk"), ((150.0, 2.0), "isotropic"),
+                   ((100.0, 1.0), "anisotropic")]
+
+
+def _minimized(mesh, Cs, Cb, rot=None):
+    from discrete.energy import ElasticConstants, ShellEnergy
+    from discrete.minimize import minimize
+
+    x0 = initial_positions(mesh) if rot is None else _rotated_sphere(mesh, rot)
+    x0[:, 2] += Z_MIN - x0[:, 2].min()
+    res = minimize(ShellEnergy(mesh, ElasticConstants(Cs, Cb)), x0, method="lbfgs", gtol=1e-7)
+    assert res.converged, res.reason
+    return np.asarray(res.x).reshape(-1, 3)
+
+
+@pytest.fixture(scope="module")
+def regime_states(mesh812):
+    return {cc: _minimized(mesh812, *cc) for cc, _ in REGIME_EXAMPLES}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("constants,expected", REGIME_EXAMPLES, ids=[e for _, e in REGIME_EXAMPLES])
+def test_regime_examples_n812(mesh812, regime_states, constants, expected):
+    x = regime_states[constants]
+    obs = measure(x, mesh812, *constants)
+    assert obs.regime == expected
+    assert not obs.self_intersecting
+    if expected in ("small", "disk"):
+        assert obs.H2 < 0.1 * obs.H1 and obs.d is not None and obs.r is None
+    else:
+        assert obs.H2 > 0.5 * obs.H1 and obs.r is not None and obs.w is not None and obs.d is None
+        # the contact ring of a mirror-inverted cap: r ~ sqrt(2 R H2 - H2^2) (SPEC 2.3: r ~ (H R)^1/2)
+        assert obs.r == pytest.approx(disk_radius(mesh812.R, obs.H2), rel=0.2)
+    if expected == "anisotropic":
+        assert obs.polygon_order is not None and obs.polygon_order >= 2
+    else:
+        assert obs.polygon_order is None
+    # the flattening sequence: deeper indentation as the constants soften
+    order = [measure(regime_states[c], mesh812, *c).H for c, _ in REGIME_EXAMPLES]
+    assert order == sorted(order)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("constants,expected", REGIME_EXAMPLES, ids=[e for _, e in REGIME_EXAMPLES])
+def test_real_states_insensitive_to_tolerance(mesh812, regime_states, constants, expected):
+    x = regime_states[constants]
+    runs = [measure(x, mesh812, *constants, tolerance_factor=f * CONTACT_TOLERANCE_IN_L0) for f in (0.5, 1.0, 2.0)]
+    assert {o.regime for o in runs} == {expected}
+    for key in ("H1", "H2"):        # the axis does not move with the tolerance
+        vals = [getattr(o, key) for o in runs]
+        assert max(vals) - min(vals) < 0.01 * mesh812.L0
+    if runs[1].r is not None:
+        vals = [o.r for o in runs]
+        assert max(vals) - min(vals) < 0.05 * vals[1]
+    if runs[1].d is not None:
+        # d grows with the tolerance by about half a bond per factor 2 (the shell leaves the
+        # plane tangentially); it stays ordered and within one bond of the default value
+        vals = [o.d for o in runs]
+        assert vals == sorted(vals) and max(vals) - min(vals) < mesh812.L0
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("constants,expected", REGIME_EXAMPLES[1:], ids=[e for _, e in REGIME_EXAMPLES[1:]])
+def test_rolled_real_states(mesh812, regime_states, constants, expected):
+    """Minimize from the sphere with its material rotated by 34 degrees (off the five-fold
+    pole): the shell measures like the pole-balanced one up to lattice effects."""
+    ref = measure(regime_states[constants], mesh812, *constants)
+    obs = measure(_minimized(mesh812, *constants, rot=ROLLS[1]), mesh812, *constants)
+    assert obs.regime in (expected, "isotropic" if expected == "anisotropic" else expected)
+    assert obs.H == pytest.approx(ref.H, rel=0.15)
+    assert (obs.r is None) == (ref.r is None)
+    if ref.r is not None:
+        assert obs.r == pytest.approx(ref.r, rel=0.1)
