@@ -43,6 +43,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field, replace
 
+import numba
 import numpy as np
 
 from adhesion_common.errors import ParameterError, check_positive_finite
@@ -140,6 +141,7 @@ class Assembly:
     parts: dict
     grad: np.ndarray | None = None
     band: np.ndarray | None = None
+    grad_dc: np.ndarray | None = None
 
 
 def _wall(z: np.ndarray, order: int) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None]:
@@ -156,6 +158,38 @@ def _wall(z: np.ndarray, order: int) -> tuple[np.ndarray, np.ndarray | None, np.
     dW = WALL_PREFACTOR * (-12.0 * inv12 + 3.0 * inv3) * inv
     d2W = WALL_PREFACTOR * (156.0 * inv12 - 12.0 * inv3) * inv * inv if order >= 2 else None
     return W, dW, d2W
+
+
+@numba.njit(cache=True)
+def _add_tangent_band(H: np.ndarray, w: np.ndarray, phi: np.ndarray, dphi: np.ndarray,
+                      band: np.ndarray) -> None:
+    """Add sum_q w B^T H B of every element into the (17, ndof) band (in place).
+
+    H has shape (6, 6, n_el, n_q) over q = (r, r', z, z', psi, psi'); element e couples
+    the unknowns 6e .. 6e+8 (node-major), so entry (i, j) goes to band[8 + i - j, j].
+    """
+    n_el, n_q = w.shape
+    ku = 8
+    K = np.zeros((9, 9))
+    for e in range(n_el):
+        K[:, :] = 0.0
+        for q in range(n_q):
+            wq = w[e, q]
+            for a in range(3):
+                pa = phi[e, q, a] * wq
+                da = dphi[e, q, a] * wq
+                for f in range(3):
+                    for b in range(3):
+                        pb = phi[e, q, b]
+                        db = dphi[e, q, b]
+                        for g in range(3):
+                            K[3 * a + f, 3 * b + g] += (
+                                pa * (H[2 * f, 2 * g, e, q] * pb + H[2 * f, 2 * g + 1, e, q] * db)
+                                + da * (H[2 * f + 1, 2 * g, e, q] * pb + H[2 * f + 1, 2 * g + 1, e, q] * db))
+        base = 6 * e
+        for i in range(9):
+            for j in range(9):
+                band[ku + i - j, base + j] += K[i, j]
 
 
 class ShellModel:
@@ -207,7 +241,7 @@ class ShellModel:
         Cm = c.Yh / (1.0 - nu * nu)
         zs = self.opt.bending == "zero-spontaneous"
         kb = 0.0 if zs else c.kappa_bar
-        e_mem = A * 0.5 * Cm * (es * es + 2 * nu * es * ep + ep * ep)
+        e_mem = A * 0.5 * Cm * (es * es + 2 * nu * es * ep + ep * ep) if c.Yh != 0.0 else np.zeros_like(r)
         e_bend = A * (0.5 * c.kappa * (bs + bp) ** 2 + kb * bs * bp)
         if zs:
             e_bend = e_bend + (4.0 * math.pi * c.kappa / self.R) * (sn - psi * np.cos(Q.psi0))
@@ -288,6 +322,10 @@ class ShellModel:
 
     def _shear_point(self, q: np.ndarray, c: Coefficients, order: int):
         """Shear-penalty density per ds on the reduced (2-point) rule."""
+        if c.Yh == 0.0:
+            z = np.zeros_like(q[0])
+            return z, (np.zeros((6,) + z.shape) if order >= 1 else None), \
+                (np.zeros((6, 6) + z.shape) if order >= 2 else None)
         Q = self.m.reduced
         r, dr, z, dz, psi, dpsi = q
         cs, sn = np.cos(psi), np.sin(psi)
@@ -326,11 +364,15 @@ class ShellModel:
         return float(min(zq.min(), self.m.nodal(u)[:, 1].min()))
 
     def assemble(self, u: np.ndarray, c: Coefficients, order: int = 2,
-                 apply_bc: bool = True) -> Assembly:
+                 apply_bc: bool = True, dc: Coefficients | None = None) -> Assembly:
         """Energy, gradient (order >= 1) and band tangent (order 2) at ``u``.
 
         The gradient is zeroed and the tangent replaced by a scaled identity on the
         symmetry-fixed unknowns, so the returned objects act on the free unknowns only.
+
+        With ``dc`` (order >= 1) also the gradient for the coefficients ``dc``
+        (``out.grad_dc``), reusing the interpolated fields: since the energy is linear in
+        the coefficients this is dR/dlam when ``dc = dc/dlam``.
 
         Raises
         ------
@@ -358,17 +400,26 @@ class ShellModel:
         out = Assembly(energy=energy, parts=parts)
         if order == 0:
             return out
-        ge = (np.einsum("keq,eq,eqka->ea", Gf, wf, m.full.B, optimize=True)
-              + np.einsum("keq,eq,eqka->ea", Gr, wr, m.reduced.B, optimize=True))
+        ge = self._element_vector(Gf, wf, m.full) + self._element_vector(Gr, wr, m.reduced)
         g = m.assemble_vector(ge)
         g[self._ztop] += c.force_top
         g[self._zbot] -= c.force_bottom
         if apply_bc:
             g[self.fixed] = 0.0
         out.grad = g
+        if dc is not None:
+            _, Gf2, _ = self._full_point(qf, dc, 1)
+            _, Gr2, _ = self._shear_point(qr, dc, 1)
+            g2 = m.assemble_vector(self._element_vector(Gf2, wf, m.full) + self._element_vector(Gr2, wr, m.reduced))
+            g2[self._ztop] += dc.force_top
+            g2[self._zbot] -= dc.force_bottom
+            if apply_bc:
+                g2[self.fixed] = 0.0
+            out.grad_dc = g2
         if order >= 2:
-            Ke = self._element_tangent(Hf, wf, m.full.B) + self._element_tangent(Hr, wr, m.reduced.B)
-            band = m.assemble_band(Ke)
+            band = np.zeros((2 * HALF_BANDWIDTH + 1, m.ndof))
+            _add_tangent_band(np.ascontiguousarray(Hf), wf, m.full.phi, m.full.dphi, band)
+            _add_tangent_band(np.ascontiguousarray(Hr), wr, m.reduced.phi, m.reduced.dphi, band)
             if apply_bc:
                 scale = float(np.max(np.abs(band[HALF_BANDWIDTH]))) or 1.0
                 band[self._dirichlet_mask] = 0.0
@@ -377,11 +428,12 @@ class ShellModel:
         return out
 
     @staticmethod
-    def _element_tangent(H: np.ndarray, w: np.ndarray, B: np.ndarray) -> np.ndarray:
-        """K_e = sum_q w B^T H B, shape (n_el, 9, 9)."""
-        Hw = np.moveaxis(H * w, (0, 1), (2, 3))          # (e, q, 6, 6)
-        BT = np.swapaxes(B, 2, 3)                          # (e, q, 9, 6)
-        return np.sum(BT @ Hw @ B, axis=1)
+    def _element_vector(G: np.ndarray, w: np.ndarray, Q) -> np.ndarray:
+        """g_e = sum_q w B^T G, shape (n_el, 9) node-major."""
+        Gw = G * w
+        gv = np.swapaxes(Q.phi, 1, 2) @ np.moveaxis(Gw[0::2], 0, 2)    # (e, node, field)
+        gd = np.swapaxes(Q.dphi, 1, 2) @ np.moveaxis(Gw[1::2], 0, 2)
+        return (gv + gd).reshape(G.shape[1], 9)
 
     def energy(self, u: np.ndarray, c: Coefficients) -> float:
         return self.assemble(u, c, order=0).energy

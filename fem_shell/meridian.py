@@ -74,6 +74,8 @@ class Quadrature:
     a0: np.ndarray
     g0: np.ndarray
     dpsi0: np.ndarray
+    phi: np.ndarray | None = None
+    dphi: np.ndarray | None = None
 
     def fields(self, U: np.ndarray) -> np.ndarray:
         """q = (r, r', z, z', psi, psi') at the points, shape (6, n_el, n_q).
@@ -81,9 +83,15 @@ class Quadrature:
         Parameters
         ----------
         U : ndarray, shape (n_el, 9)
-            Element unknowns.
+            Element unknowns (node-major: node, field).
         """
-        return np.einsum("eqka,ea->keq", self.B, U, optimize=False)
+        Un = U.reshape(U.shape[0], 3, NFIELD)             # (e, node, field)
+        v = self.phi @ Un                                  # (e, q, field)
+        d = self.dphi @ Un
+        out = np.empty((6,) + v.shape[:2])
+        out[0::2] = np.moveaxis(v, 2, 0)
+        out[1::2] = np.moveaxis(d, 2, 0)
+        return out
 
 
 def _graded_vertices(length: float, n_el: int, grading: float) -> np.ndarray:
@@ -184,10 +192,14 @@ class Meridian:
             B[:, :, 2 * f + 1, f::3] = dphi
         X = self.reference_nodal().ravel()
         U = X[self.elem_dofs]
-        q = np.einsum("eqka,ea->keq", B, U)
+        # same arithmetic as Quadrature.fields, so the reference state is stress free to the bit
+        tmp = Quadrature(*([None] * 9), phi=phi, dphi=dphi)
+        q = tmp.fields(U)
         r0, dr0, z0, dz0, psi0, dpsi0 = q
         s = np.asarray(basis.global_coordinates())[0]
         return Quadrature(
+            phi=np.ascontiguousarray(phi),
+            dphi=np.ascontiguousarray(dphi),
             w=np.asarray(basis.dx),
             s=s,
             B=B,

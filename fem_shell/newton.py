@@ -254,7 +254,8 @@ def newton(problem: Problem, u0: np.ndarray, lam0: float, *, constraint: tuple |
                     en = problem.energy(un, ln)
                     ok = np.isfinite(en) and en <= e0 + 1e-4 * alpha * slope
                 else:
-                    gn = problem.residual(un, ln)
+                    # assemble the tangent with the trial residual: reused if accepted
+                    gn, Jn = problem.residual_jacobian(un, ln)
                     nn = merit(gn, cres(un, ln))
                     ok = np.isfinite(nn) and nn <= (1.0 - 1e-4 * alpha) * nrm
             except (ValueError, FloatingPointError):
@@ -262,6 +263,8 @@ def newton(problem: Problem, u0: np.ndarray, lam0: float, *, constraint: tuple |
             if ok:
                 accepted = True
                 break
+            if nrm <= 10.0 * floor:
+                break  # at round-off: no decrease to be had, stop trying
             alpha *= 0.5
         if not accepted:
             if nrm <= 10.0 * floor:
@@ -273,7 +276,10 @@ def newton(problem: Problem, u0: np.ndarray, lam0: float, *, constraint: tuple |
             break
         u, lam = un, ln
         step_norm = alpha * step_norm
-        g, J = problem.residual_jacobian(u, lam)
+        if use_energy:
+            g, J = problem.residual_jacobian(u, lam)
+        else:
+            g, J = gn, Jn
         gc = cres(u, lam)
         nrm = merit(g, gc)
         hist.append(nrm)

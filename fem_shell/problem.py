@@ -39,12 +39,18 @@ class ShellProblem:
         U[1::3] = m.R
         #: scaling of the unknowns for inner products (r, z in R, psi in rad)
         self.u_scale = U
+        #: conversion of the continuation variable to the named parameter (identity here)
+        self.to_param = lambda x: x
+        self.from_param = lambda x: x
 
     def residual(self, u: np.ndarray, lam: float) -> np.ndarray:
         return self.model.assemble(u, self.coefficients(lam), order=1).grad
 
     def residual_jacobian(self, u: np.ndarray, lam: float) -> tuple[np.ndarray, np.ndarray]:
-        a = self.model.assemble(u, self.coefficients(lam), order=2)
+        # dR/dlam is computed in the same pass and cached: Newton on the bordered system
+        # asks for it at the same point right after
+        a = self.model.assemble(u, self.coefficients(lam), order=2, dc=self.dcoefficients(lam))
+        self._cache = (u.copy(), lam, a.grad_dc)
         return a.grad, a.band
 
     def assemble(self, u: np.ndarray, lam: float, order: int = 2):
@@ -63,6 +69,9 @@ class ShellProblem:
         return Coefficients.from_array(a)
 
     def dres_dlam(self, u: np.ndarray, lam: float) -> np.ndarray:
+        cu = getattr(self, "_cache", None)
+        if cu is not None and cu[1] == lam and np.array_equal(cu[0], u):
+            return cu[2]
         return self.model.assemble(u, self.dcoefficients(lam), order=1).grad
 
     def solve(self, J: np.ndarray, rhs: np.ndarray) -> np.ndarray:

@@ -9,6 +9,7 @@ The reference radius R follows from N and L0 through the discrete mesh
 from __future__ import annotations
 
 import math
+from functools import lru_cache
 from dataclasses import asdict, dataclass, replace
 
 from adhesion_common.errors import ParameterError, check_positive_finite
@@ -39,6 +40,7 @@ def check_bead_number(N: int) -> int:
     return n
 
 
+@lru_cache(maxsize=64)
 def sphere_radius(N: int, L0: float = 0.1) -> float:
     """Radius (sigma) of the discrete sphere with N beads and mean bond length L0.
 
@@ -124,17 +126,27 @@ class ShellSetup:
         return ShellModel(self.meridian(), ShellModelOptions(nu=1.0 / 3.0, bending=self.bending,
                                                              shear_penalty=self.shear_penalty))
 
-    def problem(self, param: str = "Cb") -> ShellProblem:
-        """One-parameter problem in ``param`` (one of CONTINUATION_PARAMETERS[:3])."""
-        if param == "Cb":
-            f = lambda lam: self.coefficients(Cb=lam)  # noqa: E731
-        elif param == "Cs":
-            f = lambda lam: self.coefficients(Cs=lam)  # noqa: E731
-        elif param == "eps":
-            f = lambda lam: self.coefficients(eps=lam)  # noqa: E731
-        else:
+    def problem(self, param: str = "Cb", log: bool = True) -> ShellProblem:
+        """One-parameter problem in ``param`` (Cb, Cs or eps).
+
+        With ``log`` (default) the continuation variable is ln(param): these constants
+        are positive and span decades, and a fold in ln(param) is a fold in param.
+        ``problem.to_param`` converts the variable back.
+        """
+        if param not in ("Cb", "Cs", "eps"):
             raise ParameterError(f"continuation parameter must be one of Cb, Cs, eps, got {param!r}")
-        return ShellProblem(self.model(), f, name=param)
+        tr = math.exp if log else (lambda x: x)
+
+        def f(lam: float) -> Coefficients:
+            v = tr(lam)
+            if not (v > 0 and math.isfinite(v)):
+                raise ParameterError(f"{param} must be a finite number > 0, got {v!r}")
+            return self.coefficients(**{param: v})
+
+        P = ShellProblem(self.model(), f, name=param)
+        P.to_param = tr
+        P.from_param = math.log if log else (lambda x: x)
+        return P
 
     def value(self, param: str) -> float:
         return float(getattr(self, param))

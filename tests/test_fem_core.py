@@ -108,7 +108,7 @@ def test_tangent_and_gradient_match_finite_differences(bending):
 
 def test_newton_converges_quadratically_with_adhesion():
     S = ShellSetup(N=812, Cs=300.0, Cb=20.0, n_el=60)
-    P = S.problem("Cb")
+    P = S.problem("Cb", log=False)
     res = newton(P, S.meridian().reference_state(Z_MIN), 20.0)
     assert res.converged
     assert P.model.min_height(res.u) > 0
