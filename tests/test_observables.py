@@ -363,11 +363,16 @@ def test_real_states_insensitive_to_tolerance(mesh812, regime_states, constants,
 @pytest.mark.parametrize("constants,expected", REGIME_EXAMPLES[1:], ids=[e for _, e in REGIME_EXAMPLES[1:]])
 def test_rolled_real_states(mesh812, regime_states, constants, expected):
     """Minimize from the sphere with its material rotated by 34 degrees (off the five-fold
-    pole): the shell measures like the pole-balanced one up to lattice effects."""
+    pole). The shell may settle on another lattice site (the flattened shell at (150, 9)
+    rolls onto a three-fold site, where the bottom is less pointed and H1 is smaller), so
+    the state is not the pole-balanced one; the measurement must still see the same
+    regime, and the buckled rings must agree up to lattice effects."""
     ref = measure(regime_states[constants], mesh812, *constants)
     obs = measure(_minimized(mesh812, *constants, rot=ROLLS[1]), mesh812, *constants)
-    assert obs.regime in (expected, "isotropic" if expected == "anisotropic" else expected)
-    assert obs.H == pytest.approx(ref.H, rel=0.15)
-    assert (obs.r is None) == (ref.r is None)
+    assert obs.regime == expected
+    assert (obs.r is None) == (ref.r is None) and (obs.d is None) == (ref.d is None)
     if ref.r is not None:
+        assert obs.H == pytest.approx(ref.H, rel=0.15)
         assert obs.r == pytest.approx(ref.r, rel=0.1)
+    else:
+        assert obs.H2 < 0.1 * obs.H1
