@@ -431,13 +431,14 @@ def poles(x: np.ndarray, faces: np.ndarray, centre: np.ndarray) -> Poles:
 
 
 def indentation_lengths(x: np.ndarray, R: float, faces: np.ndarray, L0: float,
-                        tolerance_factor: float = CONTACT_TOLERANCE_IN_L0,
+                        band_factor: float = CENTRE_BAND_IN_L0,
                         centre: np.ndarray | None = None) -> tuple[float, float, float]:
     """Indentation lengths H1, H2, H of SPEC 1.4 (sigma).
 
     ``H1 = 2R - (z_top - z_c)``, ``H2 = z_pole - z_c``, ``H = H1 + H2``, with ``z_c`` the
     lowest bead height and the poles on the vertical axis through the contact centre
-    (the area centroid of the contact region), see :func:`poles`.
+    (the centroid of the contact footprint, :func:`contact_centre`), see :func:`poles`.
+    They do not involve the contact tolerance.
 
     Parameters
     ----------
@@ -447,16 +448,16 @@ def indentation_lengths(x: np.ndarray, R: float, faces: np.ndarray, L0: float,
         Radius of the reference sphere (sigma).
     faces : (F, 3) int array
     L0 : float
-        Mean bond length (sigma), sets the contact tolerance.
-    tolerance_factor : float
-        Contact tolerance in units of L0.
+        Mean bond length (sigma).
+    band_factor : float
+        Height band (in L0) of the footprint whose centroid is the contact centre.
     centre : (2,) array, optional
         Axis position (x, y); default :func:`contact_centre`.
     """
     x = np.asarray(x, dtype=float).reshape(-1, 3)
     z_c = float(x[:, 2].min())
     if centre is None:
-        centre = contact_centre(x, faces, L0)
+        centre = contact_centre(x, faces, L0, band_factor)
     p = poles(x, faces, centre)
     H1 = 2.0 * R - (p.z_top - z_c)
     H2 = p.z_pole - z_c

@@ -109,6 +109,16 @@ def test_sphere_is_isotropic_and_delta_matches_brute_force(mesh92):
     assert asphericities(y)[1] > 1e-6
 
 
+@pytest.mark.parametrize("N", [32, 92, 272, 812, 2432])
+def test_undeformed_mesh_has_isotropic_second_moments(N):
+    """The sqrt(3) geodesic keeps the icosahedral rotation group, which acts irreducibly on
+    3-vectors: the inertia tensor of the undeformed mesh is a multiple of the identity, so
+    Delta = 0 and S = 0 to round-off (not merely small)."""
+    g1, delta, S = asphericities(initial_positions(geodesic_shell(N)))
+    assert g1 == pytest.approx(1.0, abs=1e-12)
+    assert delta < 1e-14 and abs(S) < 1e-14
+
+
 @pytest.mark.parametrize("axes", [(1.0, 1.0, 0.6), (1.0, 1.0, 1.5), (1.3, 1.0, 0.7)])
 def test_ellipsoid_asphericities(axes):
     """Affine image of the uniform bead cloud of the sphere: second moments scale as a^2.
@@ -325,6 +335,9 @@ def test_regime_examples_n812(mesh812, regime_states, constants, expected):
     obs = measure(x, mesh812, *constants)
     assert obs.regime == expected
     assert not obs.self_intersecting
+    # pole-balanced: the axis runs through bead 0, which is the bottom pole
+    assert np.hypot(*(np.asarray(obs.details["contact_centre"]) - x[0, :2])) < 1e-6
+    assert obs.details["z_pole"] == pytest.approx(x[0, 2], abs=1e-9)
     if expected in ("small", "disk"):
         assert obs.H2 < 0.1 * obs.H1 and obs.d is not None and obs.r is None
     else:
