@@ -158,6 +158,7 @@ def continuation(problem: Problem, u0: np.ndarray, lam0: float, *, lam_stop: tup
     if method not in ("arclength", "natural"):
         raise ParameterError(f"method must be 'arclength' or 'natural', got {method!r}")
     lo, hi = lam_stop
+    show = getattr(problem, "to_param", lambda x: x)  # continuation variable -> named parameter
     L = lam_scale if lam_scale is not None else max(abs(lam0), 1.0)
     sc = _Scaler(getattr(problem, "u_scale", np.ones_like(u0)), L)
     res = start if start is not None else newton(problem, u0, lam0, rtol=rtol)
@@ -216,7 +217,7 @@ def continuation(problem: Problem, u0: np.ndarray, lam0: float, *, lam_stop: tup
             if ds < ds_min:
                 break
         if ds < ds_min:
-            reason = (f"step size fell below {ds_min:g} at {getattr(problem, 'name', 'lam')} = {lam:.6g}"
+            reason = (f"step size fell below {ds_min:g} at {getattr(problem, 'name', 'lam')} = {show(lam):.6g}"
                       + (" (natural continuation cannot pass a fold)" if method == "natural" else ""))
             break
         q = BranchPoint(u=r.u, lam=r.lam, residual_norm=r.residual_norm, converged=r.converged,
@@ -244,7 +245,7 @@ def continuation(problem: Problem, u0: np.ndarray, lam0: float, *, lam_stop: tup
         fac = min(2.0, max(0.5, math.sqrt(target_iterations / max(1, r.iterations))))
         ds = min(ds_max, ds * fac)
         if not (lo <= lam <= hi):
-            reason = f"{getattr(problem, 'name', 'lam')} left [{lo:g}, {hi:g}]"
+            reason = f"{getattr(problem, 'name', 'lam')} left [{show(lo):.6g}, {show(hi):.6g}]"
             break
     return Branch(points=points, folds=folds, reason=reason, parameter=getattr(problem, "name", "lam"))
 

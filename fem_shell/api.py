@@ -1,0 +1,577 @@
+"""Python API of the continuum shell FEM (mirrors the ``fem`` and ``fem-cusp`` CLI).
+
+* :func:`solve_equilibrium` one equilibrium (sphere start by default);
+* :func:`solve_branch` a branch in C_b, C_s or eps (pseudo-arclength or natural), with
+  observables, Morse index and located folds at every point;
+* :func:`reach_buckled` the way onto the buckled branch: pole-distance (height) control
+  at fixed constants, released where the reaction force vanishes;
+* :func:`pole_distance_sweep` the equilibria at prescribed pole distance with C_b free
+  (the S-curve as a graph C_b(H)), the base of fold and cusp location;
+* :func:`fold_pair`, :func:`locate_cusp`, :func:`maxwell_cb` the two folds of the
+  hysteresis loop, the cusp (critical point) in (C_s, C_b), and the equal-energy C_b.
+
+Every equilibrium carries its residual norm, tolerance, ``converged`` flag and the
+Newton stopping reason; non-convergence raises ConvergenceError.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from adhesion_common.errors import ConvergenceError, ParameterError
+from adhesion_common.mapping import MAPPING_NAME
+from adhesion_common.potential import Z_MIN
+
+from .continuation import Branch, BranchPoint, continuation
+from .energy import Coefficients
+from .newton import lowest_eigenvalues, newton
+from .observables import energies, indentation
+from .problem import ShellProblem
+from .setup import ShellSetup
+
+#: columns of branch.csv after the parameter column
+BRANCH_COLUMNS = ("H1", "H2", "H", "d", "r", "w", "E_s", "E_b", "W", "E_tot", "morse_index", "fold",
+                  "newton_iterations", "residual_norm", "converged")
+
+
+@dataclass
+class Equilibrium:
+    """A converged state with its observables.
+
+    Attributes
+    ----------
+    u : ndarray
+        Unknowns (see fem_shell.meridian).
+    setup : ShellSetup
+    observables : dict
+        H1, H2, H, d, r, w, z_c (sigma) and the energies E_s, E_b, W, E_tot (eps).
+    morse_index : int
+    lowest_eigenvalues : ndarray
+    residual_norm, tolerance : float
+    converged : bool
+    reason : str
+    """
+
+    u: np.ndarray
+    setup: ShellSetup
+    observables: dict
+    morse_index: int
+    lowest_eigenvalues: np.ndarray
+    residual_norm: float
+    tolerance: float
+    converged: bool
+    reason: str
+    iterations: int = 0
+
+
+def sphere_start(setup: ShellSetup) -> np.ndarray:
+    """Undeformed sphere with its bottom pole at the potential minimum 2^(2/9) sigma."""
+    return setup.meridian().reference_state(Z_MIN)
+
+
+def observe(setup: ShellSetup, u: np.ndarray, coefficients: Coefficients) -> dict:
+    """Observables of SPEC 1.4 and the energies of the state ``u``."""
+    model = setup.model()
+    obs = indentation(setup.meridian(), u, L0=setup.L0)
+    obs.update(energies(model.assemble(u, coefficients, order=0)))
+    return obs
+
+
+def solve_equilibrium(setup: ShellSetup, u0: np.ndarray | None = None, rtol: float = 1e-10) -> Equilibrium:
+    """Newton equilibrium of ``setup`` from ``u0`` (default: the sphere at the wall minimum).
+
+    Raises
+    ------
+    ConvergenceError
+        If Newton does not converge.
+    """
+    P = setup.problem("Cb", log=False)
+    u0 = sphere_start(setup) if u0 is None else u0
+    r = newton(P, u0, setup.Cb, rtol=rtol)
+    return _equilibrium(setup, P, r.u, setup.Cb, r)
+
+
+def _equilibrium(setup: ShellSetup, P: ShellProblem, u: np.ndarray, lam: float, r) -> Equilibrium:
+    g, J = P.residual_jacobian(u, lam)
+    return Equilibrium(u=u, setup=setup, observables=observe(setup, u, P.coefficients(lam)),
+                       morse_index=P.morse(J), lowest_eigenvalues=lowest_eigenvalues(J, 3),
+                       residual_norm=r.residual_norm, tolerance=r.tolerance, converged=r.converged,
+                       reason=r.reason, iterations=r.iterations)
+
+
+# ---------------------------------------------------------------------------- branches
+@dataclass
+class BranchResult:
+    """A traced branch: one row of observables per point (in tracing order).
+
+    ``rows`` are dicts with the parameter (by name), BRANCH_COLUMNS and ``lam`` (the
+    continuation variable); ``states`` the unknowns; ``folds`` the indices of fold rows.
+    """
+
+    setup: ShellSetup
+    parameter: str
+    rows: list
+    states: list
+    folds: list
+    reason: str
+    method: str
+
+    def column(self, name: str) -> np.ndarray:
+        return np.array([row[name] for row in self.rows], dtype=float)
+
+
+def _rows_from_branch(setup: ShellSetup, P: ShellProblem, br: Branch) -> tuple[list, list, list]:
+    rows, states, folds = [], [], []
+    for i, p in enumerate(br.points):
+        value = P.to_param(p.lam)
+        obs = observe(setup, p.u, P.coefficients(p.lam))
+        row = {P.name: value, "lam": p.lam}
+        row.update({k: obs[k] for k in ("H1", "H2", "H", "d", "r", "w", "E_s", "E_b", "W", "E_tot")})
+        row.update(morse_index=p.morse_index, fold="fold" if p.fold else "",
+                   newton_iterations=p.iterations, residual_norm=p.residual_norm,
+                   converged=p.converged, tangent_lam=p.tangent_lam)
+        if p.fold:
+            folds.append(i)
+        rows.append(row)
+        states.append(p.u)
+    return rows, states, folds
+
+
+def solve_branch(setup: ShellSetup, param: str = "Cb", stop: tuple[float, float] | None = None,
+                 start: str | np.ndarray = "sphere", method: str = "arclength", direction: float = -1.0,
+                 ds: float = 0.05, ds_max: float = 0.3, max_steps: int = 400, rtol: float = 1e-10) -> BranchResult:
+    """Trace a branch in ``param`` (Cb, Cs or eps) starting at the value in ``setup``.
+
+    Parameters
+    ----------
+    setup : ShellSetup
+        Constants at the start; ``getattr(setup, param)`` is the starting value.
+    param : str
+        Continuation parameter; the variable is ln(param) (positive constants).
+    stop : (lo, hi), optional
+        Parameter interval to stay in (default: a factor 100 either side).
+    start : ``"sphere"``, ``"buckled"`` or ndarray
+        Initial guess: the sphere at the wall minimum, the buckled state reached by
+        pole-distance control (:func:`reach_buckled`), or given unknowns.
+    method : ``"arclength"`` or ``"natural"``
+    direction : float
+        Sign of the initial parameter change.
+    ds, ds_max : float
+        Initial and largest step in the scaled arclength (unknowns in units of R, the
+        parameter in ln units).
+
+    Returns
+    -------
+    BranchResult
+    """
+    v0 = setup.value(param)
+    lo, hi = stop if stop is not None else (v0 / 100.0, v0 * 100.0)
+    if not (0 < lo < hi):
+        raise ParameterError(f"stop interval must satisfy 0 < lo < hi, got ({lo}, {hi})")
+    P = setup.problem(param, log=True)
+    if isinstance(start, str):
+        if start == "sphere":
+            u0 = sphere_start(setup)
+        elif start == "buckled":
+            u0 = reach_buckled(setup).u
+        else:
+            raise ParameterError(f"start must be 'sphere', 'buckled' or an array, got {start!r}")
+    else:
+        u0 = np.asarray(start, dtype=float)
+    lam0 = math.log(v0)
+    first = newton(P, u0, lam0, rtol=rtol)
+    br = continuation(P, None, lam0, start=first, lam_stop=(math.log(lo), math.log(hi)), ds=ds,
+                      ds_max=ds_max, max_steps=max_steps, method=method, direction=direction,
+                      lam_scale=1.0, rtol=rtol)
+    rows, states, folds = _rows_from_branch(setup, P, br)
+    return BranchResult(setup=setup, parameter=param, rows=rows, states=states, folds=folds,
+                        reason=br.reason, method=method)
+
+
+# ---------------------------------------------------------------------------- pole-distance control
+def _pole_vector(setup: ShellSetup) -> np.ndarray:
+    """c with c . u = z_top - z_bottom (the pole-to-pole distance, 2R - H)."""
+    m = setup.meridian()
+    c = np.zeros(m.ndof)
+    c[m.dof(-1, 1)] = 1.0
+    c[m.dof(0, 1)] = -1.0
+    return c
+
+
+def force_problem(setup: ShellSetup) -> ShellProblem:
+    """Problem whose parameter is a pinching force pair F at the poles (eps/sigma).
+
+    E_ext = F (z_top - z_bottom): F > 0 pushes the poles together.  With the pole
+    distance prescribed, F is the reaction of the height control.
+    """
+    base = setup.coefficients()
+
+    def f(F: float) -> Coefficients:
+        a = base.as_array().copy()
+        a[5] = F  # force_top
+        a[6] = F  # force_bottom
+        return Coefficients.from_array(a)
+
+    P = ShellProblem(setup.model(), f, name="force")
+    return P
+
+
+def reach_buckled(setup: ShellSetup, H_max_over_R: float = 0.6, n_steps: int = 120,
+                  rtol: float = 1e-10) -> Equilibrium:
+    """Reach the buckled (inverted-cap) branch by pole-distance control.
+
+    At fixed constants, the pole distance is prescribed and lowered step by step from
+    the flattened equilibrium (a pinching force pair F at the poles is the Lagrange
+    multiplier of the constraint); the released (F = 0) equilibria are where F changes
+    sign.  The stable one with the largest H is refined as a free equilibrium.
+
+    Raises
+    ------
+    ConvergenceError
+        If no buckled equilibrium is found up to H = H_max_over_R * R.
+    """
+    flat = solve_equilibrium(setup, rtol=rtol)
+    P = force_problem(setup)
+    c = _pole_vector(setup)
+    D0 = float(c @ flat.u)
+    R = setup.R
+    Ds = D0 - np.linspace(0.0, H_max_over_R * R, n_steps + 1)[1:]
+    u, F = flat.u, 0.0
+    prev = (u, F)
+    found = []
+    scale = P.residual_scale(u, 0.0)
+    hist = [(D0, 0.0, u)]
+    for D in Ds:
+        if len(hist) >= 2:
+            (D1, F1, u1), (D2, F2, u2) = hist[-2], hist[-1]
+            t = (D - D2) / (D2 - D1)
+            guess_u, guess_F = u2 + t * (u2 - u1), F2 + t * (F2 - F1)
+        else:
+            guess_u, guess_F = u, F
+        if P.max_step(hist[-1][2], guess_u - hist[-1][2]) < 1.0:
+            guess_u, guess_F = hist[-1][2], hist[-1][1]
+        r = newton(P, guess_u, guess_F, constraint=(c, 0.0, D), rtol=rtol, raise_on_failure=False, scale=scale)
+        if not r.converged:
+            break
+        hist.append((D, r.lam, r.u))
+        if hist[-2][1] > 0 >= r.lam and len(hist) > 2:
+            found.append((hist[-2], hist[-1]))  # reaction F crossed zero from above
+    if not found:
+        raise ConvergenceError(f"no buckled equilibrium found by pole-distance control up to H = {H_max_over_R} R")
+    (Da, Fa, ua), (Db, Fb, ub) = found[-1]
+    t = Fa / (Fa - Fb)
+    guess = ua + t * (ub - ua)
+    Pb = setup.problem("Cb", log=False)
+    r = newton(Pb, guess, setup.Cb, rtol=rtol)
+    eq = _equilibrium(setup, Pb, r.u, setup.Cb, r)
+    if not eq.observables["buckled"]:
+        raise ConvergenceError("pole-distance control released onto an unbuckled state")
+    return eq
+
+
+@dataclass
+class PoleSweep:
+    """Equilibria at prescribed pole distance with C_b free (the S-curve C_b(H)).
+
+    Arrays along the sweep: ``H`` (sigma), ``Cb``, ``dlnCb_dH`` (1/sigma; zero at folds),
+    ``E_tot`` (eps), ``morse_index`` of the free problem, ``states``.
+    """
+
+    setup: ShellSetup
+    H: np.ndarray
+    Cb: np.ndarray
+    dlnCb_dH: np.ndarray
+    E_tot: np.ndarray
+    morse_index: np.ndarray
+    states: list
+    residual_norms: np.ndarray
+
+
+def _solve_at_distance(P: ShellProblem, c: np.ndarray, D: float, u: np.ndarray, lam: float,
+                       scale: float, rtol: float = 1e-10):
+    """Newton on R(u, ln Cb) = 0, c.u = D; returns (result, d lnCb / dD)."""
+    r = newton(P, u, lam, constraint=(c, 0.0, D), rtol=rtol, scale=scale, maxiter=30)
+    b = P.solve(r.J, P.dres_dlam(r.u, r.lam))
+    return r, -1.0 / float(c @ b)
+
+
+def pole_distance_sweep(setup: ShellSetup, H_end_over_R: float = 0.35, n_steps: int = 70,
+                        Cb_start: float | None = None, rtol: float = 1e-10) -> PoleSweep:
+    """Trace the equilibria as a graph ln C_b(H) at fixed C_s by prescribing H.
+
+    Starts from the free equilibrium at ``Cb_start`` (default ``setup.Cb``) and lowers
+    the pole distance in ``n_steps`` equal steps up to H = H_end_over_R * R.  Because H
+    grows monotonically along the S-shaped equilibrium curve, this parameterization
+    passes both folds without turning: the folds are the zeros of d lnC_b / dH, the
+    bordered-system derivative at every point (an extended system for the folds).
+    """
+    s0 = setup if Cb_start is None else setup.with_(Cb=Cb_start)
+    flat = solve_equilibrium(s0, rtol=rtol)
+    P = setup.problem("Cb", log=True)
+    c = _pole_vector(setup)
+    R = setup.R
+    D0 = float(c @ flat.u)
+    H0 = 2 * R - D0
+    H_end = H_end_over_R * R
+    if H_end <= H0:
+        raise ParameterError(f"H_end_over_R = {H_end_over_R} lies below the starting indentation {H0 / R:.3g} R")
+    dH_max = (H_end - H0) / n_steps
+    dH = dH_max / 8.0  # the flattened branch is steep in ln C_b: start gently
+    u, lam = flat.u, math.log(s0.Cb)
+    scale = P.residual_scale(u, lam)
+    out_H, out_l, out_d, out_E, out_m, states, res = [], [], [], [], [], [], []
+    H = H0
+    k = 0
+    while True:
+        if len(states) >= 2:
+            t = (H - out_H[-1]) / (out_H[-1] - out_H[-2])
+            gu, gl = states[-1] + t * (states[-1] - states[-2]), out_l[-1] + t * (out_l[-1] - out_l[-2])
+            if P.max_step(states[-1], gu - states[-1]) < 1.0:
+                gu, gl = states[-1], out_l[-1]
+        elif states:
+            gu, gl = states[-1], out_l[-1]
+        else:
+            gu, gl = u, lam
+        try:
+            r, dl = _solve_at_distance(P, c, 2 * R - H, gu, gl, scale, rtol)
+        except ConvergenceError:
+            if not states or dH < 1e-6 * dH_max:
+                raise
+            H = out_H[-1] + 0.5 * (H - out_H[-1])
+            dH *= 0.5
+            continue
+        g, J = P.residual_jacobian(r.u, r.lam)
+        out_H.append(H)
+        out_l.append(r.lam)
+        out_d.append(-dl)  # d lnCb/dH = - d lnCb/dD
+        out_E.append(observe(setup, r.u, P.coefficients(r.lam))["E_tot"])
+        out_m.append(P.morse(J))
+        states.append(r.u)
+        res.append(r.residual_norm)
+        k += 1
+        if k % 10 == 9:
+            scale = P.residual_scale(r.u, r.lam)
+        if H >= H_end - 1e-12 * R:
+            break
+        # step control: at most ~0.15 change of ln C_b per step, at most dH_max
+        if len(out_l) >= 2:
+            slope = abs(out_l[-1] - out_l[-2]) / max(out_H[-1] - out_H[-2], 1e-300)
+            dH = min(dH_max, 2 * dH, 0.15 / max(slope, 1e-300))
+        H = min(H + dH, H_end)
+    return PoleSweep(setup=setup, H=np.array(out_H), Cb=np.exp(out_l), dlnCb_dH=np.array(out_d),
+                     E_tot=np.array(out_E), morse_index=np.array(out_m), states=states,
+                     residual_norms=np.array(res))
+
+
+@dataclass
+class FoldPair:
+    """The two folds of the hysteresis loop at one C_s (empty when there is no loop).
+
+    ``Cb_low`` < ``Cb_high``: the flattened branch ends (snaps to the buckled one) at
+    Cb_low on lowering C_b; the buckled branch ends at Cb_high on raising it.
+    ``H_low``/``H_high`` (sigma) are the indentations at the folds; ``max_slope`` the
+    largest d lnC_b/dH on the S-curve (> 0 iff there are folds), with ``H_inflection``.
+    """
+
+    Cs: float
+    Cb_low: float | None
+    Cb_high: float | None
+    H_low: float | None
+    H_high: float | None
+    max_slope: float
+    H_inflection: float
+    Cb_inflection: float
+    sweep: PoleSweep = field(repr=False, default=None)
+
+
+def _parabola_max(x: np.ndarray, y: np.ndarray) -> tuple[float, float, int]:
+    i = int(np.argmax(y))
+    i = min(max(i, 1), len(y) - 2)
+    xs, ys = x[i - 1:i + 2], y[i - 1:i + 2]
+    A = np.vander(xs, 3)
+    a, b, cc = np.linalg.solve(A, ys)
+    if a >= 0:
+        return float(x[int(np.argmax(y))]), float(np.max(y)), i
+    xm = -b / (2 * a)
+    xm = float(np.clip(xm, xs[0], xs[-1]))
+    return xm, float(a * xm * xm + b * xm + cc), i
+
+
+def fold_pair(setup: ShellSetup, H_end_over_R: float = 0.35, n_steps: int = 70, refine: bool = True,
+              Cb_start: float | None = None, rtol: float = 1e-10) -> FoldPair:
+    """Folds of the hysteresis loop in C_b at ``setup.Cs`` from a pole-distance sweep.
+
+    The zeros of d lnC_b/dH are bracketed on the sweep and refined by the secant method
+    on the extended system (R = 0, prescribed H, C_b free), one Newton solve per step.
+    """
+    sw = pole_distance_sweep(setup, H_end_over_R, n_steps, Cb_start=Cb_start, rtol=rtol)
+    H, f = sw.H, sw.dlnCb_dH
+    Hm, fm, _ = _parabola_max(H, f)
+    lnCb = np.log(sw.Cb)
+    Cb_m = float(np.exp(np.interp(Hm, H, lnCb)))
+    idx = np.nonzero(np.sign(f[1:]) != np.sign(f[:-1]))[0]
+    folds = []
+    P = setup.problem("Cb", log=True)
+    c = _pole_vector(setup)
+    R = setup.R
+    scale = P.residual_scale(sw.states[0], math.log(sw.Cb[0]))
+    for i in idx:
+        Ha, Hb, fa, fb = H[i], H[i + 1], f[i], f[i + 1]
+        ua, la = sw.states[i], lnCb[i]
+        Hf, lf = Ha - fa * (Hb - Ha) / (fb - fa), float(np.interp(Ha - fa * (Hb - Ha) / (fb - fa), H, lnCb))
+        if refine:
+            H_i, H_j = H[i], H[i + 1]
+            for _ in range(20):
+                t = (Hf - H_i) / (H_j - H_i)  # guess: interpolation between the sweep points
+                r, dl = _solve_at_distance(P, c, 2 * R - Hf, ua + t * (sw.states[i + 1] - ua),
+                                           la + t * (lnCb[i + 1] - la), scale, rtol)
+                fn = -dl
+                lf = r.lam
+                if abs(fn) < 1e-9 * max(abs(fa), abs(fb)) or abs(Hb - Ha) < 1e-12 * R:
+                    break
+                # keep the bracket (regula falsi with Illinois halving)
+                if fn * fa > 0:
+                    Ha, fa = Hf, fn
+                    fb *= 0.5
+                else:
+                    Hb, fb = Hf, fn
+                    fa *= 0.5
+                Hn = Ha - fa * (Hb - Ha) / (fb - fa)
+                if abs(Hn - Hf) < 1e-13 * R:
+                    break
+                Hf = Hn
+        folds.append((Hf, math.exp(lf)))
+    if len(folds) >= 2:
+        (H1, C1), (H2, C2) = folds[0], folds[1]
+        lowfold, highfold = ((H1, C1), (H2, C2)) if C1 < C2 else ((H2, C2), (H1, C1))
+        return FoldPair(Cs=setup.Cs, Cb_low=lowfold[1], Cb_high=highfold[1], H_low=lowfold[0],
+                        H_high=highfold[0], max_slope=fm, H_inflection=Hm, Cb_inflection=Cb_m, sweep=sw)
+    return FoldPair(Cs=setup.Cs, Cb_low=None, Cb_high=None, H_low=None, H_high=None, max_slope=fm,
+                    H_inflection=Hm, Cb_inflection=Cb_m, sweep=sw)
+
+
+def maxwell_cb(fp: FoldPair) -> float | None:
+    """Equal-energy C_b between the flattened and the buckled stable branches.
+
+    On the sweep, the stable segments below the first and above the second fold give
+    E_tot(ln C_b); the Maxwell point is where they cross (linear interpolation in ln C_b
+    on the sweep points, accurate to the sweep resolution).
+    """
+    if fp.Cb_low is None:
+        return None
+    sw = fp.sweep
+    H, lnC, E = sw.H, np.log(sw.Cb), sw.E_tot
+    Hlo, Hhi = sorted([fp.H_low, fp.H_high])
+    a = H <= Hlo
+    b = H >= Hhi
+    if a.sum() < 2 or b.sum() < 2:
+        return None
+    xa, ea = lnC[a], E[a]
+    xb, eb = lnC[b], E[b]
+    lo, hi = max(xa.min(), xb.min()), min(xa.max(), xb.max())
+    if not lo < hi:
+        return None
+    x = np.linspace(lo, hi, 400)
+    ia, ib = np.argsort(xa), np.argsort(xb)
+    d = np.interp(x, xa[ia], ea[ia]) - np.interp(x, xb[ib], eb[ib])
+    k = np.nonzero(np.sign(d[1:]) != np.sign(d[:-1]))[0]
+    if len(k) == 0:
+        return None
+    j = k[0]
+    x0 = x[j] - d[j] * (x[j + 1] - x[j]) / (d[j + 1] - d[j])
+    return float(math.exp(x0))
+
+
+@dataclass
+class CuspResult:
+    """The critical point where the two folds merge.
+
+    Attributes: N, Cs_c, Cb_c, H_over_R_c, h_over_R_c, H_over_h_c, bending, mapping,
+    plus the fold curves ``fold_curve`` (Cs, Cb_low, Cb_high, H_low, H_high, Maxwell Cb).
+    """
+
+    N: int
+    Cs_c: float
+    Cb_c: float
+    H_over_R_c: float
+    h_over_R_c: float
+    H_over_h_c: float
+    bending: str
+    mapping: str
+    fold_curve: list
+    converged: bool
+    reason: str
+
+    def as_dict(self) -> dict:
+        return {"N": self.N, "Cs_c": self.Cs_c, "Cb_c": self.Cb_c, "H_over_R_c": self.H_over_R_c,
+                "h_over_R_c": self.h_over_R_c, "H_over_h_c": self.H_over_h_c, "bending": self.bending,
+                "mapping": self.mapping, "converged": self.converged, "reason": self.reason,
+                "fold_curve": self.fold_curve}
+
+
+def locate_cusp(setup: ShellSetup, Cs_bracket: tuple[float, float] = (30.0, 900.0), xtol: float = 1e-3,
+                H_end_over_R: float = 0.35, n_steps: int = 70, Cb_start: float = 40.0) -> CuspResult:
+    """Locate the cusp in (C_s, C_b): the C_s where the largest slope d lnC_b/dH of the
+    S-curve vanishes (both folds merge at an inflection with zero slope).
+
+    Two-parameter fold continuation: along C_s the fold pair is recomputed, and the
+    function phi(C_s) = max_H d lnC_b/dH (> 0 with a hysteresis loop, < 0 without) is
+    solved for phi = 0 by the Illinois method in ln C_s.  The inflection point gives
+    Cb_c and H_c; h follows from the mapping (SPEC 2.2).
+
+    Raises
+    ------
+    ConvergenceError
+        If phi does not change sign on ``Cs_bracket``.
+    """
+    curve = []
+
+    def phi(lnCs: float) -> float:
+        s = setup.with_(Cs=math.exp(lnCs))
+        fp = fold_pair(s, H_end_over_R, n_steps, refine=True, Cb_start=Cb_start)
+        curve.append({"Cs": s.Cs, "Cb_low": fp.Cb_low, "Cb_high": fp.Cb_high, "H_low": fp.H_low,
+                      "H_high": fp.H_high, "maxwell_Cb": maxwell_cb(fp), "max_slope": fp.max_slope,
+                      "H_inflection": fp.H_inflection, "Cb_inflection": fp.Cb_inflection})
+        return fp.max_slope, fp
+
+    a, b = math.log(Cs_bracket[0]), math.log(Cs_bracket[1])
+    fa, pa = phi(a)
+    fb, pb = phi(b)
+    if fa * fb > 0:
+        raise ConvergenceError(f"the largest S-curve slope does not change sign on Cs in {Cs_bracket}: "
+                               f"{fa:.3g}, {fb:.3g}")
+    last = 0
+    fp = pa if abs(fa) < abs(fb) else pb
+    x = a if fp is pa else b
+    converged = False
+    for _ in range(40):
+        x = (a * fb - b * fa) / (fb - fa)
+        fx, fp = phi(x)
+        if abs(b - a) < xtol or fx == 0.0:
+            converged = True
+            break
+        if fx * fb > 0:
+            b, fb = x, fx
+            if last == +1:
+                fa *= 0.5
+            last = +1
+        else:
+            a, fa = x, fx
+            if last == -1:
+                fb *= 0.5
+            last = -1
+        if abs(b - a) < xtol:
+            converged = True
+            break
+    Cs_c = math.exp(x)
+    sc = setup.with_(Cs=Cs_c, Cb=fp.Cb_inflection)
+    cc = sc.continuum()
+    R = sc.R
+    H_c = fp.H_inflection
+    curve.sort(key=lambda d: d["Cs"])
+    return CuspResult(N=setup.N, Cs_c=Cs_c, Cb_c=fp.Cb_inflection, H_over_R_c=H_c / R, h_over_R_c=cc.h / R,
+                      H_over_h_c=H_c / cc.h, bending=setup.bending, mapping=MAPPING_NAME, fold_curve=curve,
+                      converged=converged,
+                      reason=("ln Cs bracket below xtol" if converged else "iteration limit"))
