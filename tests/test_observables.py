@@ -389,3 +389,14 @@ def test_rolled_real_states(mesh812, regime_states, constants, expected):
         assert obs.r == pytest.approx(ref.r, rel=0.1)
     else:
         assert obs.H2 < 0.1 * obs.H1
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("constants", [(100.0, 0.5), (70.0, 0.7)])
+def test_real_second_inversion_is_multi(mesh812, constants):
+    """Strong adhesion: the inverted cap folds back down at its centre (SPEC 1.5)."""
+    obs = measure(_minimized(mesh812, *constants), mesh812, *constants)
+    assert obs.regime == "multi"
+    assert not obs.self_intersecting
+    assert obs.details["second_inversion_rise"] > obs.details["h"]
+    assert obs.r is not None and obs.d is None
