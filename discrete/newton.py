@@ -1,4 +1,5 @@
-"""Newton's method on the exact sparse Hessian, registered as the minimizer ``"newton"``.
+"""Newton's method on the exact sparse Hessian, registered as the minimizer ``"newton"``
+(and the compiled L-BFGS loop, registered as ``"lbfgs-jit"``, see the end of the file).
 
 Each iteration solves ``(H + lam I) p = -g`` with a sparse factorization that also
 gives the inertia of ``H + lam I`` (:func:`discrete.hessian.factor_shifted`):
@@ -136,3 +137,34 @@ def newton(energy, x0: np.ndarray, gtol: float = DEFAULT_GTOL, max_iterations: i
             callback(it, x, f, g)
     res = _finish("newton", fg, x, f, g, gtol, reason, it, t0, history)
     return res
+
+
+@register_method("lbfgs-jit")
+def lbfgs_jit(energy, x0: np.ndarray, gtol: float = DEFAULT_GTOL, max_iterations: int = 200_000,
+              callback=None, memory: int = 20) -> "MinimizeResult":  # noqa: F821
+    """The ``"lbfgs"`` algorithm with its whole loop compiled (:func:`discrete.kernels.lbfgs_compiled`).
+
+    Same initial step, memory, line search and stop criterion as
+    :func:`discrete.minimize.lbfgs`; only the order of floating-point sums differs, so
+    iterates agree to round-off for many steps and the same state is reached (tested).
+    Falls back to the Python version when a ``callback`` is given (it cannot be called
+    from compiled code) or when ``energy`` has no compiled kernel (numpy backend).
+    """
+    from .minimize import lbfgs
+
+    kernel = getattr(energy, "_kernel", None)
+    if callback is not None or kernel is None or not hasattr(kernel, "_edges"):
+        res = lbfgs(energy, x0, gtol=gtol, max_iterations=max_iterations, callback=callback, memory=memory)
+        res.method = "lbfgs-jit"
+        return res
+    from .kernels import lbfgs_compiled
+
+    t0 = time.perf_counter()
+    x, f, g, it, nev, code = lbfgs_compiled(kernel, x0, gtol, max_iterations, memory=memory)
+    energy.evaluations += nev
+
+    class _N:  # _finish reads the evaluation count from .n
+        n = nev
+
+    reason = "line_search_failure" if code == 2 else "max_iterations"
+    return _finish("lbfgs-jit", _N, x, f, g, gtol, reason, it, t0, [])

@@ -75,3 +75,32 @@ def test_newton_reports_saddle_of_pole_balanced_state() -> None:
     assert res.converged
     last = res.history[-1]
     assert last["n_negative"] == 2 and last["lam_tried"] < 0.027
+
+
+@pytest.mark.parametrize("N,Cs,Cb", [(92, 150.0, 2.0), (272, 900.0, 3.0), (812, 150.0, 9.0)])
+def test_compiled_lbfgs_reaches_the_python_lbfgs_state(N: int, Cs: float, Cb: float) -> None:
+    mesh = geodesic_shell(N)
+    e = ShellEnergy(mesh, ElasticConstants(Cs, Cb))
+    x0 = initial_positions(mesh)
+    rj = minimize(e, x0, method="lbfgs-jit")
+    rp = minimize(e, x0, method="lbfgs")
+    assert rj.converged and rj.reason == "gtol" and rj.method == "lbfgs-jit"
+    assert rj.grad_max == pytest.approx(float(np.abs(e.value_and_gradient(rj.x.ravel())[1]).max()))
+    assert abs(rj.energy - rp.energy) <= 1e-10 * abs(rp.energy)
+    assert np.max(np.abs(rj.x - rp.x)) <= 1e-5 * mesh.L0
+    # same algorithm: iteration counts differ only through round-off
+    assert abs(rj.iterations - rp.iterations) <= 0.3 * rp.iterations
+
+
+def test_compiled_lbfgs_stop_reasons() -> None:
+    mesh = geodesic_shell(92)
+    e = ShellEnergy(mesh, ElasticConstants(150.0, 2.0))
+    r = minimize(e, initial_positions(mesh), method="lbfgs-jit", max_iterations=5)
+    assert not r.converged and r.reason == "max_iterations" and r.iterations == 5
+    # numpy backend and callbacks fall back to the Python loop, same method name
+    seen = []
+    r2 = minimize(e, initial_positions(mesh), method="lbfgs-jit", callback=lambda *a: seen.append(a[0]))
+    assert r2.converged and seen and r2.method == "lbfgs-jit"
+    e_np = ShellEnergy(mesh, ElasticConstants(150.0, 2.0), backend="numpy")
+    r3 = minimize(e_np, initial_positions(mesh), method="lbfgs-jit")
+    assert r3.converged and abs(r3.energy - r2.energy) <= 1e-10 * abs(r2.energy)
