@@ -307,7 +307,8 @@ def test_second_inversion_is_multi(depth2):
     assert measure(inverted(mesh, 0.3), mesh, 50.0, 1.0).regime == "isotropic"
 
 
-# ---------------------------------------------------------------- real minimized states (slow)
+# ---------------------------------------------------------------- real minimized states
+# (the four SPEC 1.5 examples take ~10 s with the compiled kernels and run by default)
 REGIME_EXAMPLES = [((1000.0, 1000.0), "small"), ((150.0, 9.0), "disk"), ((150.0, 2.0), "isotropic"),
                    ((100.0, 1.0), "anisotropic")]
 
@@ -328,7 +329,6 @@ def regime_states(mesh812):
     return {cc: _minimized(mesh812, *cc) for cc, _ in REGIME_EXAMPLES}
 
 
-@pytest.mark.slow
 @pytest.mark.parametrize("constants,expected", REGIME_EXAMPLES, ids=[e for _, e in REGIME_EXAMPLES])
 def test_regime_examples_n812(mesh812, regime_states, constants, expected):
     x = regime_states[constants]
