@@ -141,7 +141,8 @@ def _rows_from_branch(setup: ShellSetup, P: ShellProblem, br: Branch) -> tuple[l
 
 def solve_branch(setup: ShellSetup, param: str = "Cb", stop: tuple[float, float] | None = None,
                  start: str | np.ndarray = "sphere", method: str = "arclength", direction: float = -1.0,
-                 ds: float = 0.05, ds_max: float = 0.3, max_steps: int = 400, rtol: float = 1e-10) -> BranchResult:
+                 ds: float = 0.05, ds_max: float = 0.3, max_steps: int = 400, rtol: float = 1e-10,
+                 ds_min: float = 1e-5) -> BranchResult:
     """Trace a branch in ``param`` (Cb, Cs or eps) starting at the value in ``setup``.
 
     Parameters
@@ -158,9 +159,10 @@ def solve_branch(setup: ShellSetup, param: str = "Cb", stop: tuple[float, float]
     method : ``"arclength"`` or ``"natural"``
     direction : float
         Sign of the initial parameter change.
-    ds, ds_max : float
-        Initial and largest step in the scaled arclength (unknowns in units of R, the
-        parameter in ln units).
+    ds, ds_max, ds_min : float
+        Initial, largest and smallest step in the scaled arclength (unknowns in units of
+        R, the parameter in ln units); natural continuation stops at a fold once the
+        step falls below ds_min.
 
     Returns
     -------
@@ -183,7 +185,7 @@ def solve_branch(setup: ShellSetup, param: str = "Cb", stop: tuple[float, float]
     lam0 = math.log(v0)
     first = newton(P, u0, lam0, rtol=rtol)
     br = continuation(P, None, lam0, start=first, lam_stop=(math.log(lo), math.log(hi)), ds=ds,
-                      ds_max=ds_max, max_steps=max_steps, method=method, direction=direction,
+                      ds_max=ds_max, ds_min=ds_min, max_steps=max_steps, method=method, direction=direction,
                       lam_scale=1.0, rtol=rtol)
     rows, states, folds = _rows_from_branch(setup, P, br)
     return BranchResult(setup=setup, parameter=param, rows=rows, states=states, folds=folds,
@@ -233,6 +235,8 @@ def reach_buckled(setup: ShellSetup, H_max_over_R: float = 0.6, n_steps: int = 1
         If no buckled equilibrium is found up to H = H_max_over_R * R.
     """
     flat = solve_equilibrium(setup, rtol=rtol)
+    if flat.observables["buckled"] and flat.morse_index == 0:
+        return flat  # below the lower fold the sphere start buckles by itself
     P = force_problem(setup)
     c = _pole_vector(setup)
     D0 = float(c @ flat.u)
@@ -256,11 +260,15 @@ def reach_buckled(setup: ShellSetup, H_max_over_R: float = 0.6, n_steps: int = 1
         if not r.converged:
             break
         hist.append((D, r.lam, r.u))
-        if hist[-2][1] > 0 >= r.lam and len(hist) > 2:
-            found.append((hist[-2], hist[-1]))  # reaction F crossed zero from above
+        if hist[-2][1] < 0 <= r.lam and len(hist) > 2:
+            # the reaction crosses zero from below: a stable released equilibrium
+            # (pushing further needs a compressive force); the crossing from above
+            # before it is the unstable (saddle) equilibrium between the two states
+            found.append((hist[-2], hist[-1]))
+            break
     if not found:
         raise ConvergenceError(f"no buckled equilibrium found by pole-distance control up to H = {H_max_over_R} R")
-    (Da, Fa, ua), (Db, Fb, ub) = found[-1]
+    (Da, Fa, ua), (Db, Fb, ub) = found[0]
     t = Fa / (Fa - Fb)
     guess = ua + t * (ub - ua)
     Pb = setup.problem("Cb", log=False)

@@ -188,7 +188,6 @@ def newton(problem: Problem, u0: np.ndarray, lam0: float, *, constraint: tuple |
         scale = problem.residual_scale(u, lam)
     tol = rtol * scale
     hist: list[float] = []
-    cn = _cnorm(constraint)
     has_energy = hasattr(problem, "energy")
 
     def cres(u: np.ndarray, lam: float) -> float:
@@ -196,24 +195,35 @@ def newton(problem: Problem, u0: np.ndarray, lam0: float, *, constraint: tuple |
             return 0.0
         return float(constraint[0] @ u + constraint[1] * lam - constraint[2])
 
-    def merit(g: np.ndarray, gc: float) -> float:
-        # the constraint residual is measured in units of the residual scale
-        return math.hypot(float(np.linalg.norm(g)), gc * scale / cn)
+    def ctol_of(u: np.ndarray, lam: float) -> float:
+        # round-off level of the (linear) constraint: 1e-12 of the size of its terms
+        if constraint is None:
+            return 1.0
+        return 1e-12 * (abs(constraint[2]) + float(np.abs(constraint[0]) @ np.abs(u))
+                        + abs(constraint[1] * lam)) + 1e-300
 
     g, J = problem.residual_jacobian(u, lam)
     gc = cres(u, lam)
-    nrm = merit(g, gc)
+    nrm = float(np.linalg.norm(g))
+    floor0 = problem.roundoff_floor(J, u) if hasattr(problem, "roundoff_floor") else 0.0
+
+    def merit(nr: float, gcv: float, u: np.ndarray, lam: float) -> float:
+        # residual and constraint violation, each in units of its own tolerance
+        return math.hypot(nr / max(tol, floor0, 1e-300), gcv / ctol_of(u, lam))
+
+    phi = merit(nrm, gc, u, lam)
     hist.append(nrm)
     reason = "iteration limit"
     converged = False
     step_norm = np.inf
     for it in range(maxiter + 1):
         floor = problem.roundoff_floor(J, u) if hasattr(problem, "roundoff_floor") else 0.0
-        if nrm <= tol:
+        c_ok = abs(gc) <= ctol_of(u, lam)
+        if nrm <= tol and c_ok:
             converged = True
             reason = f"residual norm {nrm:.3e} <= {tol:.3e} (rtol {rtol:g} x scale {scale:.3e})"
             break
-        if nrm <= floor and step_norm <= 1e-10 * max(1e-300, float(np.linalg.norm(u))):
+        if nrm <= floor and c_ok and step_norm <= 1e-10 * max(1e-300, float(np.linalg.norm(u))):
             converged = True
             reason = (f"residual norm {nrm:.3e} at the round-off floor {floor:.3e} "
                       f"(> rtol x scale = {tol:.3e}) with Newton step {step_norm:.1e}")
@@ -256,18 +266,18 @@ def newton(problem: Problem, u0: np.ndarray, lam0: float, *, constraint: tuple |
                 else:
                     # assemble the tangent with the trial residual: reused if accepted
                     gn, Jn = problem.residual_jacobian(un, ln)
-                    nn = merit(gn, cres(un, ln))
-                    ok = np.isfinite(nn) and nn <= (1.0 - 1e-4 * alpha) * nrm
+                    phin = merit(float(np.linalg.norm(gn)), cres(un, ln), un, ln)
+                    ok = np.isfinite(phin) and phin <= (1.0 - 1e-4 * alpha) * phi
             except (ValueError, FloatingPointError):
                 ok = False
             if ok:
                 accepted = True
                 break
-            if nrm <= 10.0 * floor:
+            if nrm <= 10.0 * floor and c_ok:
                 break  # at round-off: no decrease to be had, stop trying
             alpha *= 0.5
         if not accepted:
-            if nrm <= 10.0 * floor:
+            if nrm <= 10.0 * floor and c_ok:
                 converged = True
                 reason = (f"residual norm {nrm:.3e} within 10x the round-off floor {floor:.3e}; "
                           "no further decrease possible")
@@ -281,7 +291,8 @@ def newton(problem: Problem, u0: np.ndarray, lam0: float, *, constraint: tuple |
         else:
             g, J = gn, Jn
         gc = cres(u, lam)
-        nrm = merit(g, gc)
+        nrm = float(np.linalg.norm(g))
+        phi = merit(nrm, gc, u, lam)
         hist.append(nrm)
     res = NewtonResult(u=u, lam=lam, converged=converged, residual_norm=hist[-1], tolerance=tol,
                        iterations=len(hist) - 1, reason=reason, history=hist, J=J)
@@ -290,8 +301,3 @@ def newton(problem: Problem, u0: np.ndarray, lam0: float, *, constraint: tuple |
                                f"residual norm {res.residual_norm:.3e}, tolerance {tol:.3e}")
     return res
 
-
-def _cnorm(constraint: tuple | None) -> float:
-    if constraint is None:
-        return 1.0
-    return math.hypot(float(np.linalg.norm(constraint[0])), float(constraint[1]))

@@ -109,4 +109,4 @@ class ShellProblem:
         R = self.model.R
         char = (abs(c.Yh) * R * R + abs(c.kappa) + abs(c.adhesion) * R * R
                 + abs(c.pressure) * R ** 3 + (abs(c.force_top) + abs(c.force_bottom)) * R) / R
-        return max(max(parts.values()), 1e-6 * char, 1e-300)
+        return max(max(parts.values()), 1e-3 * char, 1e-300)
