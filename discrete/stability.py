@@ -16,6 +16,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 PROTOCOLS = ("pole-balanced", "true-minimum")
@@ -38,23 +39,64 @@ def zero_modes(x: np.ndarray) -> np.ndarray:
     return q
 
 
-def lowest_eigenpairs(H, x: np.ndarray, k: int = 4, tol: float = 1e-9) -> tuple[np.ndarray, np.ndarray]:
-    """The ``k`` lowest eigenvalues (eps/sigma^2) and eigenvectors of the Hessian ``H``
-    on the complement of the zero modes at positions ``x``.
+def _symmetric_lu(A):
+    """Sparse LU with symmetric (diagonal) pivoting, so that diag(U) is the D of an
+    LDL^T factorization and its signs give the inertia of A (Sylvester's law)."""
+    return spla.splu(sp.csc_matrix(A), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
+                     options=dict(SymmetricMode=True))
 
-    The zero modes are pushed to the top of the spectrum by adding ``alpha U U^T``
-    (alpha above the largest Gershgorin bound of the diagonal scale), and implicitly
-    restarted Lanczos (ARPACK) finds the smallest algebraic eigenvalues.
-    """
-    U = zero_modes(x)
-    alpha = float(abs(H).sum(axis=1).max()) + 1.0
-    op = spla.LinearOperator(H.shape, matvec=lambda v: H @ v + alpha * (U @ (U.T @ v)), dtype=float)
+
+def count_below(H, shift: float) -> tuple[int | None, object]:
+    """Number of eigenvalues of ``H`` below ``-shift`` (from the inertia of H + shift I),
+    with the factorization; None when the factorization had to pivot off the diagonal."""
     n = H.shape[0]
-    k = min(k, n - 2)
+    lu = _symmetric_lu(H + shift * sp.identity(n, format="csc"))
+    if not np.array_equal(lu.perm_r, lu.perm_c):
+        return None, lu
+    return int(np.sum(lu.U.diagonal() < 0)), lu
+
+
+def lowest_eigenpairs(H, x: np.ndarray, k: int = 4, eig_tol: float = EIG_TOL
+                      ) -> tuple[np.ndarray, np.ndarray, int | None]:
+    """The ``k`` lowest eigenvalues (eps/sigma^2) and eigenvectors of the Hessian ``H`` on
+    the complement of the zero modes at positions ``x``, and the Morse index (the number
+    of eigenvalues below ``-eig_tol``, zero modes excluded; None if unknown).
+
+    The Morse index comes from the inertia of ``H + eig_tol I`` (one sparse symmetric
+    factorization; the zero modes sit at +eig_tol there). For the eigenpairs the shift
+    ``c`` is raised until ``H + c I`` is positive definite; shift-invert Lanczos about
+    ``-c`` then converges to the lowest eigenvalues in a few iterations, where plain
+    Lanczos needs thousands (the spectrum spans 1e-2..1e5 eps/sigma^2). The zero modes
+    are moved out of the way by ``alpha U U^T``, inverted with the Woodbury identity.
+    Falls back to plain Lanczos on the deflated operator if the factorization pivots.
+    """
+    n = H.shape[0]
+    k = min(k, n - 4)
+    U = zero_modes(x)
+    alpha = float(abs(H).sum(axis=1).max()) + 1.0  # above the whole spectrum (Gershgorin)
+    A = spla.LinearOperator(H.shape, matvec=lambda v: H @ v + alpha * (U @ (U.T @ v)), dtype=float)
     v0 = np.random.default_rng(12345).standard_normal(n)  # reproducible start vector
-    w, v = spla.eigsh(op, k=k, which="SA", tol=tol, v0=v0, maxiter=50 * n)
+    n_neg, lu = count_below(H, eig_tol)
+    c = eig_tol
+    count = n_neg
+    while count is not None and count > 0 and c < alpha:
+        c *= 8.0
+        count, lu = count_below(H, c)
+    if count == 0:
+        BU = lu.solve(U)
+        M = np.eye(3) / alpha + U.T @ BU
+
+        def solve(b: np.ndarray) -> np.ndarray:
+            y = lu.solve(b)
+            return y - BU @ np.linalg.solve(M, U.T @ y)
+
+        opinv = spla.LinearOperator(H.shape, matvec=solve, dtype=float)
+        kk = min(max(k, (n_neg or 0) + 1), n - 4)
+        w, v = spla.eigsh(A, k=kk, sigma=-c, OPinv=opinv, which="LM", v0=v0, tol=1e-10)
+    else:
+        w, v = spla.eigsh(A, k=k, which="SA", tol=1e-9, v0=v0, maxiter=50 * n)
     order = np.argsort(w)
-    return w[order], v[:, order]
+    return w[order], v[:, order], n_neg
 
 
 @dataclass(frozen=True)
@@ -69,7 +111,8 @@ class StabilityReport:
     stable : bool
         ``min_eigenvalue > -eig_tol``: the state is a local minimum.
     n_negative : int
-        Number of the computed eigenvalues below ``-eig_tol``.
+        Morse index: number of eigenvalues below ``-eig_tol`` (from the inertia of the
+        shifted Hessian; zero modes excluded).
     eig_tol : float
     """
 
@@ -83,8 +126,8 @@ class StabilityReport:
 def check_stability(energy, xf: np.ndarray, k: int = 4, eig_tol: float = EIG_TOL) -> tuple[StabilityReport, np.ndarray]:
     """Stability report at flat positions ``xf`` and the eigenvectors (3N, k)."""
     H = energy.hessian(np.asarray(xf).ravel())
-    w, v = lowest_eigenpairs(H, xf, k=k)
-    neg = int(np.sum(w < -eig_tol))
+    w, v, morse = lowest_eigenpairs(H, xf, k=k, eig_tol=eig_tol)
+    neg = morse if morse is not None else int(np.sum(w < -eig_tol))
     rep = StabilityReport(eigenvalues=tuple(float(a) for a in w), min_eigenvalue=float(w[0]),
                           stable=bool(w[0] > -eig_tol), n_negative=neg, eig_tol=eig_tol)
     return rep, v

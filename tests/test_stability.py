@@ -27,12 +27,13 @@ def test_lowest_eigenvalues_match_dense_solver(mesh92):
     e = ShellEnergy(mesh92, ElasticConstants(900, 3))
     x = minimize(e, initial_positions(mesh92), gtol=1e-9).x.ravel()
     H = e.hessian(x)
-    w, v = lowest_eigenpairs(H, x, k=4)
+    w, v, morse = lowest_eigenpairs(H, x, k=4)
     U = zero_modes(x)
     Q = np.linalg.qr(np.hstack([U, np.random.default_rng(0).standard_normal((x.size, x.size - 3))]))[0][:, 3:]
     wd = np.linalg.eigvalsh(Q.T @ H.toarray() @ Q)
     assert w[0] < 0
     assert w == pytest.approx(wd[:4], rel=1e-6, abs=1e-6)
+    assert morse == np.sum(wd < -1e-4)
     assert np.abs(U.T @ v).max() < 1e-6
 
 
