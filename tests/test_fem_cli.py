@@ -1,0 +1,87 @@
+"""The ``fem`` and ``fem-cusp`` subcommands: outputs, round trips and input validation."""
+from __future__ import annotations
+
+import csv
+import json
+
+import meshio
+import numpy as np
+import pytest
+
+from fem_shell.vtk import revolve
+from fem_shell.meridian import Meridian
+from studies.cli.main import main
+
+
+def test_fem_branch_writes_all_outputs(tmp_path):
+    out = tmp_path / "run"
+    rc = main(["fem", "--n", "812", "--cs", "900", "--cb", "40", "--continue", "cb:40:1", "--arclength",
+               "--n-el", "40", "--vtu-every", "50", "--out", str(out)])
+    assert rc == 0
+    with open(out / "branch.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    cols = list(rows[0].keys())
+    assert cols[:15] == ["Cb", "H1", "H2", "H", "d", "r", "w", "E_s", "E_b", "W", "E_tot", "morse_index",
+                         "fold", "newton_iterations", "residual_norm"]
+    folds = [r for r in rows if r["fold"] == "fold"]
+    assert len(folds) == 2
+    # H = H1 + H2 and E_tot = E_s + E_b + W in every row
+    for r in rows:
+        assert float(r["H"]) == pytest.approx(float(r["H1"]) + float(r["H2"]), rel=1e-10, abs=1e-11)
+        assert float(r["E_tot"]) == pytest.approx(float(r["E_s"]) + float(r["E_b"]) + float(r["W"]), rel=1e-9,
+                                                  abs=1e-9)
+        assert r["converged"] == "1"
+        # flattened rows carry d, buckled rows r and w
+        assert (r["d"] == "") != (r["r"] == "")
+    run = json.loads((out / "run.json").read_text())
+    assert run["bending"] == "zero-spontaneous" and run["setup"]["mapping"] == "seung-nelson"
+    assert len(run["folds"]) == 2
+    assert (out / "H_vs_Cb.png").stat().st_size > 1000
+    pvd = (out / "branch.pvd").read_text()
+    files = [line.split('file="')[1].split('"')[0] for line in pvd.splitlines() if "file=" in line]
+    assert len(files) >= 3  # first, last and both folds
+    mesh = meshio.read(out / files[0])
+    assert mesh.points.shape[1] == 3 and "s" in mesh.point_data
+    with open(out / "meridian_profiles.csv") as fh:
+        prof = list(csv.DictReader(fh))
+    assert {"point", "Cb", "s", "r", "z", "psi"} <= set(prof[0].keys())
+
+
+def test_vtu_round_trip(tmp_path):
+    m = Meridian(0.75, 10)
+    u = m.reference_state(1.0)
+    mesh = revolve(m, u, n_phi=16)
+    p = tmp_path / "sphere.vtu"
+    mesh.write(p)
+    back = meshio.read(p)
+    assert np.allclose(back.points, mesh.points)
+    # every point of the revolved reference sphere lies on the sphere
+    centre = np.array([0.0, 0.0, 1.0 + 0.75])
+    assert np.allclose(np.linalg.norm(back.points - centre, axis=1), 0.75, atol=2e-4)
+
+
+@pytest.mark.parametrize("argv", [
+    ["fem", "--n", "813", "--out", "x"],
+    ["fem", "--cs", "-1", "--out", "x"],
+    ["fem", "--cb", "nan", "--out", "x"],
+    ["fem", "--continue", "cb:50", "--out", "x"],
+    ["fem", "--continue", "kappa:1:2", "--out", "x"],
+    ["fem", "--n-el", "3", "--out", "x"],
+    ["fem-cusp", "--cs-min", "500", "--cs-max", "100", "--out", "x"],
+    ["fem-cusp", "--n", "10", "--out", "x"],
+])
+def test_bad_input_is_a_parameter_error(argv, tmp_path, capsys):
+    argv = [a if a != "x" else str(tmp_path / "x") for a in argv]
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("shell-adhesion fem") and "\n" not in err
+
+
+def test_fem_cusp_writes_cusp_json(tmp_path):
+    rc = main(["fem-cusp", "--n", "812", "--n-el", "60", "--out", str(tmp_path)])
+    assert rc == 0
+    d = json.loads((tmp_path / "cusp.json").read_text())
+    for k in ("N", "Cs_c", "Cb_c", "H_over_R_c", "h_over_R_c", "H_over_h_c", "bending", "mapping"):
+        assert k in d
+    assert 100 < d["Cs_c"] < 900
+    assert d["H_over_h_c"] == pytest.approx(d["H_over_R_c"] / d["h_over_R_c"], rel=1e-12)
