@@ -114,3 +114,25 @@ def test_fresh_process_loads_compiled_kernels_from_cache() -> None:
     for name, (hits, misses) in out.items():
         assert misses == 0, f"{name} was recompiled in a fresh process"
         assert hits >= 1, f"{name} did not come from the cache"
+
+
+def test_benchmark_suite_smoke(tmp_path) -> None:
+    # the benchmark code runs and its table reads its own JSON; no timing is asserted
+    from benchmarks.suite import bench_eval, bench_minimize, format_table
+
+    rows = bench_eval((32,))
+    assert rows[0]["N"] == 32 and rows[0]["speedup"] > 0
+    mins = bench_minimize((32,), ("cg", "lbfgs-jit"), repeats=1)
+    assert {r["method"] for r in mins} == {"scipy-cg", "cg", "lbfgs-jit"}
+    for r in mins:
+        if r["method"] != "scipy-cg":
+            assert r["converged"] and r["same_state_as_cg"] is True
+    text = format_table({"machine": {}, "eval": rows, "minimize": mins})
+    assert "energy+gradient" in text and "lbfgs-jit" in text
+
+
+def test_bench_cli_registers() -> None:
+    from studies.cli.main import build_parser
+
+    args = build_parser().parse_args(["bench", "--quick", "--out", "somewhere"])
+    assert args.quick and args.out == "somewhere" and callable(args.func)

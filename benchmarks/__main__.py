@@ -1,0 +1,30 @@
+"""``python -m benchmarks [--quick] [--only SECTION ...] --out DIR``: run the suite."""
+from __future__ import annotations
+
+import argparse
+import sys
+
+from .suite import run_suite
+
+SECTIONS = ("eval", "minimize", "memory", "scaling", "sweep")
+
+
+def build_parser(p: argparse.ArgumentParser | None = None) -> argparse.ArgumentParser:
+    p = p or argparse.ArgumentParser(prog="python -m benchmarks", description=__doc__)
+    p.add_argument("--quick", action="store_true",
+                   help="small sizes and a 20-point sweep projected to 200 points (about 2 minutes)")
+    p.add_argument("--only", nargs="+", choices=SECTIONS, metavar="SECTION",
+                   help=f"run only these sections ({', '.join(SECTIONS)})")
+    p.add_argument("--out", default="bench-out", help="output directory for bench.json (default bench-out)")
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    run_suite(args.out, quick=args.quick, sections=tuple(args.only) if args.only else None)
+    print(f"wrote {args.out}/bench.json")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
