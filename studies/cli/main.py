@@ -16,6 +16,7 @@ from adhesion_common.errors import ShellAdhesionError
 #: modules that contribute subcommands, in help order
 SUBCOMMAND_MODULES = (
     "studies.cli.relax",
+    "studies.cli.sweep",
     "studies.cli.fem",
     "studies.cli.bench",
 )

@@ -1,0 +1,352 @@
+"""Parameter sweeps over (N, C_s, C_b) that survive crashes and run in parallel.
+
+A sweep is a list of *lines*: for each (N, C_s) a sequence of C_b values. Each point is a
+:func:`discrete.relax.relax` run; its plain-data record (``RelaxResult.as_dict`` plus the
+point's id) is appended to ``results.jsonl`` the moment it finishes (one line, flushed
+and fsync'ed), so an interrupted sweep loses no finished point. Started again on the
+same directory it skips every point already in the file and resumes where it stopped.
+
+Two ways to start a point:
+
+* ``init = "sphere"``: every point from the undeformed sphere (independent points:
+  parallel over all of them);
+* ``init = "chain"``: along each line every point starts from the previous point's final
+  state (quasi-static sweep, for hysteresis), and the first from ``chain_start`` (the
+  sphere or a ``final.vtu``); lines run in parallel, points of a line in order.
+
+Executors: ``serial``, ``process`` (a local process pool, default) or ``dask``
+(``dask.distributed``; give ``scheduler`` an address, or none for a local cluster).
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Iterable
+
+import numpy as np
+
+from adhesion_common.config import check_keys, load_toml
+from adhesion_common.errors import ParameterError, check_positive_finite
+
+EXECUTORS = ("serial", "process", "dask")
+INITS = ("sphere", "chain")
+
+
+@dataclass(frozen=True)
+class SweepSpec:
+    """A sweep over lines (N, C_s) x sequences of C_b.
+
+    Attributes
+    ----------
+    N : list of int
+    Cs : list of float
+    Cb : list of float
+        Visited in the given order along every line (matters for ``init = "chain"``).
+    L0 : float
+    init : {"sphere", "chain"}
+    chain_start : str
+        "sphere" or a final.vtu to start every chained line from.
+    protocol, method : str
+    gtol : float
+    save_states : bool
+        Keep final.vtu of every point (needed for chained sweeps; they always keep it).
+    """
+
+    N: tuple = (812,)
+    Cs: tuple = (150.0,)
+    Cb: tuple = (2.0,)
+    L0: float = 0.1
+    init: str = "sphere"
+    chain_start: str = "sphere"
+    protocol: str = "pole-balanced"
+    method: str = "lbfgs"
+    gtol: float = 1e-7
+    save_states: bool = False
+
+    def __post_init__(self) -> None:
+        from discrete.mesh import level_of
+
+        for n in self.N:
+            level_of(n)
+        for c in self.Cs:
+            check_positive_finite("Cs", c)
+        for c in self.Cb:
+            check_positive_finite("Cb", c)
+        if not (self.N and self.Cs and self.Cb):
+            raise ParameterError("N, Cs and Cb must each list at least one value")
+        if self.init not in INITS:
+            raise ParameterError(f"init must be one of {', '.join(INITS)}; got {self.init!r}")
+
+    def lines(self) -> list[list[dict]]:
+        """The points, grouped by line (N, C_s), C_b in sweep order."""
+        out = []
+        for n in self.N:
+            for cs in self.Cs:
+                out.append([point_params(self, n, cs, cb) for cb in self.Cb])
+        return out
+
+
+def point_params(spec: SweepSpec, N: int, Cs: float, Cb: float) -> dict:
+    p = {"N": int(N), "Cs": float(Cs), "Cb": float(Cb), "L0": spec.L0, "protocol": spec.protocol,
+         "method": spec.method, "gtol": spec.gtol, "init": spec.init,
+         "chain_start": spec.chain_start if spec.init == "chain" else None}
+    p["id"] = point_id(p)
+    return p
+
+
+def point_id(p: dict) -> str:
+    """Stable id of a point: a hash of everything that determines its result."""
+    key = json.dumps({k: p[k] for k in sorted(p) if k != "id"}, sort_keys=True)
+    return f"N{p['N']}_Cs{p['Cs']:g}_Cb{p['Cb']:g}_" + hashlib.sha1(key.encode()).hexdigest()[:8]
+
+
+SWEEP_KEYS = {"N", "Cs", "Cb", "L0", "init", "chain_start", "protocol", "method", "gtol", "save_states",
+              "out", "executor", "workers", "scheduler"}
+
+
+def _values(name: str, v: Any) -> tuple:
+    """A list, a scalar, or a range table {start, stop, num, spacing = "linear"|"log"}."""
+    if isinstance(v, dict):
+        check_keys(v, {"start", "stop", "num", "spacing"}, where=f"{name} range")
+        num = int(v.get("num", 10))
+        if num < 1:
+            raise ParameterError(f"{name}.num must be >= 1, got {num}")
+        start, stop = float(v["start"]), float(v["stop"])
+        if v.get("spacing", "linear") == "log":
+            return tuple(np.geomspace(start, stop, num).tolist())
+        return tuple(np.linspace(start, stop, num).tolist())
+    if isinstance(v, (list, tuple)):
+        return tuple(v)
+    return (v,)
+
+
+def load_sweep(path: str | Path) -> tuple[SweepSpec, dict]:
+    """Read a sweep TOML file (keys at top level or under [sweep]); returns the spec and
+    the run options (out, executor, workers, scheduler)."""
+    data = load_toml(path)
+    data = data.get("sweep", data)
+    check_keys(data, SWEEP_KEYS, where="sweep config")
+    spec_kw = {}
+    for k in ("N", "Cs", "Cb"):
+        if k in data:
+            spec_kw[k] = _values(k, data[k])
+    for k in ("L0", "init", "chain_start", "protocol", "method", "gtol", "save_states"):
+        if k in data:
+            spec_kw[k] = data[k]
+    run = {k: data[k] for k in ("out", "executor", "workers", "scheduler") if k in data}
+    return SweepSpec(**spec_kw), run
+
+
+# ------------------------------------------------------------------ running points
+def run_point(p: dict, out_dir: str, start: str | None = None, save_state: bool = False) -> dict:
+    """Relax one point and return its plain-data record (runs in a worker process)."""
+    from discrete.relax import relax, write_outputs
+
+    init = start if start is not None else "sphere"
+    res = relax(N=p["N"], Cs=p["Cs"], Cb=p["Cb"], L0=p["L0"], init=init, protocol=p["protocol"],
+                method=p["method"], gtol=p["gtol"])
+    rec = res.as_dict()
+    rec["id"] = p["id"]
+    rec["sweep_init"] = p["init"]
+    if save_state:
+        d = Path(out_dir) / "points" / p["id"]
+        write_outputs(res, d, render=False)
+        rec["state"] = str(Path("points") / p["id"] / "final.vtu")
+    return rec
+
+
+def run_line(line: list[dict], out_dir: str, done: dict, chain_start: str, save_states: bool) -> list[dict]:
+    """Run a chained line in order, each point from the previous final state; points
+    already ``done`` are skipped but their saved state still seeds the next point."""
+    recs = []
+    start = None if chain_start == "sphere" else chain_start
+    for p in line:
+        if p["id"] in done:
+            start = str(Path(out_dir) / done[p["id"]]["state"])
+            continue
+        rec = run_point(p, out_dir, start=start, save_state=True)
+        _append(Path(out_dir) / "results.jsonl", rec)
+        recs.append(rec)
+        start = str(Path(out_dir) / rec["state"])
+    return recs
+
+
+def _append(path: Path, rec: dict) -> None:
+    """Append one record as a JSON line and force it to disk: a crash loses no finished point."""
+    line = json.dumps(rec, allow_nan=False) + "\n"
+    with open(path, "a", encoding="utf-8") as fh:
+        fh.write(line)
+        fh.flush()
+        os.fsync(fh.fileno())
+
+
+def _drop_torn_tail(path: Path) -> None:
+    """Cut a partial last line (a crash while writing) so that new records start clean."""
+    if not path.exists():
+        return
+    data = path.read_bytes()
+    if data and not data.endswith(b"\n"):
+        with open(path, "r+b") as fh:
+            fh.truncate(data.rfind(b"\n") + 1)
+
+
+def read_results(out_dir: str | Path) -> dict[str, dict]:
+    """Finished points of a sweep directory by id; a torn last line (crash while writing)
+    is ignored, so that point is simply run again."""
+    path = Path(out_dir) / "results.jsonl"
+    done: dict[str, dict] = {}
+    if not path.exists():
+        return done
+    for line in path.read_text(encoding="utf-8").splitlines():
+        try:
+            rec = json.loads(line)
+        except json.JSONDecodeError:
+            continue
+        done[rec["id"]] = rec
+    return done
+
+
+@dataclass
+class SweepReport:
+    """What a call of :func:`run_sweep` did."""
+
+    out: Path
+    total: int
+    already_done: int
+    computed: int
+    not_converged: list = field(default_factory=list)
+
+    def summary(self) -> str:
+        s = (f"sweep {self.out}: {self.total} points, {self.already_done} already done, "
+             f"{self.computed} computed now")
+        if self.not_converged:
+            s += f"; NOT CONVERGED: {len(self.not_converged)} ({', '.join(self.not_converged[:5])}...)"
+        return s
+
+
+def run_sweep(spec: SweepSpec, out: str | Path, executor: str = "process", workers: int | None = None,
+              scheduler: str | None = None, progress: bool = True,
+              on_record: Callable[[dict], None] | None = None) -> SweepReport:
+    """Run (or resume) a sweep into directory ``out``.
+
+    Parameters
+    ----------
+    spec : SweepSpec
+    out : path
+        Sweep directory: ``sweep.json`` (the spec), ``results.jsonl`` (one record per
+        finished point), ``points/<id>/`` (saved states), ``table.csv`` (tidy table).
+    executor : {"serial", "process", "dask"}
+    workers : int, optional
+        Processes for the local pool (default: number of cores).
+    scheduler : str, optional
+        Address of a dask scheduler (``executor="dask"``); none starts a local cluster.
+    progress : bool
+        Show a progress bar.
+    on_record : callable, optional
+        Called in the parent with every new record (e.g. to stop early in tests).
+    """
+    if executor not in EXECUTORS:
+        raise ParameterError(f"executor must be one of {', '.join(EXECUTORS)}; got {executor!r}")
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    spec_file = out / "sweep.json"
+    spec_json = json.dumps(asdict(spec), indent=2, default=list)
+    if spec_file.exists() and json.loads(spec_file.read_text()) != json.loads(spec_json):
+        raise ParameterError(f"{out} holds a different sweep ({spec_file}); use another --out")
+    spec_file.write_text(spec_json + "\n")
+    _drop_torn_tail(out / "results.jsonl")
+    done = read_results(out)
+    lines = spec.lines()
+    total = sum(len(l) for l in lines)
+    already = sum(p["id"] in done for l in lines for p in l)
+    bar = _progress(total, already, progress)
+    new: list[dict] = []
+
+    def record(rec: dict) -> None:
+        new.append(rec)
+        bar.update(1)
+        if on_record is not None:
+            on_record(rec)
+
+    try:
+        if spec.init == "sphere":
+            todo = [p for l in lines for p in l if p["id"] not in done]
+            tasks = [(run_point, (p, str(out), None, spec.save_states)) for p in todo]
+            for rec in _execute(tasks, executor, workers, scheduler):
+                _append(out / "results.jsonl", rec)
+                record(rec)
+        else:
+            tasks = [(run_line, (l, str(out), done, spec.chain_start, True)) for l in lines
+                     if any(p["id"] not in done for p in l)]
+            for recs in _execute(tasks, executor, workers, scheduler):
+                for rec in recs:  # run_line appended them as they finished
+                    record(rec)
+    finally:
+        bar.close()
+        write_table(out)
+    bad = [r["id"] for r in new if not r["converged"]]
+    return SweepReport(out=out, total=total, already_done=already, computed=len(new), not_converged=bad)
+
+
+def _progress(total: int, initial: int, enabled: bool):
+    from tqdm import tqdm
+
+    return tqdm(total=total, initial=initial, disable=not enabled, unit="pt", desc="sweep")
+
+
+def _execute(tasks: list, executor: str, workers: int | None, scheduler: str | None) -> Iterable:
+    """Yield the results of ``tasks`` (function, args) as they complete."""
+    if not tasks:
+        return
+    if executor == "serial" or (executor == "process" and (workers or os.cpu_count() or 1) == 1):
+        for f, args in tasks:
+            yield f(*args)
+        return
+    if executor == "process":
+        with ProcessPoolExecutor(max_workers=workers) as pool:
+            pending = {pool.submit(f, *args) for f, args in tasks}
+            try:
+                while pending:
+                    finished, pending = wait(pending, return_when=FIRST_COMPLETED)
+                    for fut in finished:
+                        yield fut.result()
+            finally:
+                for fut in pending:
+                    fut.cancel()
+        return
+    try:
+        from dask.distributed import Client, as_completed
+    except ImportError:
+        raise ParameterError("executor 'dask' needs dask.distributed: pip install 'shell-adhesion[dask]'") from None
+    client = Client(scheduler) if scheduler else Client(n_workers=workers or os.cpu_count(), threads_per_worker=1)
+    try:
+        futures = [client.submit(f, *args, pure=False) for f, args in tasks]
+        for fut in as_completed(futures):
+            yield fut.result()
+    finally:
+        client.close()
+
+
+TABLE_COLUMNS = ("id", "N", "Cs", "Cb", "init", "sweep_init", "regime", "polygon_order", "H1", "H2", "H", "r",
+                 "d", "w", "Gamma1", "Delta", "S", "E_s", "E_b", "W", "E_tot", "n_contact", "converged",
+                 "stop_reason", "grad_norm", "stable", "min_eigenvalue", "protocol", "method",
+                 "self_intersecting", "iterations", "wall_seconds")
+
+
+def write_table(out: str | Path) -> Path:
+    """Tidy CSV (one row per point, sorted by N, C_s, C_b) of a sweep directory."""
+    import csv
+
+    out = Path(out)
+    recs = sorted(read_results(out).values(), key=lambda r: (r["N"], r["Cs"], -r["Cb"]))
+    path = out / "table.csv"
+    with open(path, "w", newline="", encoding="utf-8") as fh:
+        w = csv.writer(fh)
+        w.writerow(TABLE_COLUMNS)
+        for r in recs:
+            w.writerow(["" if r.get(c) is None else r.get(c) for c in TABLE_COLUMNS])
+    return path

@@ -1,0 +1,95 @@
+"""Sweeps: every point recorded once, interruption loses nothing, resume skips finished points."""
+import json
+
+import pytest
+
+from adhesion_common.errors import ParameterError
+from studies.cli.main import main
+from studies.sweep import SweepSpec, load_sweep, read_results, run_sweep
+
+
+class Stop(Exception):
+    pass
+
+
+def _spec(**kw):
+    base = dict(N=(32,), Cs=(150.0, 900.0), Cb=(9.0, 5.0, 2.0))
+    base.update(kw)
+    return SweepSpec(**base)
+
+
+def test_interrupted_sweep_resumes_without_losing_points(tmp_path):
+    spec = _spec()
+    seen = []
+
+    def crash_after_two(rec):
+        seen.append(rec["id"])
+        if len(seen) == 2:
+            raise Stop
+
+    with pytest.raises(Stop):
+        run_sweep(spec, tmp_path, executor="serial", progress=False, on_record=crash_after_two)
+    done = read_results(tmp_path)
+    assert set(done) == set(seen)  # both finished points are on disk
+    rep = run_sweep(spec, tmp_path, executor="serial", progress=False)
+    assert rep.already_done == 2 and rep.computed == 4 and rep.total == 6
+    lines = (tmp_path / "results.jsonl").read_text().splitlines()
+    ids = [json.loads(l)["id"] for l in lines]
+    assert len(ids) == len(set(ids)) == 6  # no point computed twice
+    rep = run_sweep(spec, tmp_path, executor="serial", progress=False)
+    assert rep.computed == 0
+    table = (tmp_path / "table.csv").read_text().splitlines()
+    assert len(table) == 7 and table[0].startswith("id,N,Cs,Cb")
+
+
+def test_torn_last_line_is_recomputed(tmp_path):
+    spec = _spec(Cs=(150.0,), Cb=(9.0, 2.0))
+    run_sweep(spec, tmp_path, executor="serial", progress=False)
+    path = tmp_path / "results.jsonl"
+    lines = path.read_text().splitlines()
+    path.write_text(lines[0] + "\n" + lines[1][: len(lines[1]) // 2])  # crash mid-write
+    rep = run_sweep(spec, tmp_path, executor="serial", progress=False)
+    assert rep.computed == 1 and len(read_results(tmp_path)) == 2
+
+
+def test_process_pool_matches_serial(tmp_path):
+    spec = _spec()
+    run_sweep(spec, tmp_path / "a", executor="serial", progress=False)
+    run_sweep(spec, tmp_path / "b", executor="process", workers=2, progress=False)
+    a, b = read_results(tmp_path / "a"), read_results(tmp_path / "b")
+    assert set(a) == set(b)
+    for k in a:
+        assert a[k]["E_tot"] == pytest.approx(b[k]["E_tot"], rel=1e-12)
+
+
+def test_chained_sweep_starts_each_point_from_the_previous(tmp_path):
+    spec = _spec(Cs=(150.0,), Cb=(9.0, 5.0, 2.0), init="chain")
+    run_sweep(spec, tmp_path, executor="serial", progress=False)
+    recs = sorted(read_results(tmp_path).values(), key=lambda r: -r["Cb"])
+    assert recs[0]["init"] == "sphere"
+    assert recs[1]["init"].endswith(recs[0]["state"]) and recs[2]["init"].endswith(recs[1]["state"])
+    assert all(r["converged"] for r in recs)
+
+
+def test_other_sweep_in_same_directory_is_refused(tmp_path):
+    run_sweep(_spec(Cs=(150.0,), Cb=(9.0,)), tmp_path, executor="serial", progress=False)
+    with pytest.raises(ParameterError, match="different sweep"):
+        run_sweep(_spec(Cs=(300.0,), Cb=(9.0,)), tmp_path, executor="serial", progress=False)
+
+
+def test_sweep_toml_and_cli(tmp_path):
+    cfg = tmp_path / "s.toml"
+    cfg.write_text('[sweep]\nN = [32]\nCs = [150]\nCb = {start = 9, stop = 3, num = 2, spacing = "log"}\n'
+                   f'out = "{(tmp_path / "o").as_posix()}"\nexecutor = "serial"\n')
+    spec, opts = load_sweep(cfg)
+    assert spec.Cb == pytest.approx((9.0, 3.0))
+    assert main(["sweep", "--config", str(cfg), "--no-progress"]) == 0
+    assert len(read_results(tmp_path / "o")) == 2
+    cfg.write_text("[sweep]\nN = [32]\nCss = [1]\n")
+    assert main(["sweep", "--config", str(cfg)]) == 2
+
+
+@pytest.mark.parametrize("bad", [dict(N=(100,)), dict(Cs=(-1.0,)), dict(Cb=(float("nan"),)), dict(init="x")])
+def test_bad_sweep_specs(bad):
+    with pytest.raises(ParameterError):
+        _spec(**bad)
