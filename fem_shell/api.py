@@ -295,6 +295,7 @@ class PoleSweep:
     morse_index: np.ndarray
     states: list
     residual_norms: np.ndarray
+    E_b: np.ndarray = None
 
 
 def _solve_at_distance(P: ShellProblem, c: np.ndarray, D: float, u: np.ndarray, lam: float,
@@ -330,6 +331,7 @@ def pole_distance_sweep(setup: ShellSetup, H_end_over_R: float = 0.35, n_steps: 
     u, lam = flat.u, math.log(s0.Cb)
     scale = P.residual_scale(u, lam)
     out_H, out_l, out_d, out_E, out_m, states, res = [], [], [], [], [], [], []
+    out_Eb = []
     H = H0
     k = 0
     while True:
@@ -354,7 +356,9 @@ def pole_distance_sweep(setup: ShellSetup, H_end_over_R: float = 0.35, n_steps: 
         out_H.append(H)
         out_l.append(r.lam)
         out_d.append(-dl)  # d lnCb/dH = - d lnCb/dD
-        out_E.append(observe(setup, r.u, P.coefficients(r.lam))["E_tot"])
+        ob = observe(setup, r.u, P.coefficients(r.lam))
+        out_E.append(ob["E_tot"])
+        out_Eb.append(ob["E_b"])
         out_m.append(P.morse(J))
         states.append(r.u)
         res.append(r.residual_norm)
@@ -370,7 +374,7 @@ def pole_distance_sweep(setup: ShellSetup, H_end_over_R: float = 0.35, n_steps: 
         H = min(H + dH, H_end)
     return PoleSweep(setup=setup, H=np.array(out_H), Cb=np.exp(out_l), dlnCb_dH=np.array(out_d),
                      E_tot=np.array(out_E), morse_index=np.array(out_m), states=states,
-                     residual_norms=np.array(res))
+                     residual_norms=np.array(res), E_b=np.array(out_Eb))
 
 
 @dataclass
@@ -460,12 +464,13 @@ def fold_pair(setup: ShellSetup, H_end_over_R: float = 0.35, n_steps: int = 70, 
                     H_inflection=Hm, Cb_inflection=Cb_m, sweep=sw)
 
 
-def maxwell_cb(fp: FoldPair) -> float | None:
+def maxwell_cb(fp: FoldPair, refine: bool = True) -> float | None:
     """Equal-energy C_b between the flattened and the buckled stable branches.
 
     On the sweep, the stable segments below the first and above the second fold give
-    E_tot(ln C_b); the Maxwell point is where they cross (linear interpolation in ln C_b
-    on the sweep points, accurate to the sweep resolution).
+    E_tot(ln C_b); their crossing is bracketed by interpolation on the sweep points and,
+    with ``refine``, located by the secant method on free equilibria of both branches
+    (Newton at fixed C_b from the nearest sweep state of each branch).
     """
     if fp.Cb_low is None:
         return None
@@ -489,7 +494,23 @@ def maxwell_cb(fp: FoldPair) -> float | None:
         return None
     j = k[0]
     x0 = x[j] - d[j] * (x[j + 1] - x[j]) / (d[j + 1] - d[j])
-    return float(math.exp(x0))
+    if not refine:
+        return float(math.exp(x0))
+    # cubic Hermite interpolation with the exact slope dE_tot/d lnC_b = E_b (envelope
+    # theorem: at equilibrium only the explicit C_b dependence counts, and E_b is linear
+    # in C_b), then the root of the difference by Brent's method
+    from scipy.interpolate import CubicHermiteSpline
+    from scipy.optimize import brentq
+
+    Eb = sw.E_b
+    sa = CubicHermiteSpline(xa[ia], ea[ia], Eb[a][ia])
+    sb = CubicHermiteSpline(xb[ib], eb[ib], Eb[b][ib])
+    dh = sa(x) - sb(x)
+    kh = np.nonzero(np.sign(dh[1:]) != np.sign(dh[:-1]))[0]
+    if len(kh) == 0:
+        return float(math.exp(x0))
+    jh = kh[int(np.argmin(np.abs(kh - j)))]
+    return float(math.exp(brentq(lambda t: sa(t) - sb(t), x[jh], x[jh + 1], xtol=1e-12)))
 
 
 @dataclass
