@@ -529,6 +529,8 @@ class ShellKernel:
 
         Returns ``(inf, zeros)`` if a bead is at z <= 0 (or not finite).
         """
+        if xf.ndim != 1 or xf.dtype != np.float64 or not xf.flags.c_contiguous:
+            xf = np.ascontiguousarray(xf, dtype=np.float64).ravel()  # (N, 3) or other dtypes
         g = np.empty(xf.shape[0])
         es, eb, w, ok = _energy_gradient(xf, self._edges, self._rest, self._inv_rest2, self._faces, self._hinges,
                                          self.Cs, self.Cb, self._nrm, self._area, self._msum, g)
@@ -544,6 +546,7 @@ class ShellKernel:
 
     def value(self, xf: np.ndarray) -> float:
         """E_tot (eps) only (inf if a bead is at z <= 0)."""
+        xf = np.ascontiguousarray(xf, dtype=np.float64).ravel()
         es, eb, w = _energy_only(xf, self._edges, self._rest, self._faces, self._hinges, self.Cs, self.Cb)
         return es + eb + w
 

@@ -136,3 +136,13 @@ def test_bench_cli_registers() -> None:
 
     args = build_parser().parse_args(["bench", "--quick", "--out", "somewhere"])
     assert args.quick and args.out == "somewhere" and callable(args.func)
+
+
+def test_kernel_accepts_n_by_3_positions() -> None:
+    mesh = geodesic_shell(92)
+    kern = make_kernel(mesh, ElasticConstants(100.0, 1.0))
+    x = perturbed(92, 0.1, 9)
+    E1, g1 = kern.value_and_gradient(x)
+    E2, g2 = kern.value_and_gradient(x.ravel())
+    assert E1 == E2 and np.array_equal(g1, g2) and g1.shape == (3 * 92,)
+    assert kern.value(x) == kern.value(x.ravel())
