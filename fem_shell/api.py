@@ -74,7 +74,7 @@ def sphere_start(setup: ShellSetup) -> np.ndarray:
 def observe(setup: ShellSetup, u: np.ndarray, coefficients: Coefficients) -> dict:
     """Observables of SPEC 1.4 and the energies of the state ``u``."""
     model = setup.model()
-    obs = indentation(setup.meridian(), u, L0=setup.L0)
+    obs = indentation(setup.meridian(), u, L0=setup.L0, kappa=coefficients.kappa, bending=setup.bending)
     obs.update(energies(model.assemble(u, coefficients, order=0)))
     return obs
 

@@ -14,8 +14,14 @@ discrete model replaced by material points of the continuum:
 * flattened (unbuckled) state, the bottom pole in contact: ``d`` = radius r of the
   outer edge of the contact disk; ``r`` and ``w`` are NaN;
 * buckled state, the bottom pole out of contact: the contact set is a ring around the
-  lowest point; ``r`` = radius of the lowest point of the meridian (the centre of the
-  contact ring), ``w`` = radial width r_outer - r_inner of that contact ring; ``d`` is NaN.
+  lowest point; ``r`` = root-mean-square radius of that contact ring weighted by its
+  projected area (as the discrete ``r``: for a ring of width w_c it is the mid radius up
+  to w_c^2/(8 r)); ``contact_ring_width`` = r_outer - r_inner of the ring; ``d`` is NaN;
+* ``w`` (buckled states): width of the bending strip, defined as in the discrete model
+  (docs/observables.md): the excess bending energy density over that of the reference
+  sphere (positive part), on the lower half of the shell (z < (z_c + z_top)/2), weighted
+  by reference area (material hinges), and ``w`` = twice its interquartile range in the
+  radius r.  It does not depend on the contact tolerance.
 """
 from __future__ import annotations
 
@@ -36,7 +42,33 @@ def _edge(s0: float, s1: float, f0: float, f1: float) -> float:
     return s0 + (s1 - s0) * (-f0) / (f1 - f0)
 
 
-def indentation(m: Meridian, u: np.ndarray, L0: float = 0.1, tol: float | None = None) -> dict:
+def _weighted_quantile(x: np.ndarray, w: np.ndarray, q: float) -> float:
+    i = np.argsort(x)
+    cw = np.cumsum(w[i])
+    return float(np.interp(q * cw[-1], cw, x[i]))
+
+
+def strip_width(m: Meridian, u: np.ndarray, kappa: float, bending: str, z_c: float, z_top: float) -> float:
+    """Twice the energy-weighted interquartile range (in r) of the excess bending density."""
+    Q = m.full
+    q = Q.fields(np.asarray(u)[m.elem_dofs])
+    r, z, psi, dpsi = q[0], q[2], q[4], q[5]
+    if bending == "zero-spontaneous":
+        e = 0.5 * kappa * (dpsi + np.sin(psi) / Q.r0) ** 2 - 0.5 * kappa * (Q.dpsi0 + np.sin(Q.psi0) / Q.r0) ** 2
+    else:
+        bs = dpsi - Q.dpsi0
+        bp = (np.sin(psi) - np.sin(Q.psi0)) / Q.r0
+        e = 0.5 * kappa * (bs + bp) ** 2  # excess over the stress-free reference (Gaussian part aside)
+    wgt = np.maximum(e, 0.0) * 2 * np.pi * Q.r0 * Q.w
+    wgt = np.where(z < 0.5 * (z_c + z_top), wgt, 0.0).ravel()
+    if wgt.sum() <= 0:
+        return math.nan
+    rr = r.ravel()
+    return 2.0 * (_weighted_quantile(rr, wgt, 0.75) - _weighted_quantile(rr, wgt, 0.25))
+
+
+def indentation(m: Meridian, u: np.ndarray, L0: float = 0.1, tol: float | None = None,
+                kappa: float | None = None, bending: str = "zero-spontaneous") -> dict:
     """H1, H2, H, d, r, w (sigma) and the contact-plane height of a state.
 
     Parameters
@@ -60,7 +92,7 @@ def indentation(m: Meridian, u: np.ndarray, L0: float = 0.1, tol: float | None =
     f = z - zc - tol  # <= 0 in contact
     inside = f <= 0
     out = {"z_c": zc, "H1": H1, "H2": H2, "H": H1 + H2, "d": math.nan, "r": math.nan, "w": math.nan,
-           "contact_tol": tol, "buckled": not bool(inside[0])}
+           "contact_ring_width": math.nan, "contact_tol": tol, "buckled": not bool(inside[0])}
     i_low = int(np.argmin(z))
     if inside[0]:
         # contact disk around the pole: its outer edge
@@ -78,8 +110,14 @@ def indentation(m: Meridian, u: np.ndarray, L0: float = 0.1, tol: float | None =
         s_out = _edge(s[j1], s[j1 + 1], f[j1], f[j1 + 1]) if j1 < len(z) - 1 else s[j1]
         r_in = float(np.interp(s_in, s, r))
         r_out = float(np.interp(s_out, s, r))
-        out["r"] = float(r[i_low])
-        out["w"] = abs(r_out - r_in)
+        # area-weighted RMS radius of the ring: dense resampling between its edges
+        ss = np.linspace(s_in, s_out, 401)
+        rs = np.interp(ss, s, r)
+        wa = np.abs(np.gradient(rs)) * rs
+        out["r"] = float(np.sqrt(np.sum(wa * rs * rs) / np.sum(wa))) if np.sum(wa) > 0 else float(r[i_low])
+        out["contact_ring_width"] = abs(r_out - r_in)
+        if kappa is not None:
+            out["w"] = strip_width(m, u, kappa, bending, zc, z_top)
     return out
 
 
