@@ -198,7 +198,7 @@ def continuation(problem: Problem, u0: np.ndarray, lam0: float, *, lam_stop: tup
                     break
                 continue
             r = newton(problem, u_pred, lam_pred, constraint=cons, rtol=rtol, maxiter=12,
-                       raise_on_failure=False, scale=scale)
+                       raise_on_failure=False, scale=scale, stall_limit=3)
             if r.converged:
                 try:
                     tu_n, tl_n = tangent(problem, r.u, r.lam, r.J, sc, prev=(tu, tl))

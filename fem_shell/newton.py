@@ -148,7 +148,7 @@ class NewtonResult:
 
 def newton(problem: Problem, u0: np.ndarray, lam0: float, *, constraint: tuple | None = None,
            rtol: float = 1e-10, maxiter: int = 60, raise_on_failure: bool = True,
-           scale: float | None = None) -> NewtonResult:
+           scale: float | None = None, stall_limit: int | None = None) -> NewtonResult:
     """Solve R(u, lam) = 0 by Newton's method with a feasibility-safe line search.
 
     Parameters
@@ -165,6 +165,10 @@ def newton(problem: Problem, u0: np.ndarray, lam0: float, *, constraint: tuple |
     maxiter : int
     raise_on_failure : bool
         Raise :class:`ConvergenceError` (default) or return with ``converged=False``.
+    stall_limit : int, optional
+        Give up after this many consecutive steps that reduce the residual by less than
+        10 % (far from round-off).  Continuation correctors use it: a shorter step is
+        cheaper than a slow damped Newton.
 
     Notes
     -----
@@ -216,6 +220,7 @@ def newton(problem: Problem, u0: np.ndarray, lam0: float, *, constraint: tuple |
     reason = "iteration limit"
     converged = False
     step_norm = np.inf
+    n_small = 0
     for it in range(maxiter + 1):
         floor = problem.roundoff_floor(J, u) if hasattr(problem, "roundoff_floor") else 0.0
         c_ok = abs(gc) <= ctol_of(u, lam)
@@ -257,7 +262,7 @@ def newton(problem: Problem, u0: np.ndarray, lam0: float, *, constraint: tuple |
             slope = float(g @ du)
         alpha = min(1.0, problem.max_step(u, du))
         accepted = False
-        for _ in range(40):
+        for _ in range(20):
             un, ln = u + alpha * du, lam + alpha * dlam
             try:
                 if use_energy:
@@ -286,6 +291,15 @@ def newton(problem: Problem, u0: np.ndarray, lam0: float, *, constraint: tuple |
             break
         u, lam = un, ln
         step_norm = alpha * step_norm
+        # stagnation: damped steps that barely reduce the residual do not converge in
+        # a useful number of iterations; give up early so the caller can shorten its step
+        if not use_energy and nrm > 1e3 * max(tol, floor):
+            n_small = n_small + 1 if phin > 0.9 * phi else 0
+        if stall_limit is not None and n_small >= stall_limit:
+            g, J = gn, Jn
+            hist.append(float(np.linalg.norm(g)))
+            reason = f"stagnation: {n_small} consecutive steps reduced the residual by less than 10 %"
+            break
         if use_energy:
             g, J = problem.residual_jacobian(u, lam)
         else:

@@ -1,0 +1,154 @@
+"""Speed of the continuum shell FEM (issue 3 targets), as ratios to a baseline of the same run.
+
+``python -m benchmarks.bench_fem [--quick] [--out DIR]`` measures
+
+1. ``tangent``: one residual + band tangent at 200 P2 elements with our hand-derived
+   pointwise Hessian and numba band scatter, against the baseline: the same tangent
+   through scikit-fem's generic ``BilinearForm`` path (``ElementVector(ElementLineP2)``,
+   the 6x6 pointwise Hessian passed as fields), on the same quadrature;
+2. ``newton``: a full Newton solve from the sphere at (C_s, C_b) = (900, 50), N = 812, and
+   the time per Newton iteration (target: milliseconds);
+3. ``branch``: a pseudo-arclength branch C_b = 50 -> 1 at C_s = 900 with both folds
+   located (target < 5 s), and its cost per continuation step;
+4. ``cusp``: the critical point by two-parameter fold continuation (target < 60 s).
+
+Timings are wall-clock medians on a shared machine; the load average is recorded beside
+them. Nothing here is asserted in the tests.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+TARGETS = {"newton_iteration_s": 0.01, "branch_s": 5.0, "cusp_s": 60.0}
+
+
+def _median_time(f, repeat: int = 7) -> float:
+    ts = []
+    for _ in range(repeat):
+        t = time.perf_counter()
+        f()
+        ts.append(time.perf_counter() - t)
+    return float(np.median(ts))
+
+
+def bench_tangent(n_el: int = 200) -> dict:
+    """Our band tangent vs scikit-fem's generic BilinearForm assembly of the same Hessian."""
+    from skfem import BilinearForm, CellBasis, ElementLineP2, ElementVector
+
+    from adhesion_common.potential import Z_MIN
+    from fem_shell.setup import ShellSetup
+
+    S = ShellSetup(N=812, Cs=900.0, Cb=50.0, n_el=n_el)
+    P = S.problem("Cb", log=False)
+    m = S.meridian()
+    u = m.reference_state(Z_MIN)
+    c = P.coefficients(50.0)
+    model = P.model
+    ours = _median_time(lambda: model.assemble(u, c, order=2))
+    # baseline: pointwise Hessian (same code) assembled by scikit-fem's generic form path
+    qf = m.full.fields(u[m.elem_dofs])
+    _, _, Hf = model._full_point(qf, c, 2)
+    basis = CellBasis(m.mesh, ElementVector(ElementLineP2(), 3), intorder=7)
+    fields = {f"H{i}{j}": np.ascontiguousarray(Hf[i, j]) for i in range(6) for j in range(6)}
+
+    @BilinearForm
+    def form(uu, vv, w):
+        U = (uu.value[0], uu.grad[0][0], uu.value[1], uu.grad[1][0], uu.value[2], uu.grad[2][0])
+        V = (vv.value[0], vv.grad[0][0], vv.value[1], vv.grad[1][0], vv.value[2], vv.grad[2][0])
+        out = 0.0
+        for i in range(6):
+            for j in range(6):
+                out = out + w[f"H{i}{j}"] * U[j] * V[i]
+        return out
+
+    def baseline():
+        qf2 = m.full.fields(u[m.elem_dofs])
+        _, _, H2 = model._full_point(qf2, c, 2)
+        return form.assemble(basis, **{f"H{i}{j}": H2[i, j] for i in range(6) for j in range(6)})
+
+    K = form.assemble(basis, **fields)
+    base = _median_time(baseline, repeat=3)
+    # consistency of the two assemblies (same matrix up to dof numbering): compare spectra norms
+    band = np.zeros((17, m.ndof))
+    from fem_shell.energy import _add_tangent_band
+
+    _add_tangent_band(np.ascontiguousarray(Hf), m.full.w, m.full.phi, m.full.dphi, band)
+    same = bool(np.isclose(np.abs(band).sum(), np.abs(K.data).sum(), rtol=1e-9))
+    return {"n_el": n_el, "ours_s": ours, "skfem_generic_s": base, "speedup": base / ours,
+            "same_matrix_abs_sum": same}
+
+
+def bench_newton(n_el: int = 200) -> dict:
+    from adhesion_common.potential import Z_MIN
+    from fem_shell.newton import newton
+    from fem_shell.setup import ShellSetup
+
+    S = ShellSetup(N=812, Cs=900.0, Cb=50.0, n_el=n_el)
+    P = S.problem("Cb", log=False)
+    u0 = S.meridian().reference_state(Z_MIN)
+    newton(P, u0, 50.0)  # warm-up (numba compilation, caches)
+    res = {}
+
+    def run():
+        res["r"] = newton(P, u0, 50.0)
+
+    t = _median_time(run, repeat=5)
+    it = res["r"].iterations
+    return {"n_el": n_el, "solve_s": t, "iterations": it, "per_iteration_s": t / max(it, 1),
+            "target_per_iteration_s": TARGETS["newton_iteration_s"], "reason": res["r"].reason}
+
+
+def bench_branch(n_el: int = 200) -> dict:
+    from fem_shell import api
+    from fem_shell.setup import ShellSetup
+
+    S = ShellSetup(N=812, Cs=900.0, Cb=50.0, n_el=n_el)
+    t = time.perf_counter()
+    br = api.solve_branch(S, param="Cb", stop=(1.0, 50.0), method="arclength")
+    dt = time.perf_counter() - t
+    return {"n_el": n_el, "seconds": dt, "points": len(br.rows), "per_step_s": dt / len(br.rows),
+            "folds_Cb": [br.rows[i]["Cb"] for i in br.folds], "target_s": TARGETS["branch_s"],
+            "stop_reason": br.reason}
+
+
+def bench_cusp(n_el: int = 200, bending: str = "zero-spontaneous") -> dict:
+    from fem_shell import api
+    from fem_shell.setup import ShellSetup
+
+    S = ShellSetup(N=812, Cs=900.0, Cb=40.0, n_el=n_el, bending=bending)
+    t = time.perf_counter()
+    c = api.locate_cusp(S, Cs_bracket=(100.0, 900.0))
+    dt = time.perf_counter() - t
+    d = {k: v for k, v in c.as_dict().items() if k != "fold_curve"}
+    d.update(seconds=dt, target_s=TARGETS["cusp_s"], evaluations=len(c.fold_curve))
+    return d
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="python -m benchmarks.bench_fem", description=__doc__.split("\n")[0])
+    p.add_argument("--quick", action="store_true", help="100 elements instead of 200")
+    p.add_argument("--out", default="bench-out", help="directory for bench_fem.json")
+    args = p.parse_args(argv)
+    n = 100 if args.quick else 200
+    out = {"load_average_start": os.getloadavg(), "cpu_count": os.cpu_count()}
+    for name, f in (("tangent", bench_tangent), ("newton", bench_newton), ("branch", bench_branch),
+                    ("cusp", bench_cusp)):
+        out[name] = f(n)
+        print(name, json.dumps(out[name], default=float), flush=True)
+    out["load_average_end"] = os.getloadavg()
+    d = Path(args.out)
+    d.mkdir(parents=True, exist_ok=True)
+    (d / "bench_fem.json").write_text(json.dumps(out, indent=2, default=float))
+    print(f"wrote {d / 'bench_fem.json'}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
