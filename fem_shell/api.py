@@ -540,7 +540,7 @@ class CuspResult:
                 "fold_curve": self.fold_curve}
 
 
-def locate_cusp(setup: ShellSetup, Cs_bracket: tuple[float, float] = (30.0, 900.0), xtol: float = 1e-3,
+def locate_cusp(setup: ShellSetup, Cs_bracket: tuple[float, float] = (100.0, 900.0), xtol: float = 1e-5,
                 H_end_over_R: float = 0.35, n_steps: int = 70, Cb_start: float = 40.0) -> CuspResult:
     """Locate the cusp in (C_s, C_b): the C_s where the largest slope d lnC_b/dH of the
     S-curve vanishes (both folds merge at an inflection with zero slope).
