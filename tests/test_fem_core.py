@@ -83,9 +83,10 @@ def test_zero_spontaneous_identity_matches_definition_and_converges():
 @pytest.mark.parametrize("bending", ["classical", "zero-spontaneous"])
 def test_tangent_and_gradient_match_finite_differences(bending):
     m = Meridian(0.75, 12)
-    model = ShellModel(m, ShellModelOptions(bending=bending))
+    # every term at once, including the rigid top plate (its penalty is active on the top)
+    model = ShellModel(m, ShellModelOptions(bending=bending, plate_height=Z_MIN + 1.45))
     c = Coefficients(Yh=50.0, kappa=1.0, kappa_bar=-0.6, adhesion=80.0, pressure=0.3,
-                     force_top=0.2, force_bottom=0.1)
+                     force_top=0.2, force_bottom=0.1, plate_stiffness=30.0)
     rng = np.random.default_rng(3)
     u0 = m.reference_state(Z_MIN)
     u = u0 + 0.01 * rng.standard_normal(m.ndof)
@@ -100,6 +101,7 @@ def test_tangent_and_gradient_match_finite_differences(bending):
         fd_g[i] = (model.energy(u + e, c) - model.energy(u - e, c)) / (2 * h)
         fd_K[:, i] = (model.assemble(u + e, c, 1, apply_bc=False).grad
                       - model.assemble(u - e, c, 1, apply_bc=False).grad) / (2 * h)
+    assert a.parts["E_ext"] != 0.0
     K = dense(a.band)
     assert np.max(np.abs(fd_g - a.grad)) <= 1e-7 * np.max(np.abs(a.grad))
     assert np.max(np.abs(fd_K - K)) <= 1e-7 * np.max(np.abs(K))

@@ -110,8 +110,14 @@ def run_fem(args) -> int:
     folds = ", ".join(f"{br.parameter}={br.rows[i][br.parameter]:.6g} (H/R={br.rows[i]['H'] / setup.R:.4g})"
                       for i in br.folds) or "none"
     ok = all(r["converged"] for r in br.rows)
-    print(f"fem: {len(br.rows)} equilibria ({'all converged' if ok else 'NOT ALL CONVERGED'}), "
-          f"folds: {folds}; stopped: {br.reason}; {dt:.1f} s; wrote {paths['branch_csv']}")
+    if args.cont:
+        print(f"fem: {len(br.rows)} equilibria ({'all converged' if ok else 'NOT ALL CONVERGED'}), "
+              f"folds: {folds}; stopped: {br.reason}; {dt:.1f} s; wrote {paths['branch_csv']}")
+    else:
+        r = br.rows[0]
+        print(f"fem: equilibrium at Cs={setup.Cs:g} Cb={setup.Cb:g} ({setup.bending}): H/R={r['H'] / setup.R:.4g}, "
+              f"Morse index {r['morse_index']}, residual {r['residual_norm']:.2e} "
+              f"({'converged' if ok else 'NOT CONVERGED'}); {dt:.1f} s; wrote {paths['branch_csv']}")
     return 0 if ok else 1
 
 

@@ -1,0 +1,66 @@
+"""SPEC 1.4 observables on synthetic meridians with known answers."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from fem_shell.meridian import Meridian
+from fem_shell.observables import indentation
+
+R, L0 = 0.75, 0.1
+TOL = 0.1 * L0
+
+
+def _state(m: Meridian, transform) -> np.ndarray:
+    u = m.reference_state(1.0)
+    X = m.nodal(u)
+    X[:, 1] = transform(X[:, 1] - 1.0) + 1.0
+    return u
+
+
+def test_undeformed_sphere():
+    m = Meridian(R, 400)
+    o = indentation(m, m.reference_state(1.0), L0=L0)
+    assert o["H1"] == pytest.approx(0.0, abs=1e-12) and o["H2"] == pytest.approx(0.0, abs=1e-12)
+    assert not o["buckled"]
+    # contact band of the sphere: z - z_c <= tol  ->  r <= sqrt(2 R tol - tol^2)
+    assert o["d"] == pytest.approx(math.sqrt(2 * R * TOL - TOL * TOL), rel=1e-3)
+
+
+def test_flattened_sphere():
+    H = 0.05
+    m = Meridian(R, 400)
+    o = indentation(m, _state(m, lambda z: np.maximum(z, H)), L0=L0)
+    # the P2 interpolant of the kinked profile undershoots by O(element size * slope)
+    assert o["H1"] == pytest.approx(H, abs=5e-4) and o["H2"] == pytest.approx(0.0, abs=5e-4)
+    assert o["H"] == pytest.approx(H, abs=1e-12)
+    d_flat = math.sqrt(2 * R * H - H * H)
+    d_tol = math.sqrt(2 * R * (H + TOL) - (H + TOL) ** 2)
+    assert d_flat < o["d"] <= d_tol * (1 + 1e-3)
+    assert math.isnan(o["r"]) and math.isnan(o["w"])
+
+
+def test_mirror_inverted_cap():
+    H = 0.1
+    m = Meridian(R, 400)
+    o = indentation(m, _state(m, lambda z: np.where(z < H, 2 * H - z, z)), L0=L0)
+    assert o["buckled"]
+    assert o["H1"] == pytest.approx(H, abs=5e-4)
+    assert o["H2"] == pytest.approx(H, abs=5e-4)  # H1 = H2 for a mirror-inverted cap
+    assert o["H"] == pytest.approx(2 * H, abs=1e-12)
+    r_rim = math.sqrt(2 * R * H - H * H)
+    assert o["r"] == pytest.approx(r_rim, abs=0.02)
+    assert math.isnan(o["d"])
+    assert 0 < o["contact_ring_width"] < 0.2
+
+
+def test_tolerance_changes_contact_lengths_not_indentation():
+    H = 0.05
+    m = Meridian(R, 400)
+    u = _state(m, lambda z: np.maximum(z, H))
+    a = indentation(m, u, L0=L0, tol=0.5 * TOL)
+    b = indentation(m, u, L0=L0, tol=2 * TOL)
+    assert a["H"] == b["H"] and a["H1"] == b["H1"]
+    assert a["d"] < b["d"]
