@@ -79,3 +79,19 @@ def test_natural_continuation_stops_at_the_fold():
     lam_fold = 2 / (3 * math.sqrt(3))
     assert br.points[-1].lam == pytest.approx(-lam_fold, abs=2e-3)
     assert min(p.lam for p in br.points) >= -lam_fold - 1e-12
+
+
+def test_shell_continuation_in_adhesion_strength_and_cs():
+    """Stronger adhesion flattens more; a softer shell (lower C_s) flattens more."""
+    from fem_shell import api
+    from fem_shell.setup import ShellSetup
+
+    S = ShellSetup(N=812, Cs=300.0, Cb=10.0, n_el=60)
+    br = api.solve_branch(S, param="eps", stop=(1.0, 2.0), method="natural", direction=1.0, ds=0.1)
+    assert all(r["converged"] for r in br.rows) and len(br.rows) > 3
+    eps, H = br.column("eps"), br.column("H")
+    assert np.all(np.diff(eps) > 0) and np.all(np.diff(H) > 0)
+    br = api.solve_branch(S, param="Cs", stop=(150.0, 300.0), method="arclength", direction=-1.0)
+    Cs, H = br.column("Cs"), br.column("H")
+    order = np.argsort(Cs)
+    assert np.all(np.diff(H[order]) < 0)
