@@ -90,7 +90,16 @@ def solve_equilibrium(setup: ShellSetup, u0: np.ndarray | None = None, rtol: flo
     P = setup.problem("Cb", log=False)
     u0 = sphere_start(setup) if u0 is None else u0
     r = newton(P, u0, setup.Cb, rtol=rtol)
-    return _equilibrium(setup, P, r.u, setup.Cb, r)
+    eq = _equilibrium(setup, P, r.u, setup.Cb, r)
+    _check_attached(eq)
+    return eq
+
+
+def _check_attached(eq: "Equilibrium") -> None:
+    """A shell that drifted far from the wall is a spurious 'equilibrium' (forces ~ z^-4)."""
+    if eq.observables["z_c"] > 5.0 * Z_MIN:
+        raise ConvergenceError(f"the shell detached from the substrate (lowest point at z = "
+                               f"{eq.observables['z_c']:.3g} sigma); no adhering equilibrium reached")
 
 
 def _equilibrium(setup: ShellSetup, P: ShellProblem, u: np.ndarray, lam: float, r) -> Equilibrium:
@@ -296,6 +305,7 @@ class PoleSweep:
     states: list
     residual_norms: np.ndarray
     E_b: np.ndarray = None
+    reason: str = ""
 
 
 def _solve_at_distance(P: ShellProblem, c: np.ndarray, D: float, u: np.ndarray, lam: float,
@@ -334,24 +344,38 @@ def pole_distance_sweep(setup: ShellSetup, H_end_over_R: float = 0.35, n_steps: 
     out_Eb = []
     H = H0
     k = 0
+    lam_floor = math.log(1e-4 * s0.Cb)
+    stop_reason = f"reached H = {H_end_over_R} R"
     while True:
         if len(states) >= 2:
             t = (H - out_H[-1]) / (out_H[-1] - out_H[-2])
             gu, gl = states[-1] + t * (states[-1] - states[-2]), out_l[-1] + t * (out_l[-1] - out_l[-2])
             if P.max_step(states[-1], gu - states[-1]) < 1.0:
                 gu, gl = states[-1], out_l[-1]
+            gl = max(gl, lam_floor - 1.0)
         elif states:
             gu, gl = states[-1], out_l[-1]
         else:
             gu, gl = u, lam
         try:
             r, dl = _solve_at_distance(P, c, 2 * R - H, gu, gl, scale, rtol)
-        except ConvergenceError:
-            if not states or dH < 1e-6 * dH_max:
-                raise
-            H = out_H[-1] + 0.5 * (H - out_H[-1])
-            dH *= 0.5
-            continue
+        except (ConvergenceError, ParameterError):
+            if not states:
+                # the free equilibrium is the constrained solution at H0 (to the free
+                # solver's tolerance); use it as the first point of the sweep
+                r = newton(P, flat.u, lam, constraint=(c, 0.0, D0), rtol=rtol, scale=scale,
+                           maxiter=0, raise_on_failure=False)
+                r.converged, r.reason = flat.converged, flat.reason
+                r.residual_norm = flat.residual_norm
+                b = P.solve(r.J, P.dres_dlam(r.u, r.lam))
+                dl = -1.0 / float(c @ b)
+            elif dH < 1e-6 * dH_max:
+                stop_reason = f"step in H fell below 1e-6 of the nominal step at H = {out_H[-1]:.6g}"
+                break
+            else:
+                H = out_H[-1] + 0.5 * (H - out_H[-1])
+                dH *= 0.5
+                continue
         g, J = P.residual_jacobian(r.u, r.lam)
         out_H.append(H)
         out_l.append(r.lam)
@@ -367,6 +391,11 @@ def pole_distance_sweep(setup: ShellSetup, H_end_over_R: float = 0.35, n_steps: 
             scale = P.residual_scale(r.u, r.lam)
         if H >= H_end - 1e-12 * R:
             break
+        if r.lam < lam_floor:
+            # C_b -> 0 with H bounded: the membrane alone holds the shell (small N, stiff
+            # C_s); the S-curve has left the range of physical C_b
+            stop_reason = f"C_b fell below {math.exp(lam_floor):.3g} at H = {H:.6g}"
+            break
         # step control: at most ~0.15 change of ln C_b per step, at most dH_max
         if len(out_l) >= 2:
             slope = abs(out_l[-1] - out_l[-2]) / max(out_H[-1] - out_H[-2], 1e-300)
@@ -374,7 +403,7 @@ def pole_distance_sweep(setup: ShellSetup, H_end_over_R: float = 0.35, n_steps: 
         H = min(H + dH, H_end)
     return PoleSweep(setup=setup, H=np.array(out_H), Cb=np.exp(out_l), dlnCb_dH=np.array(out_d),
                      E_tot=np.array(out_E), morse_index=np.array(out_m), states=states,
-                     residual_norms=np.array(res), E_b=np.array(out_Eb))
+                     residual_norms=np.array(res), E_b=np.array(out_Eb), reason=stop_reason)
 
 
 @dataclass
@@ -400,10 +429,15 @@ class FoldPair:
 
 def _parabola_max(x: np.ndarray, y: np.ndarray) -> tuple[float, float, int]:
     i = int(np.argmax(y))
+    if len(y) < 3:
+        return float(x[i]), float(y[i]), i
     i = min(max(i, 1), len(y) - 2)
     xs, ys = x[i - 1:i + 2], y[i - 1:i + 2]
     A = np.vander(xs, 3)
-    a, b, cc = np.linalg.solve(A, ys)
+    try:
+        a, b, cc = np.linalg.solve(A, ys)
+    except np.linalg.LinAlgError:
+        return float(x[int(np.argmax(y))]), float(np.max(y)), i
     if a >= 0:
         return float(x[int(np.argmax(y))]), float(np.max(y)), i
     xm = -b / (2 * a)
@@ -423,7 +457,8 @@ def fold_pair(setup: ShellSetup, H_end_over_R: float = 0.35, n_steps: int = 70, 
     Hm, fm, _ = _parabola_max(H, f)
     lnCb = np.log(sw.Cb)
     Cb_m = float(np.exp(np.interp(Hm, H, lnCb)))
-    idx = np.nonzero(np.sign(f[1:]) != np.sign(f[:-1]))[0]
+    ok = np.isfinite(f[1:]) & np.isfinite(f[:-1])
+    idx = np.nonzero((np.sign(f[1:]) != np.sign(f[:-1])) & ok)[0]
     folds = []
     P = setup.problem("Cb", log=True)
     c = _pole_vector(setup)
@@ -434,26 +469,33 @@ def fold_pair(setup: ShellSetup, H_end_over_R: float = 0.35, n_steps: int = 70, 
         ua, la = sw.states[i], lnCb[i]
         Hf, lf = Ha - fa * (Hb - Ha) / (fb - fa), float(np.interp(Ha - fa * (Hb - Ha) / (fb - fa), H, lnCb))
         if refine:
-            H_i, H_j = H[i], H[i + 1]
-            for _ in range(20):
-                t = (Hf - H_i) / (H_j - H_i)  # guess: interpolation between the sweep points
-                r, dl = _solve_at_distance(P, c, 2 * R - Hf, ua + t * (sw.states[i + 1] - ua),
-                                           la + t * (lnCb[i + 1] - la), scale, rtol)
-                fn = -dl
-                lf = r.lam
-                if abs(fn) < 1e-9 * max(abs(fa), abs(fb)) or abs(Hb - Ha) < 1e-12 * R:
-                    break
-                # keep the bracket (regula falsi with Illinois halving)
-                if fn * fa > 0:
-                    Ha, fa = Hf, fn
-                    fb *= 0.5
-                else:
-                    Hb, fb = Hf, fn
-                    fa *= 0.5
-                Hn = Ha - fa * (Hb - Ha) / (fb - fa)
-                if abs(Hn - Hf) < 1e-13 * R:
-                    break
-                Hf = Hn
+            H_lin, l_lin = Hf, lf
+            try:
+                H_i, H_j = H[i], H[i + 1]
+                for _ in range(20):
+                    t = (Hf - H_i) / (H_j - H_i)  # guess: interpolation between the sweep points
+                    r, dl = _solve_at_distance(P, c, 2 * R - Hf, ua + t * (sw.states[i + 1] - ua),
+                                               la + t * (lnCb[i + 1] - la), scale, rtol)
+                    fn = -dl
+                    lf = r.lam
+                    if abs(fn) < 1e-9 * max(abs(fa), abs(fb)) or abs(Hb - Ha) < 1e-12 * R:
+                        break
+                    # keep the bracket (regula falsi with Illinois halving)
+                    if fn * fa > 0:
+                        Ha, fa = Hf, fn
+                        fb *= 0.5
+                    else:
+                        Hb, fb = Hf, fn
+                        fa *= 0.5
+                    Hn = Ha - fa * (Hb - Ha) / (fb - fa)
+                    if abs(Hn - Hf) < 1e-13 * R:
+                        break
+                    Hf = Hn
+            except (ConvergenceError, ZeroDivisionError, ValueError):
+                Hf, lf = H_lin, l_lin  # keep the interpolated estimate of the sweep
+        lo_l, hi_l = sorted((lnCb[i], lnCb[i + 1]))
+        if not (H[i] - 1e-12 <= Hf <= H[i + 1] + 1e-12) or not (lo_l - 0.5 <= lf <= hi_l + 0.5):
+            continue  # refinement left the bracket: a spurious sign change, not a fold
         folds.append((Hf, math.exp(lf)))
     if len(folds) >= 2:
         (H1, C1), (H2, C2) = folds[0], folds[1]

@@ -238,8 +238,23 @@ def newton(problem: Problem, u0: np.ndarray, lam0: float, *, constraint: tuple |
         if not np.all(np.isfinite(g)):
             reason = "non-finite residual"
             break
+        shifted = False
         if constraint is None:
-            du = problem.solve(J, -g)
+            Jm = J
+            if (has_energy and hasattr(problem, "shift") and nrm > 1e3 * max(tol, floor)
+                    and problem.morse(J) > 0):
+                # far from equilibrium with an indefinite tangent (e.g. the attractive tail
+                # of the wall makes the translation mode unstable at the sphere start): a
+                # Newton step would climb towards a saddle, so shift the tangent until it
+                # is positive definite (Levenberg-Marquardt) and descend in energy
+                mu = 1e-8 * float(np.max(np.abs(J)))
+                for _ in range(40):
+                    Jm = problem.shift(J, mu)
+                    if problem.morse(Jm) == 0:
+                        break
+                    mu *= 4.0
+                shifted = True
+            du = problem.solve(Jm, -g)
             dlam = 0.0
         else:
             cu, cl, _ = constraint
@@ -256,7 +271,7 @@ def newton(problem: Problem, u0: np.ndarray, lam0: float, *, constraint: tuple |
             break
         step_norm = float(np.linalg.norm(du))
         use_energy = (constraint is None and has_energy and nrm > 1e3 * max(tol, floor)
-                      and problem.morse(J) == 0)
+                      and (shifted or problem.morse(J) == 0))
         if use_energy:
             e0 = problem.energy(u, lam)
             slope = float(g @ du)
@@ -273,8 +288,8 @@ def newton(problem: Problem, u0: np.ndarray, lam0: float, *, constraint: tuple |
                     gn, Jn = problem.residual_jacobian(un, ln)
                     phin = merit(float(np.linalg.norm(gn)), cres(un, ln), un, ln)
                     ok = np.isfinite(phin) and phin <= (1.0 - 1e-4 * alpha) * phi
-            except (ValueError, FloatingPointError):
-                ok = False
+            except (ValueError, FloatingPointError, OverflowError):
+                ok = False  # e.g. a trial point inside the wall, or exp(ln C) overflowing
             if ok:
                 accepted = True
                 break

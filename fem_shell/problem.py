@@ -77,6 +77,12 @@ class ShellProblem:
     def solve(self, J: np.ndarray, rhs: np.ndarray) -> np.ndarray:
         return band_solve(J, rhs)
 
+    def shift(self, J: np.ndarray, mu: float) -> np.ndarray:
+        """J + mu I in band storage."""
+        Js = J.copy()
+        Js[8] += mu
+        return Js
+
     def morse(self, J: np.ndarray) -> int:
         return morse_index(J)
 

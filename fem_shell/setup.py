@@ -139,8 +139,9 @@ class ShellSetup:
 
         def f(lam: float) -> Coefficients:
             v = tr(lam)
-            if not (v > 0 and math.isfinite(v)):
-                raise ParameterError(f"{param} must be a finite number > 0, got {v!r}")
+            if not (v > 1e-12 and math.isfinite(v)):
+                # also guards Newton trials: exp(ln C) under- or overflowing is not a state
+                raise ParameterError(f"{param} must be a finite number > 1e-12, got {v!r}")
             return self.coefficients(**{param: v})
 
         P = ShellProblem(self.model(), f, name=param)
