@@ -65,6 +65,10 @@ class ShiftedFactor:
         Number of negative eigenvalues of A (exact in exact arithmetic: Sylvester).
     n_zero_pivots : int
         Pivots that are exactly zero (A singular to working precision).
+    order : (n,) int array
+        The symmetric fill-reducing ordering used: A[order][:, order] was factored. Pass
+        it back to :func:`factor_shifted` for a matrix of the same pattern to skip the
+        ordering step (about a third of the time at N = 812).
     """
 
     lu: spla.SuperLU
@@ -72,13 +76,21 @@ class ShiftedFactor:
     n_negative: int
     n_zero_pivots: int
     min_abs_pivot: float
+    order: np.ndarray
+    prepermuted: bool
 
     def solve(self, b: np.ndarray) -> np.ndarray:
         """A^{-1} b for a vector (3N,) or a block (3N, m)."""
-        return self.lu.solve(np.asarray(b, dtype=float))
+        b = np.asarray(b, dtype=float)
+        if not self.prepermuted:
+            return self.lu.solve(b)
+        y = self.lu.solve(b[self.order])
+        out = np.empty_like(y)
+        out[self.order] = y
+        return out
 
 
-def factor_shifted(H: sp.spmatrix, shift: float = 0.0) -> ShiftedFactor:
+def factor_shifted(H: sp.spmatrix, shift: float = 0.0, order: np.ndarray | None = None) -> ShiftedFactor:
     """Factor ``H + shift I`` (symmetric) and count its negative eigenvalues.
 
     Parameters
@@ -86,6 +98,8 @@ def factor_shifted(H: sp.spmatrix, shift: float = 0.0) -> ShiftedFactor:
     H : sparse (n, n) symmetric matrix
     shift : float
         Diagonal shift (same units as H).
+    order : (n,) int array, optional
+        A symmetric ordering from an earlier :class:`ShiftedFactor` of the same pattern.
 
     Raises
     ------
@@ -93,18 +107,25 @@ def factor_shifted(H: sp.spmatrix, shift: float = 0.0) -> ShiftedFactor:
         If SuperLU had to pivot off the diagonal (then the inertia is not available) or
         failed on an exactly singular matrix.
     """
-    A = H.tocsc(copy=True) if shift == 0.0 else (H + shift * sp.identity(H.shape[0], format="csc")).tocsc()
+    A = H if shift == 0.0 else H + shift * sp.identity(H.shape[0], format="csr")
+    if order is not None:
+        A = sp.csr_matrix(A)[order][:, order]
+    A = sp.csc_matrix(A)
     try:
-        lu = spla.splu(A, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
-                       options=dict(SymmetricMode=True))
+        lu = spla.splu(A, permc_spec="NATURAL" if order is not None else "MMD_AT_PLUS_A",
+                       diag_pivot_thresh=0.0, options=dict(SymmetricMode=True))
     except RuntimeError as exc:  # "Factor is exactly singular"
         raise FactorizationError(str(exc)) from exc
     if not np.array_equal(lu.perm_r, lu.perm_c):
         raise FactorizationError("SuperLU pivoted off the diagonal; inertia unavailable")
     d = lu.U.diagonal()
+    # SuperLU factors Pr A Pc = L U with A Pc = A[:, argsort(perm_c)]
+    own = np.argsort(lu.perm_c)
     return ShiftedFactor(lu=lu, shift=float(shift), n_negative=int(np.count_nonzero(d < 0)),
                          n_zero_pivots=int(np.count_nonzero(d == 0)),
-                         min_abs_pivot=float(np.min(np.abs(d))) if d.size else 0.0)
+                         min_abs_pivot=float(np.min(np.abs(d))) if d.size else 0.0,
+                         order=own if order is None else np.asarray(order)[own],
+                         prepermuted=order is not None)
 
 
 # ---------------------------------------------------------------- eigenvalues

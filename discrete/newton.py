@@ -80,6 +80,7 @@ def newton(energy, x0: np.ndarray, gtol: float = DEFAULT_GTOL, max_iterations: i
     it = 0
     lam = None
     n_fact = 0
+    order = None
     while it < max_iterations and np.isfinite(f):
         gmax = float(np.abs(g).max())
         if gmax <= gtol:
@@ -97,8 +98,10 @@ def newton(energy, x0: np.ndarray, gtol: float = DEFAULT_GTOL, max_iterations: i
         lowest_tried = (None, 0)
         for _ in range(60):
             try:
-                fac = factor_shifted(H, lam)
+                # the pattern is fixed: reuse the first fill-reducing ordering
+                fac = factor_shifted(H, lam, order=order)
                 n_fact += 1
+                order = fac.order
             except FactorizationError:
                 fac = None
             if lowest_tried[0] is None and fac is not None:

@@ -141,3 +141,23 @@ def test_lowest_eigenvalues_at_pole_balanced_equilibrium() -> None:
     w, v = lowest_eigenvalues(H, res.x, k=4)
     np.testing.assert_allclose(w, ref[:4], rtol=1e-6)
     assert w[0] < -1e-3 and abs(w[1] - w[0]) < 1e-4 * abs(w[0]) and w[2] > 1.0
+
+
+def test_factor_shifted_inertia_and_reused_ordering() -> None:
+    from discrete.hessian import factor_shifted
+
+    mesh = geodesic_shell(92)
+    kern = make_kernel(mesh, ElasticConstants(150.0, 2.0))
+    x = perturbed(92, 0.1, 5)
+    H = kern.hessian(x)
+    w = np.linalg.eigvalsh(H.toarray())
+    rng = np.random.default_rng(0)
+    b = rng.standard_normal(3 * 92)
+    f1 = None
+    for shift in (0.3, 5.0, 1e3):
+        f = factor_shifted(H, shift, order=None if f1 is None else f1.order)
+        f1 = f1 or f
+        assert f.n_negative == int(np.sum(w + shift < 0))
+        y = f.solve(b)
+        assert np.max(np.abs(H @ y + shift * y - b)) <= 1e-8 * np.max(np.abs(b)) * max(1.0, abs(w).max())
+    assert f.prepermuted and not f1.prepermuted
