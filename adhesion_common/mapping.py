@@ -11,15 +11,13 @@ with mean bond length L0 and normal-normal bending C_b:
 This is the single implementation used by the FEM and by the study layer; every
 output that uses it records the mapping's name.
 
-A second mapping, ``"lattice-limit"``, takes the bending rigidity from the continuum
-limit of the normal-normal energy itself: a triangular lattice bent into a cylinder of
-curvature c stores ``C_b c^2 / (2 sqrt(3))`` per unit area, so ``kappa = C_b / sqrt(3)``
-(two thirds of the Seung-Nelson value), and a sphere stores ``4 pi C_b / sqrt(3)``,
-so ``kappa_bar = -kappa`` (tests/test_energy.py checks the sphere value on refined
-meshes). Y h and nu are the same in both mappings; h and Y then follow from
-``kappa = Y h^3 / (12 (1 - nu^2))``. SPEC 2.2 prescribes ``"seung-nelson"``, which is the
-default; the other one is offered so that a comparison can show which one the
-discrete model actually follows.
+Checks of the mapping against the lattice itself (tests/test_energy.py): a triangulated
+cylinder of curvature c stores ``(sqrt(3)/4) C_b c^2`` per unit area, i.e.
+``kappa = sqrt(3) C_b / 2`` as above; a triangulated sphere stores ``4 pi C_b / sqrt(3)``
+= ``4 pi (2 kappa + kappa_G)``, so the lattice's own Gaussian modulus is
+``kappa_G = -4 kappa / 3``, not the ``-2 kappa / 3`` of the thin-plate formula. For a
+closed shell the Gaussian term is a constant (Gauss-Bonnet) and does not change any
+equilibrium, only the absolute bending energy.
 """
 from __future__ import annotations
 
@@ -29,7 +27,7 @@ from dataclasses import asdict, dataclass
 from .errors import check_positive_finite
 
 MAPPING_NAME = "seung-nelson"
-MAPPINGS = ("seung-nelson", "lattice-limit")
+MAPPINGS = ("seung-nelson",)
 POISSON_RATIO = 1.0 / 3.0
 
 
@@ -95,8 +93,8 @@ def discrete_to_continuum(Cs: float, Cb: float, L0: float, N: int | None = None,
         Number of beads, for the smeared adhesion density.
     R : float, optional
         Radius of the reference sphere (sigma).
-    mapping : {"seung-nelson", "lattice-limit"}
-        Which bending rigidity (see the module docstring).
+    mapping : {"seung-nelson"}
+        Name of the mapping (recorded in outputs; one is implemented).
     """
     from .errors import ParameterError
 
@@ -107,16 +105,10 @@ def discrete_to_continuum(Cs: float, Cb: float, L0: float, N: int | None = None,
     L0 = check_positive_finite("L0", L0)
     nu = POISSON_RATIO
     Yh = 2.0 * Cs / (math.sqrt(3.0) * L0 * L0)
-    if mapping == "seung-nelson":
-        h = effective_thickness(Cs, Cb, L0)
-        Y = Cs**1.5 / (math.sqrt(6.0) * math.sqrt(Cb) * L0**3)
-        kappa = Y * h**3 / (12.0 * (1.0 - nu * nu))
-        kappa_bar = -Y * h**3 / (12.0 * (1.0 + nu))
-    else:
-        kappa = Cb / math.sqrt(3.0)
-        kappa_bar = -kappa
-        h = math.sqrt(12.0 * (1.0 - nu * nu) * kappa / Yh)
-        Y = Yh / h
+    h = effective_thickness(Cs, Cb, L0)
+    Y = Cs**1.5 / (math.sqrt(6.0) * math.sqrt(Cb) * L0**3)
+    kappa = Y * h**3 / (12.0 * (1.0 - nu * nu))
+    kappa_bar = -Y * h**3 / (12.0 * (1.0 + nu))
     tau = Yh * R * R / kappa if R is not None else None
     rho = N / (4.0 * math.pi * R * R) if (N is not None and R is not None) else None
     return ContinuumConstants(Yh=Yh, nu=nu, h=h, Y=Y, kappa=kappa, kappa_bar=kappa_bar,
