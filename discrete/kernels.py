@@ -4,11 +4,12 @@ The numpy reference of :mod:`discrete.energy` builds many temporaries per call
 (gathers, cross products, ``bincount`` scatters), which costs ~1 ms at N = 812.
 Here one fused, allocation-free pass does bonds, faces, hinges and beads:
 
-1. bonds: strain, E_s and the spring forces, scattered straight into the gradient;
-2. faces: the unnormalised normal a = (x1 - x0) x (x2 - x0), |a| and n = a/|a|;
-3. hinges: 1 - n_alpha . n_beta and, per face, the sum m of the neighbouring normals;
-4. faces again: dE_b/dn = -C_b m pulled back to the three corners;
-5. beads: the 12-3 wall potential.
+1. beads: the z > 0 check and the 12-3 wall potential, initialising the gradient;
+2. bonds: strain, E_s and the spring forces, scattered straight into the gradient;
+3. faces: the unnormalised normal a = (x1 - x0) x (x2 - x0), 1/|a| and n = a/|a|;
+4. faces again: gather the three neighbours' normals (face adjacency, no scatter),
+   1 - n_alpha . n_beta per pair (each hinge counted half from each side), and
+   dE_b/dn = -C_b m (m = sum of the neighbours' normals) pulled back to the corners.
 
 The exact sparse Hessian uses the same passes with a fixed block-CSR pattern (3x3
 blocks for every pair of beads that share a hinge); every contribution has a
@@ -71,19 +72,31 @@ from .mesh import ShellMesh  # noqa: E402
 
 # ====================================================================== energy
 @njit(cache=True, fastmath=False, error_model="numpy")
-def _energy_gradient(x, edges, rest, inv_rest2, faces, hinges, Cs, Cb, nrm, area, msum, g):  # pragma: no cover (jit)
+def _energy_gradient(x, edges, rest, inv_rest2, faces, fadj, Cs, Cb, nrm, area, msum, g):  # pragma: no cover (jit)
     """Fill ``g`` (3N,) with dE/dx and return (E_s, E_b, W, ok).
 
-    ``inv_rest2`` (E,) holds 1/l^2; ``nrm`` (F, 3), ``area`` (F,) (holding 1/|a|) and
-    ``msum`` (F, 3) are scratch buffers. ``ok`` is
-    False (and g zero) when a bead is at z <= 0.
+    ``inv_rest2`` (E,) holds 1/l^2; ``fadj`` (F, 3) the three faces sharing an edge with
+    each face; ``nrm`` (F, 3) and ``area`` (F,) (holding 1/|a|) are scratch buffers
+    (``msum`` is unused here, kept for a uniform signature). ``ok`` is False (and g
+    zero) when a bead is at z <= 0 or not finite.
     """
     n_beads = x.shape[0] // 3
-    for i in range(x.shape[0]):
-        g[i] = 0.0
+    # ---- beads first: the z > 0 check, W, and the gradient initialised with dW/dz
+    w = 0.0
     for i in range(n_beads):
-        if not x[3 * i + 2] > 0.0:  # also catches nan
+        z = x[3 * i + 2]
+        if not z > 0.0:  # also catches nan
+            for j in range(x.shape[0]):
+                g[j] = 0.0
             return np.inf, np.inf, np.inf, False
+        inv = 1.0 / z
+        inv3 = inv * inv * inv
+        inv12 = inv3 * inv3 * inv3 * inv3
+        w += inv12 - inv3
+        g[3 * i] = 0.0
+        g[3 * i + 1] = 0.0
+        g[3 * i + 2] = WALL_PREFACTOR * (-12.0 * inv12 + 3.0 * inv3) * inv
+    w *= WALL_PREFACTOR
 
     # ---- bonds: E_s = Cs/2 sum ((L - l)/l)^2
     es = 0.0
@@ -106,7 +119,7 @@ def _energy_gradient(x, edges, rest, inv_rest2, faces, hinges, Cs, Cb, nrm, area
         g[3 * a + 2] -= c * dz
     es *= 0.5 * Cs
 
-    # ---- faces: unit normals
+    # ---- faces: unit normals (one division per face: store 1/|a|)
     nf = faces.shape[0]
     for f in range(nf):
         i0 = 3 * faces[f, 0]
@@ -121,45 +134,39 @@ def _energy_gradient(x, edges, rest, inv_rest2, faces, hinges, Cs, Cb, nrm, area
         ax = e1y * e2z - e1z * e2y
         ay = e1z * e2x - e1x * e2z
         az = e1x * e2y - e1y * e2x
-        # one division per face: store 1/|a| (the reference divides; differences are 1 ulp)
         ir = 1.0 / np.sqrt(ax * ax + ay * ay + az * az)
         area[f] = ir
         nrm[f, 0] = ax * ir
         nrm[f, 1] = ay * ir
         nrm[f, 2] = az * ir
-        msum[f, 0] = 0.0
-        msum[f, 1] = 0.0
-        msum[f, 2] = 0.0
 
-    # ---- hinges: E_b = Cb sum (1 - n_a . n_b); m_f = sum of neighbouring normals
+    # ---- faces again: gather the neighbours' normals (no scatter), E_b from the three
+    # pairs (each hinge is seen from both faces: half each; summing 1 - dot per pair keeps
+    # the digits that C_b (F*3/2 - sum dot / 2) would cancel), then dE/dn = -Cb m pulled
+    # back through dE/da = (I - n n^T) dE/dn / |a| to the three corners
     eb = 0.0
-    for h in range(hinges.shape[0]):
-        fa = hinges[h, 0]
-        fb = hinges[h, 1]
-        eb += Cb * (1.0 - (nrm[fa, 0] * nrm[fb, 0] + nrm[fa, 1] * nrm[fb, 1] + nrm[fa, 2] * nrm[fb, 2]))
-        msum[fa, 0] += nrm[fb, 0]
-        msum[fa, 1] += nrm[fb, 1]
-        msum[fa, 2] += nrm[fb, 2]
-        msum[fb, 0] += nrm[fa, 0]
-        msum[fb, 1] += nrm[fa, 1]
-        msum[fb, 2] += nrm[fa, 2]
-
-    # ---- faces: dE/dn = -Cb m, dE/da = (I - n n^T) dE/dn / |a|, then to the corners
     for f in range(nf):
-        i0 = 3 * faces[f, 0]
-        i1 = 3 * faces[f, 1]
-        i2 = 3 * faces[f, 2]
-        gnx = -Cb * msum[f, 0]
-        gny = -Cb * msum[f, 1]
-        gnz = -Cb * msum[f, 2]
+        f0 = fadj[f, 0]
+        f1 = fadj[f, 1]
+        f2 = fadj[f, 2]
         nx = nrm[f, 0]
         ny = nrm[f, 1]
         nz = nrm[f, 2]
-        dot = nx * gnx + ny * gny + nz * gnz
-        ir = area[f]
-        qx = (gnx - dot * nx) * ir
-        qy = (gny - dot * ny) * ir
-        qz = (gnz - dot * nz) * ir
+        d0 = nx * nrm[f0, 0] + ny * nrm[f0, 1] + nz * nrm[f0, 2]
+        d1 = nx * nrm[f1, 0] + ny * nrm[f1, 1] + nz * nrm[f1, 2]
+        d2 = nx * nrm[f2, 0] + ny * nrm[f2, 1] + nz * nrm[f2, 2]
+        eb += (1.0 - d0) + (1.0 - d1) + (1.0 - d2)
+        mx = nrm[f0, 0] + nrm[f1, 0] + nrm[f2, 0]
+        my = nrm[f0, 1] + nrm[f1, 1] + nrm[f2, 1]
+        mz = nrm[f0, 2] + nrm[f1, 2] + nrm[f2, 2]
+        dot = nx * mx + ny * my + nz * mz
+        s_ = -Cb * area[f]
+        qx = (mx - dot * nx) * s_
+        qy = (my - dot * ny) * s_
+        qz = (mz - dot * nz) * s_
+        i0 = 3 * faces[f, 0]
+        i1 = 3 * faces[f, 1]
+        i2 = 3 * faces[f, 2]
         e1x = x[i1] - x[i0]
         e1y = x[i1 + 1] - x[i0 + 1]
         e1z = x[i1 + 2] - x[i0 + 2]
@@ -182,17 +189,7 @@ def _energy_gradient(x, edges, rest, inv_rest2, faces, hinges, Cs, Cb, nrm, area
         g[i0] -= g1x + g2x
         g[i0 + 1] -= g1y + g2y
         g[i0 + 2] -= g1z + g2z
-
-    # ---- beads: W = P sum (z^-12 - z^-3)
-    w = 0.0
-    for i in range(n_beads):
-        z = x[3 * i + 2]
-        inv = 1.0 / z
-        inv3 = inv * inv * inv
-        inv12 = inv3 * inv3 * inv3 * inv3
-        w += inv12 - inv3
-        g[3 * i + 2] += WALL_PREFACTOR * (-12.0 * inv12 + 3.0 * inv3) * inv
-    w *= WALL_PREFACTOR
+    eb *= 0.5 * Cb
     return es, eb, w, True
 
 
@@ -493,6 +490,19 @@ def hessian_pattern(mesh: ShellMesh) -> HessianPattern:
                           hinge_blk=np.ascontiguousarray(hinge_blk), diag_blk=diag_blk, n=3 * N)
 
 
+def face_adjacency(mesh: ShellMesh) -> np.ndarray:
+    """(F, 3) int array: the three faces sharing an edge with each face (closed mesh)."""
+    h = np.asarray(mesh.hinges, dtype=np.int64)
+    nf = len(mesh.faces)
+    faces_of = np.concatenate([h[:, 0], h[:, 1]])
+    other = np.concatenate([h[:, 1], h[:, 0]])
+    order = np.argsort(faces_of, kind="stable")
+    counts = np.bincount(faces_of, minlength=nf)
+    if not np.all(counts == 3):
+        raise ValueError("every face of a closed triangulation has exactly three neighbours")
+    return np.ascontiguousarray(other[order].reshape(nf, 3))
+
+
 # ====================================================================== kernel object
 class ShellKernel:
     """Compiled E_tot, gradient and Hessian for one mesh and one pair of constants.
@@ -517,6 +527,7 @@ class ShellKernel:
         self._faces = np.ascontiguousarray(mesh.faces, dtype=np.int64)
         self._hinges = np.ascontiguousarray(mesh.hinges, dtype=np.int64)
         nf = len(self._faces)
+        self._fadj = face_adjacency(mesh)
         self._nrm = np.empty((nf, 3))
         self._area = np.empty(nf)
         self._msum = np.empty((nf, 3))
@@ -532,7 +543,7 @@ class ShellKernel:
         if xf.ndim != 1 or xf.dtype != np.float64 or not xf.flags.c_contiguous:
             xf = np.ascontiguousarray(xf, dtype=np.float64).ravel()  # (N, 3) or other dtypes
         g = np.empty(xf.shape[0])
-        es, eb, w, ok = _energy_gradient(xf, self._edges, self._rest, self._inv_rest2, self._faces, self._hinges,
+        es, eb, w, ok = _energy_gradient(xf, self._edges, self._rest, self._inv_rest2, self._faces, self._fadj,
                                          self.Cs, self.Cb, self._nrm, self._area, self._msum, g)
         if not ok:
             return np.inf, g
@@ -540,7 +551,7 @@ class ShellKernel:
 
     def value_and_gradient_into(self, xf: np.ndarray, g: np.ndarray) -> float:
         """Like :meth:`value_and_gradient` but writes the gradient into ``g`` (3N,)."""
-        es, eb, w, ok = _energy_gradient(xf, self._edges, self._rest, self._inv_rest2, self._faces, self._hinges,
+        es, eb, w, ok = _energy_gradient(xf, self._edges, self._rest, self._inv_rest2, self._faces, self._fadj,
                                          self.Cs, self.Cb, self._nrm, self._area, self._msum, g)
         return es + eb + w if ok else np.inf
 
@@ -644,14 +655,14 @@ def _absmax(a):  # pragma: no cover (jit)
 
 
 @njit(cache=True, fastmath=False, error_model="numpy")
-def _lbfgs_loop(x, edges, rest, inv_rest2, faces, hinges, Cs, Cb, nrm, area, msum,
+def _lbfgs_loop(x, edges, rest, inv_rest2, faces, fadj, Cs, Cb, nrm, area, msum,
                 gtol, max_iterations, memory, L0, c1, c2, max_evals):  # pragma: no cover (jit)
     """Run L-BFGS in place on ``x`` (3N,). Returns (f, g, iterations, evaluations, reason)
     with reason 0 = stopped by gtol or a non-finite energy, 1 = max_iterations,
     2 = line_search_failure."""
     n = x.shape[0]
     g = np.empty(n)
-    es, eb, w, ok = _energy_gradient(x, edges, rest, inv_rest2, faces, hinges, Cs, Cb, nrm, area, msum, g)
+    es, eb, w, ok = _energy_gradient(x, edges, rest, inv_rest2, faces, fadj, Cs, Cb, nrm, area, msum, g)
     f = es + eb + w if ok else np.inf
     nev = 1
     S = np.empty((memory, n))
@@ -724,7 +735,7 @@ def _lbfgs_loop(x, edges, rest, inv_rest2, faces, hinges, Cs, Cb, nrm, area, msu
         for _ in range(max_evals):
             for i in range(n):
                 xt[i] = x[i] + a * p[i]
-            es, eb, w, ok = _energy_gradient(xt, edges, rest, inv_rest2, faces, hinges, Cs, Cb,
+            es, eb, w, ok = _energy_gradient(xt, edges, rest, inv_rest2, faces, fadj, Cs, Cb,
                                              nrm, area, msum, gt)
             nev += 1
             ft = es + eb + w if ok else np.inf
@@ -826,7 +837,7 @@ def lbfgs_compiled(kernel: ShellKernel, x0: np.ndarray, gtol: float, max_iterati
     """
     x = np.array(x0, dtype=np.float64).ravel()
     f, g, it, nev, reason = _lbfgs_loop(x, kernel._edges, kernel._rest, kernel._inv_rest2, kernel._faces,
-                                        kernel._hinges, kernel.Cs, kernel.Cb, kernel._nrm, kernel._area,
+                                        kernel._fadj, kernel.Cs, kernel.Cb, kernel._nrm, kernel._area,
                                         kernel._msum, float(gtol), int(max_iterations), int(memory),
                                         float(kernel.mesh.L0), 1e-4, 0.9, int(max_evals))
     return x, float(f), g, int(it), int(nev), int(reason)
