@@ -333,9 +333,8 @@ def pole_distance_sweep(setup: ShellSetup, H_end_over_R: float = 0.35, n_steps: 
     R = setup.R
     D0 = float(c @ flat.u)
     H0 = 2 * R - D0
-    H_end = H_end_over_R * R
-    if H_end <= H0:
-        raise ParameterError(f"H_end_over_R = {H_end_over_R} lies below the starting indentation {H0 / R:.3g} R")
+    # a soft shell may start deeply indented: always sweep at least 0.25 R beyond the start
+    H_end = max(H_end_over_R * R, H0 + 0.25 * R)
     dH_max = (H_end - H0) / n_steps
     dH = dH_max / 8.0  # the flattened branch is steep in ln C_b: start gently
     u, lam = flat.u, math.log(s0.Cb)
@@ -646,3 +645,44 @@ def locate_cusp(setup: ShellSetup, Cs_bracket: tuple[float, float] = (100.0, 900
                       H_over_h_c=H_c / cc.h, bending=setup.bending, mapping=MAPPING_NAME, fold_curve=curve,
                       converged=converged,
                       reason=("ln Cs bracket below xtol" if converged else "iteration limit"))
+
+
+def fold_curve(setup: ShellSetup, Cs_values, **kw) -> list[dict]:
+    """The two fold lines and the Maxwell line in the (C_s, C_b) plane.
+
+    One :func:`fold_pair` per C_s (keyword arguments are passed on); rows with
+    ``Cb_low = None`` have no hysteresis loop (below the cusp).
+    """
+    out = []
+    for Cs in Cs_values:
+        fp = fold_pair(setup.with_(Cs=float(Cs)), **kw)
+        out.append({"Cs": float(Cs), "Cb_low": fp.Cb_low, "Cb_high": fp.Cb_high, "H_low": fp.H_low,
+                    "H_high": fp.H_high, "maxwell_Cb": maxwell_cb(fp), "max_slope": fp.max_slope})
+    return out
+
+
+def plot_fold_curve(path, cusp: CuspResult, curve: list[dict]) -> None:
+    """C_b of both folds and of the Maxwell point against C_s, with the cusp."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rows = [r for r in sorted(curve, key=lambda r: r["Cs"]) if r["Cb_low"] is not None]
+    fig, ax = plt.subplots(figsize=(5.5, 4))
+    if rows:
+        cs = [r["Cs"] for r in rows]
+        ax.plot(cs, [r["Cb_low"] for r in rows], "-o", ms=3, label="fold: flattened branch ends")
+        ax.plot(cs, [r["Cb_high"] for r in rows], "-o", ms=3, label="fold: buckled branch ends")
+        mx = [(r["Cs"], r["maxwell_Cb"]) for r in rows if r["maxwell_Cb"] is not None]
+        if mx:
+            ax.plot(*zip(*mx), "--", color="k", lw=1, label="Maxwell (equal E_tot)")
+    ax.plot([cusp.Cs_c], [cusp.Cb_c], "r*", ms=12, label="cusp (critical point)")
+    ax.set_xscale("log")
+    ax.set_xlabel("C_s")
+    ax.set_ylabel("C_b")
+    ax.set_title(f"N={cusp.N}, {cusp.bending}: H/h at the cusp = {cusp.H_over_h_c:.3g}", fontsize=9)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)

@@ -452,8 +452,5 @@ class ShellModel:
             if not np.any(cc.as_array()):
                 out[name] = 0.0
                 continue
-            g = self.assemble(u, cc, order=1).grad
-            if name == "bend" and self.opt.bending == "zero-spontaneous":
-                pass
-            out[name] = float(np.linalg.norm(g))
+            out[name] = float(np.linalg.norm(self.assemble(u, cc, order=1).grad))
         return out

@@ -78,10 +78,16 @@ def test_bad_input_is_a_parameter_error(argv, tmp_path, capsys):
 
 
 def test_fem_cusp_writes_cusp_json(tmp_path):
-    rc = main(["fem-cusp", "--n", "812", "--n-el", "60", "--out", str(tmp_path)])
+    rc = main(["fem-cusp", "--n", "812", "--n-el", "60", "--curve-points", "2", "--out", str(tmp_path)])
     assert rc == 0
+    assert (tmp_path / "fold_curve.png").stat().st_size > 1000
     d = json.loads((tmp_path / "cusp.json").read_text())
     for k in ("N", "Cs_c", "Cb_c", "H_over_R_c", "h_over_R_c", "H_over_h_c", "bending", "mapping"):
         assert k in d
     assert 100 < d["Cs_c"] < 900
     assert d["H_over_h_c"] == pytest.approx(d["H_over_R_c"] / d["h_over_R_c"], rel=1e-12)
+    # above the cusp there is a hysteresis loop, and the Maxwell point lies inside it
+    above = [r for r in d["fold_curve"] if r["Cs"] > d["Cs_c"] * 1.01]
+    assert above and all(r["Cb_low"] < r["maxwell_Cb"] < r["Cb_high"] for r in above)
+    below = [r for r in d["fold_curve"] if r["Cs"] < d["Cs_c"] * 0.99]
+    assert all(r["Cb_low"] is None for r in below)

@@ -65,6 +65,8 @@ def register(subparsers) -> None:
     _common(q)
     q.add_argument("--cs-min", type=float, default=100.0, help="lower end of the C_s bracket")
     q.add_argument("--cs-max", type=float, default=900.0, help="upper end of the C_s bracket")
+    q.add_argument("--curve-points", type=int, default=6,
+                   help="C_s values (cusp .. cs-max, geometric) at which to trace both fold lines")
     q.set_defaults(func=run_fem_cusp)
 
 
@@ -130,9 +132,20 @@ def run_fem_cusp(args) -> int:
         raise ParameterError(f"--cs-min must be below --cs-max, got {lo} and {hi}")
     setup = _setup(args, Cs=hi, Cb=40.0)
     t0 = time.perf_counter()
+    if args.curve_points < 0:
+        raise ParameterError(f"--curve-points must be >= 0, got {args.curve_points}")
     res = api.locate_cusp(setup, Cs_bracket=(lo, hi))
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
+    curve = list(res.fold_curve)
+    if args.curve_points and res.converged:
+        import numpy as np
+
+        grid = np.geomspace(res.Cs_c * 1.02, hi, args.curve_points)
+        curve += api.fold_curve(setup, grid)
+    curve.sort(key=lambda r: r["Cs"])
+    res.fold_curve = curve
+    api.plot_fold_curve(out / "fold_curve.png", res, curve)
     d = res.as_dict()
     d["setup"] = setup.record()
     d["seconds"] = time.perf_counter() - t0
