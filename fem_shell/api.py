@@ -451,7 +451,12 @@ def fold_pair(setup: ShellSetup, H_end_over_R: float = 0.35, n_steps: int = 70, 
     The zeros of d lnC_b/dH are bracketed on the sweep and refined by the secant method
     on the extended system (R = 0, prescribed H, C_b free), one Newton solve per step.
     """
-    sw = pole_distance_sweep(setup, H_end_over_R, n_steps, Cb_start=Cb_start, rtol=rtol)
+    for _ in range(4):
+        sw = pole_distance_sweep(setup, H_end_over_R, n_steps, Cb_start=Cb_start, rtol=rtol)
+        # the S-curve's steepest point must lie inside the sweep, not at its end
+        if int(np.argmax(sw.dlnCb_dH)) < len(sw.H) - 3 or H_end_over_R >= 1.2 or "C_b fell" in sw.reason:
+            break
+        H_end_over_R = min(1.2, 1.5 * H_end_over_R)
     H, f = sw.H, sw.dlnCb_dH
     Hm, fm, _ = _parabola_max(H, f)
     lnCb = np.log(sw.Cb)
