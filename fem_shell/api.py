@@ -424,6 +424,7 @@ class FoldPair:
     H_inflection: float
     Cb_inflection: float
     sweep: PoleSweep = field(repr=False, default=None)
+    max_residual_norm: float = float("nan")
 
 
 def _parabola_max(x: np.ndarray, y: np.ndarray) -> tuple[float, float, int]:
@@ -505,9 +506,11 @@ def fold_pair(setup: ShellSetup, H_end_over_R: float = 0.35, n_steps: int = 70, 
         (H1, C1), (H2, C2) = folds[0], folds[1]
         lowfold, highfold = ((H1, C1), (H2, C2)) if C1 < C2 else ((H2, C2), (H1, C1))
         return FoldPair(Cs=setup.Cs, Cb_low=lowfold[1], Cb_high=highfold[1], H_low=lowfold[0],
-                        H_high=highfold[0], max_slope=fm, H_inflection=Hm, Cb_inflection=Cb_m, sweep=sw)
+                        H_high=highfold[0], max_slope=fm, H_inflection=Hm, Cb_inflection=Cb_m, sweep=sw,
+                        max_residual_norm=float(np.max(sw.residual_norms)))
     return FoldPair(Cs=setup.Cs, Cb_low=None, Cb_high=None, H_low=None, H_high=None, max_slope=fm,
-                    H_inflection=Hm, Cb_inflection=Cb_m, sweep=sw)
+                    H_inflection=Hm, Cb_inflection=Cb_m, sweep=sw,
+                    max_residual_norm=float(np.max(sw.residual_norms)))
 
 
 def maxwell_cb(fp: FoldPair, refine: bool = True) -> float | None:
@@ -608,7 +611,8 @@ def locate_cusp(setup: ShellSetup, Cs_bracket: tuple[float, float] = (100.0, 900
         fp = fold_pair(s, H_end_over_R, n_steps, refine=True, Cb_start=Cb_start)
         curve.append({"Cs": s.Cs, "Cb_low": fp.Cb_low, "Cb_high": fp.Cb_high, "H_low": fp.H_low,
                       "H_high": fp.H_high, "maxwell_Cb": maxwell_cb(fp), "max_slope": fp.max_slope,
-                      "H_inflection": fp.H_inflection, "Cb_inflection": fp.Cb_inflection})
+                      "H_inflection": fp.H_inflection, "Cb_inflection": fp.Cb_inflection,
+                      "max_residual_norm": fp.max_residual_norm})
         return fp.max_slope, fp
 
     a, b = math.log(Cs_bracket[0]), math.log(Cs_bracket[1])
@@ -662,7 +666,8 @@ def fold_curve(setup: ShellSetup, Cs_values, **kw) -> list[dict]:
     for Cs in Cs_values:
         fp = fold_pair(setup.with_(Cs=float(Cs)), **kw)
         out.append({"Cs": float(Cs), "Cb_low": fp.Cb_low, "Cb_high": fp.Cb_high, "H_low": fp.H_low,
-                    "H_high": fp.H_high, "maxwell_Cb": maxwell_cb(fp), "max_slope": fp.max_slope})
+                    "H_high": fp.H_high, "maxwell_Cb": maxwell_cb(fp), "max_slope": fp.max_slope,
+                    "max_residual_norm": fp.max_residual_norm})
     return out
 
 
