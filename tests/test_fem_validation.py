@@ -181,3 +181,15 @@ def test_natural_continuation_stops_at_the_lower_fold():
     assert "fold" in br.reason
     assert min(br.column("Cb")) >= fp.Cb_low * (1 - 1e-9)
     assert min(br.column("Cb")) < fp.Cb_low * 1.02
+
+
+def test_hysteresis_loop_from_both_sides():
+    """Natural continuation from the flattened state stops at Cb_low, from the buckled one at Cb_high."""
+    S = ShellSetup(N=812, Cs=900.0, Cb=3.0, n_el=60)
+    fp = api.fold_pair(S.with_(Cb=40.0), n_steps=30)
+    up = api.solve_branch(S, param="Cb", stop=(1.0, 10.0), start="buckled", method="natural",
+                          direction=1.0, ds=0.05, ds_max=0.2, ds_min=1e-4)
+    assert "fold" in up.reason
+    assert all(r["H2"] > 0 and r["morse_index"] == 0 for r in up.rows)  # stays buckled and stable
+    assert max(up.column("Cb")) <= fp.Cb_high * (1 + 1e-9)
+    assert max(up.column("Cb")) > fp.Cb_high * 0.98
