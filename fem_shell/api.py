@@ -24,7 +24,7 @@ from adhesion_common.errors import ConvergenceError, ParameterError
 from adhesion_common.mapping import MAPPING_NAME
 from adhesion_common.potential import Z_MIN
 
-from .continuation import Branch, BranchPoint, continuation
+from .continuation import Branch, continuation
 from .energy import Coefficients
 from .newton import lowest_eigenvalues, newton
 from .observables import energies, indentation

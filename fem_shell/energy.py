@@ -41,7 +41,7 @@ residual for continuation (:meth:`ShellModel.residual` with derivative coefficie
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 
 import numba
 import numpy as np
