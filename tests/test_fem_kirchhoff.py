@@ -15,6 +15,9 @@ from fem_shell.setup import ShellSetup
 
 NU = 1.0 / 3.0
 
+# the Kirchhoff-Love referee generates its pointwise derivatives with sympy (optional dependency)
+pytest.importorskip("sympy")
+
 
 @pytest.mark.parametrize("bending", ["classical", "zero-spontaneous"])
 def test_kl_tangent_sphere_and_8_pi_kappa(bending):
