@@ -27,13 +27,13 @@ from adhesion_common.potential import Z_MIN
 from .continuation import Branch, continuation
 from .energy import Coefficients
 from .newton import lowest_eigenvalues, newton
-from .observables import energies, indentation
+from .observables import energies, indentation, meridian_self_intersects
 from .problem import ShellProblem
 from .setup import ShellSetup
 
 #: columns of branch.csv after the parameter column
 BRANCH_COLUMNS = ("H1", "H2", "H", "d", "r", "w", "E_s", "E_b", "W", "E_tot", "morse_index", "fold",
-                  "newton_iterations", "residual_norm", "converged")
+                  "newton_iterations", "residual_norm", "converged", "self_intersecting", "min_height")
 
 
 @dataclass
@@ -76,6 +76,8 @@ def observe(setup: ShellSetup, u: np.ndarray, coefficients: Coefficients) -> dic
     model = setup.model()
     obs = indentation(setup.meridian(), u, L0=setup.L0, kappa=coefficients.kappa, bending=setup.bending)
     obs.update(energies(model.assemble(u, coefficients, order=0)))
+    obs["self_intersecting"] = meridian_self_intersects(setup.meridian(), u)
+    obs["min_height"] = model.min_height(u)
     return obs
 
 
@@ -140,7 +142,8 @@ def _rows_from_branch(setup: ShellSetup, P: ShellProblem, br: Branch) -> tuple[l
         row.update({k: obs[k] for k in ("H1", "H2", "H", "d", "r", "w", "E_s", "E_b", "W", "E_tot")})
         row.update(morse_index=p.morse_index, fold="fold" if p.fold else "",
                    newton_iterations=p.iterations, residual_norm=p.residual_norm,
-                   converged=p.converged, tangent_lam=p.tangent_lam)
+                   converged=p.converged, tangent_lam=p.tangent_lam,
+                   self_intersecting=obs["self_intersecting"], min_height=obs["min_height"])
         if p.fold:
             folds.append(i)
         rows.append(row)

@@ -121,6 +121,37 @@ def indentation(m: Meridian, u: np.ndarray, L0: float = 0.1, tol: float | None =
     return out
 
 
+def meridian_self_intersects(m: Meridian, u: np.ndarray) -> bool:
+    """Whether the meridian curve (r(s), z(s)) crosses itself (then so does the surface).
+
+    The shell is a phantom surface (no self-avoidance, as in the discrete model); this
+    reports the overlap instead of hiding it.  Segments between the nodes (vertices and
+    midpoints) are tested pairwise for proper crossings (non-adjacent pairs only), which
+    also catches the inverted bottom passing through the top (z_pole > z_top).
+    """
+    X = m.nodal(u)
+    P = X[:, :2]
+    a, b = P[:-1], P[1:]
+    n = len(a)
+    i, j = np.triu_indices(n, k=2)
+
+    def orient(p, q, r):
+        return (q[..., 0] - p[..., 0]) * (r[..., 1] - p[..., 1]) - (q[..., 1] - p[..., 1]) * (r[..., 0] - p[..., 0])
+
+    # bounding-box prefilter, then the orientation test for proper crossings
+    lo_a, hi_a = np.minimum(a, b), np.maximum(a, b)
+    box = ((lo_a[i, 0] <= hi_a[j, 0]) & (lo_a[j, 0] <= hi_a[i, 0])
+           & (lo_a[i, 1] <= hi_a[j, 1]) & (lo_a[j, 1] <= hi_a[i, 1]))
+    i, j = i[box], j[box]
+    if len(i) == 0:
+        return False
+    d1 = orient(a[i], b[i], a[j])
+    d2 = orient(a[i], b[i], b[j])
+    d3 = orient(a[j], b[j], a[i])
+    d4 = orient(a[j], b[j], b[i])
+    return bool(np.any((d1 * d2 < 0) & (d3 * d4 < 0)))
+
+
 def energies(a: Assembly) -> dict:
     """E_s (membrane + shear penalty), E_b, W, E_ext and E_tot (eps) of an assembly.
 

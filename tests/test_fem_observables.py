@@ -64,3 +64,18 @@ def test_tolerance_changes_contact_lengths_not_indentation():
     b = indentation(m, u, L0=L0, tol=2 * TOL)
     assert a["H"] == b["H"] and a["H1"] == b["H1"]
     assert a["d"] < b["d"]
+
+
+def test_self_intersection_of_the_meridian():
+    from fem_shell.observables import meridian_self_intersects
+
+    m = Meridian(R, 100)
+    assert not meridian_self_intersects(m, m.reference_state(1.0))
+    # the bottom cap pushed through the top of the shell
+    u = m.reference_state(1.0)
+    X = m.nodal(u)
+    X[m.s_nodes < 0.3 * R, 1] = 1.0 + 2 * R + 0.2
+    assert meridian_self_intersects(m, u)
+    # a moderate inversion does not
+    u = _state(m, lambda z: np.where(z < 0.3, 0.6 - z, z))
+    assert not meridian_self_intersects(m, u)
