@@ -294,7 +294,7 @@ class SuiteConfig:
 
     @property
     def methods(self) -> tuple[str, ...]:
-        return ("cg", "lbfgs", "lbfgs-jit", "newton")
+        return ("cg", "cg-jit", "lbfgs", "lbfgs-jit", "newton")
 
     @property
     def scaling_sizes(self) -> tuple[int, ...]:

@@ -655,6 +655,83 @@ def _absmax(a):  # pragma: no cover (jit)
 
 
 @njit(cache=True, fastmath=False, error_model="numpy")
+def _wolfe(x, f0, g0, p, alpha0, c1, c2, max_evals, eps_scale, xt, gt, gbest, gnew,
+           edges, rest, inv_rest2, faces, fadj, Cs, Cb, nrm, area, msum):  # pragma: no cover (jit)
+    """Strong-Wolfe line search robust to energy round-off, statement by statement
+    :func:`discrete.minimize._line_search`. On success ``gnew`` holds the gradient at
+    ``x + a p``. Returns (found, a, f, evaluations)."""
+    n = x.shape[0]
+    d0 = _dot(g0, p)
+    eps_f = 1e-12 * (abs(f0) + 1.0) * eps_scale
+    lo = 0.0
+    dlo = d0
+    hi = -1.0       # "None"
+    dhi = 0.0
+    dhi_set = False
+    a = alpha0
+    have_best = False
+    best_a = 0.0
+    best_f = np.inf
+    ft = np.inf
+    nev = 0
+    for _ in range(max_evals):
+        for i in range(n):
+            xt[i] = x[i] + a * p[i]
+        es, eb, w, ok = _energy_gradient(xt, edges, rest, inv_rest2, faces, fadj, Cs, Cb, nrm, area, msum, gt)
+        nev += 1
+        ft = es + eb + w if ok else np.inf
+        if not np.isfinite(ft):
+            hi = a
+            dhi_set = False
+        else:
+            d = _dot(gt, p)
+            energy_ok = ft <= f0 + c1 * a * d0 + eps_f
+            if energy_ok and abs(d) <= -c2 * d0:
+                for i in range(n):
+                    gnew[i] = gt[i]
+                return True, a, ft, nev
+            if not energy_ok:
+                hi = a
+                dhi = d
+                dhi_set = True
+            elif d > 0:
+                hi = a
+                dhi = d
+                dhi_set = True
+                if (not have_best) or ft < best_f:
+                    have_best = True
+                    best_a = a
+                    best_f = ft
+                    for i in range(n):
+                        gbest[i] = gt[i]
+            else:
+                lo = a
+                dlo = d
+                if (not have_best) or ft <= best_f:
+                    have_best = True
+                    best_a = a
+                    best_f = ft
+                    for i in range(n):
+                        gbest[i] = gt[i]
+        if hi < 0.0:
+            a = 4.0 * a
+            continue
+        width = hi - lo
+        if dhi_set and dhi > 0 and dlo < 0:
+            a = lo - dlo * width / (dhi - dlo)
+            a = min(max(a, lo + 0.05 * width), hi - 0.05 * width)
+        else:
+            a = lo + 0.25 * width if not np.isfinite(ft) else lo + 0.5 * width
+        if width <= 1e-16 * max(1.0, hi):
+            break
+    if have_best and best_a > 0 and best_f <= f0 + eps_f:
+        for i in range(n):
+            gnew[i] = gbest[i]
+        return True, best_a, best_f, nev
+    return False, 0.0, np.inf, nev
+
+
+@njit(cache=True, fastmath=False, error_model="numpy")
 def _lbfgs_loop(x, edges, rest, inv_rest2, faces, fadj, Cs, Cb, nrm, area, msum,
                 gtol, max_iterations, memory, L0, c1, c2, max_evals):  # pragma: no cover (jit)
     """Run L-BFGS in place on ``x`` (3N,). Returns (f, g, iterations, evaluations, reason)
@@ -716,82 +793,9 @@ def _lbfgs_loop(x, edges, rest, inv_rest2, faces, fadj, Cs, Cb, nrm, area, msum,
             for i in range(n):
                 p[i] = -g[i] * sc
         # ---- line search (discrete.minimize._line_search)
-        d0 = _dot(g, p)
-        f0 = f
-        eps_f = 1e-12 * (abs(f0) + 1.0) * eps_scale
-        lo = 0.0
-        dlo = d0
-        hi = -1.0       # "None"
-        dhi = 0.0
-        dhi_set = False
-        a = 1.0
-        have_best = False
-        best_a = 0.0
-        best_f = np.inf
-        found = False
-        acc_a = 0.0
-        acc_f = 0.0
-        ft = np.inf
-        for _ in range(max_evals):
-            for i in range(n):
-                xt[i] = x[i] + a * p[i]
-            es, eb, w, ok = _energy_gradient(xt, edges, rest, inv_rest2, faces, fadj, Cs, Cb,
-                                             nrm, area, msum, gt)
-            nev += 1
-            ft = es + eb + w if ok else np.inf
-            if not np.isfinite(ft):
-                hi = a
-                dhi_set = False
-            else:
-                d = _dot(gt, p)
-                energy_ok = ft <= f0 + c1 * a * d0 + eps_f
-                if energy_ok and abs(d) <= -c2 * d0:
-                    found = True
-                    acc_a = a
-                    acc_f = ft
-                    for i in range(n):
-                        gnew[i] = gt[i]
-                    break
-                if not energy_ok:
-                    hi = a
-                    dhi = d
-                    dhi_set = True
-                elif d > 0:
-                    hi = a
-                    dhi = d
-                    dhi_set = True
-                    if (not have_best) or ft < best_f:
-                        have_best = True
-                        best_a = a
-                        best_f = ft
-                        for i in range(n):
-                            gbest[i] = gt[i]
-                else:
-                    lo = a
-                    dlo = d
-                    if (not have_best) or ft <= best_f:
-                        have_best = True
-                        best_a = a
-                        best_f = ft
-                        for i in range(n):
-                            gbest[i] = gt[i]
-            if hi < 0.0:
-                a = 4.0 * a
-                continue
-            width = hi - lo
-            if dhi_set and dhi > 0 and dlo < 0:
-                a = lo - dlo * width / (dhi - dlo)
-                a = min(max(a, lo + 0.05 * width), hi - 0.05 * width)
-            else:
-                a = lo + 0.25 * width if not np.isfinite(ft) else lo + 0.5 * width
-            if width <= 1e-16 * max(1.0, hi):
-                break
-        if not found and have_best and best_a > 0 and best_f <= f0 + eps_f:
-            found = True
-            acc_a = best_a
-            acc_f = best_f
-            for i in range(n):
-                gnew[i] = gbest[i]
+        found, acc_a, acc_f, nls = _wolfe(x, f, g, p, 1.0, c1, c2, max_evals, eps_scale, xt, gt, gbest, gnew,
+                                          edges, rest, inv_rest2, faces, fadj, Cs, Cb, nrm, area, msum)
+        nev += nls
         if not found:
             failures += 1
             if failures > 2 or m == 0:
@@ -840,4 +844,86 @@ def lbfgs_compiled(kernel: ShellKernel, x0: np.ndarray, gtol: float, max_iterati
                                         kernel._fadj, kernel.Cs, kernel.Cb, kernel._nrm, kernel._area,
                                         kernel._msum, float(gtol), int(max_iterations), int(memory),
                                         float(kernel.mesh.L0), 1e-4, 0.9, int(max_evals))
+    return x, float(f), g, int(it), int(nev), int(reason)
+
+
+@njit(cache=True, fastmath=False, error_model="numpy")
+def _cg_loop(x, edges, rest, inv_rest2, faces, fadj, Cs, Cb, nrm, area, msum,
+             gtol, max_iterations, L0, c1, c2, max_evals):  # pragma: no cover (jit)
+    """Polak-Ribiere+ CG in place on ``x``, statement by statement
+    :func:`discrete.minimize.conjugate_gradient`. Returns (f, g, iterations, evaluations,
+    reason) with the reason codes of :func:`_lbfgs_loop`."""
+    n = x.shape[0]
+    g = np.empty(n)
+    es, eb, w, ok = _energy_gradient(x, edges, rest, inv_rest2, faces, fadj, Cs, Cb, nrm, area, msum, g)
+    f = es + eb + w if ok else np.inf
+    nev = 1
+    p = np.empty(n)
+    for i in range(n):
+        p[i] = -g[i]
+    xt = np.empty(n)
+    gt = np.empty(n)
+    gbest = np.empty(n)
+    gnew = np.empty(n)
+    eps_scale = max(1.0, np.sqrt(n) / 10.0)
+    alpha = 0.01 * L0 / max(_absmax(g), 1e-300)
+    reason = 1
+    it = 0
+    while it < max_iterations and np.isfinite(f):
+        if _absmax(g) <= gtol:
+            reason = 0
+            break
+        d = _dot(g, p)
+        if d >= 0:
+            for i in range(n):
+                p[i] = -g[i]
+        found, a, fn, nls = _wolfe(x, f, g, p, alpha, c1, c2, max_evals, eps_scale, xt, gt, gbest, gnew,
+                                   edges, rest, inv_rest2, faces, fadj, Cs, Cb, nrm, area, msum)
+        nev += nls
+        if not found:
+            steepest = True
+            for i in range(n):
+                if p[i] != -g[i]:
+                    steepest = False
+                    break
+            if steepest:
+                reason = 2
+                break
+            for i in range(n):
+                p[i] = -g[i]  # restart along steepest descent once
+            found, a, fn, nls = _wolfe(x, f, g, p, 0.01 * L0 / max(_absmax(g), 1e-300), c1, c2, max_evals,
+                                       eps_scale, xt, gt, gbest, gnew, edges, rest, inv_rest2, faces, fadj,
+                                       Cs, Cb, nrm, area, msum)
+            nev += nls
+            if not found:
+                reason = 2
+                break
+        for i in range(n):
+            x[i] += a * p[i]
+        gg = _dot(g, g)
+        for i in range(n):
+            gt[i] = gnew[i] - g[i]  # gt is free here: y = g_new - g
+        beta = max(0.0, _dot(gnew, gt) / gg)
+        d_old = _dot(g, p)
+        for i in range(n):
+            p[i] = -gnew[i] + beta * p[i]
+        d_new = _dot(gnew, p)
+        alpha = a * d_old / d_new if d_new < 0 else 0.01 * L0 / max(_absmax(gnew), 1e-300)
+        f = fn
+        for i in range(n):
+            g[i] = gnew[i]
+        it += 1
+    if reason == 1 and it < max_iterations:
+        reason = 0
+    return f, g, it, nev, reason
+
+
+def cg_compiled(kernel: ShellKernel, x0: np.ndarray, gtol: float, max_iterations: int,
+                max_evals: int = 40) -> tuple[np.ndarray, float, np.ndarray, int, int, int]:
+    """Run the compiled Polak-Ribiere+ CG from ``x0``; returns as :func:`lbfgs_compiled`."""
+    x = np.array(x0, dtype=np.float64).ravel()
+    f, g, it, nev, reason = _cg_loop(x, kernel._edges, kernel._rest, kernel._inv_rest2, kernel._faces,
+                                     kernel._fadj, kernel.Cs, kernel.Cb, kernel._nrm, kernel._area,
+                                     kernel._msum, float(gtol), int(max_iterations), float(kernel.mesh.L0),
+                                     1e-4, 0.1, int(max_evals))
     return x, float(f), g, int(it), int(nev), int(reason)

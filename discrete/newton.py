@@ -1,5 +1,6 @@
 """Newton's method on the exact sparse Hessian, registered as the minimizer ``"newton"``
-(and the compiled L-BFGS loop, registered as ``"lbfgs-jit"``, see the end of the file).
+(and the compiled L-BFGS and CG loops, registered as ``"lbfgs-jit"`` and ``"cg-jit"``,
+see the end of the file).
 
 Each iteration solves ``(H + lam I) p = -g`` with a sparse factorization that also
 gives the inertia of ``H + lam I`` (:func:`discrete.hessian.factor_shifted`):
@@ -171,3 +172,29 @@ def lbfgs_jit(energy, x0: np.ndarray, gtol: float = DEFAULT_GTOL, max_iterations
 
     reason = "line_search_failure" if code == 2 else "max_iterations"
     return _finish("lbfgs-jit", _N, x, f, g, gtol, reason, it, t0, [])
+
+
+@register_method("cg-jit")
+def cg_jit(energy, x0: np.ndarray, gtol: float = DEFAULT_GTOL, max_iterations: int = 200_000,
+           callback=None) -> "MinimizeResult":  # noqa: F821
+    """The publication's method, ``"cg"`` (Polak-Ribiere+ with restarts), with its whole loop
+    compiled (:func:`discrete.kernels.cg_compiled`): same steps, line search and stop
+    criterion; falls back to the Python version with a ``callback`` or the numpy backend."""
+    from .minimize import conjugate_gradient
+
+    kernel = getattr(energy, "_kernel", None)
+    if callback is not None or kernel is None or not hasattr(kernel, "_edges"):
+        res = conjugate_gradient(energy, x0, gtol=gtol, max_iterations=max_iterations, callback=callback)
+        res.method = "cg-jit"
+        return res
+    from .kernels import cg_compiled
+
+    t0 = time.perf_counter()
+    x, f, g, it, nev, code = cg_compiled(kernel, x0, gtol, max_iterations)
+    energy.evaluations += nev
+
+    class _N:
+        n = nev
+
+    reason = "line_search_failure" if code == 2 else "max_iterations"
+    return _finish("cg-jit", _N, x, f, g, gtol, reason, it, t0, [])

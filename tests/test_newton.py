@@ -104,3 +104,18 @@ def test_compiled_lbfgs_stop_reasons() -> None:
     e_np = ShellEnergy(mesh, ElasticConstants(150.0, 2.0), backend="numpy")
     r3 = minimize(e_np, initial_positions(mesh), method="lbfgs-jit")
     assert r3.converged and abs(r3.energy - r2.energy) <= 1e-10 * abs(r2.energy)
+
+
+@pytest.mark.parametrize("N,Cs,Cb", [(92, 150.0, 9.0), (272, 150.0, 2.0)])
+def test_compiled_cg_reaches_the_python_cg_state(N: int, Cs: float, Cb: float) -> None:
+    mesh = geodesic_shell(N)
+    e = ShellEnergy(mesh, ElasticConstants(Cs, Cb))
+    x0 = initial_positions(mesh)
+    rj = minimize(e, x0, method="cg-jit")
+    rp = minimize(e, x0, method="cg")
+    assert rj.converged and rj.reason == "gtol" and rj.method == "cg-jit"
+    assert abs(rj.energy - rp.energy) <= 1e-10 * abs(rp.energy)
+    assert np.max(np.abs(rj.x - rp.x)) <= 1e-5 * mesh.L0
+    assert abs(rj.iterations - rp.iterations) <= 0.3 * rp.iterations
+    r5 = minimize(e, x0, method="cg-jit", max_iterations=5)
+    assert r5.reason == "max_iterations" and r5.iterations == 5
