@@ -21,10 +21,14 @@ Near a minimum lam reaches its floor and the iteration converges quadratically.
 
 It stops with the shared criterion max|g| <= gtol of :mod:`discrete.minimize`.
 
-Which state it finds: from the symmetric start Newton keeps the symmetry just as CG
-and L-BFGS do (the shifted Newton step of a symmetric gradient is symmetric); the
-symmetric state may be a saddle (the pole-balanced state of SPEC 1.3). Newton does not
-try to escape it: the protocol of :mod:`discrete.stability` does that explicitly. The
+Which state it finds: in exact arithmetic Newton keeps the symmetry of the symmetric
+start just as CG and L-BFGS do (the shifted Newton step of a symmetric gradient is
+symmetric), and the symmetric state may be a saddle (the pole-balanced state of SPEC 1.3).
+Newton does not try to escape it: the protocol of :mod:`discrete.stability` does that
+explicitly. In floating point, however, its long steps near saddles can amplify round-off:
+at N = 812 it reached the CG state at all benchmark points, at N = 2432 it ended in
+other states than CG at (150, 2) and (900, 3), once rolled by 33 degrees (see
+docs/performance.md). It is therefore not a drop-in replacement for the default. The
 final inertia count is recorded in ``result.history`` (``"n_negative"``), so a saddle is
 visible without a separate eigenvalue computation (the inertia only bounds the
 negative eigenvalues by the shift ladder; use :func:`discrete.hessian.lowest_eigenvalues`
