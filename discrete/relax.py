@@ -24,7 +24,9 @@ from .mesh import DEFAULT_L0, ShellMesh, geodesic_shell, initial_positions
 from .minimize import DEFAULT_GTOL, METHODS, MinimizeResult, minimize, _load_optional_methods
 from .stability import EIG_TOL, PROTOCOLS, StabilityReport, check_stability, escape_step
 
-DEFAULT_METHOD = "lbfgs"
+#: the compiled L-BFGS: the same algorithm, memory and line search as "lbfgs", 1.5-2.5x
+#: faster; at N = 812 every method reaches the same states (docs/performance.md)
+DEFAULT_METHOD = "lbfgs-jit"
 #: keys of result.json that the output contract guarantees
 RESULT_KEYS = (
     "N", "k", "R", "L0", "Cs", "Cb", "init", "E_s", "E_b", "W", "E_tot", "Gamma1", "Delta", "S",

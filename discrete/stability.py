@@ -16,87 +16,65 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
+from .hessian import (
+    FactorizationError,
+    _complement_negatives,
+    factor_shifted,
+    lowest_eigenvalues,
+    zero_mode_basis,
+)
+
 PROTOCOLS = ("pole-balanced", "true-minimum")
-#: eigenvalues above -EIG_TOL (eps/sigma^2) count as non-negative: the accuracy of the
-#: finite-difference Hessian and of a state converged to max|g| = 1e-7 eps/sigma
+#: eigenvalues above -EIG_TOL (eps/sigma^2) count as non-negative: a state converged to
+#: max|g| = 1e-7 eps/sigma has eigenvalues uncertain to ~|g|/L0 = 1e-6, the
+#: finite-difference Hessian (numpy backend) to ~1e-5; the softest physical modes
+#: (rolling) are ~1e-2
 EIG_TOL = 1e-4
 
 
 def zero_modes(x: np.ndarray) -> np.ndarray:
     """Orthonormal basis (3N, 3) of the exact zero modes: x, y translation and z rotation."""
-    x = np.asarray(x).reshape(-1, 3)
-    n = len(x)
-    U = np.zeros((3 * n, 3))
-    U[0::3, 0] = 1.0
-    U[1::3, 1] = 1.0
-    c = x[:, :2] - x[:, :2].mean(axis=0)
-    U[0::3, 2] = -c[:, 1]
-    U[1::3, 2] = c[:, 0]
-    q, _ = np.linalg.qr(U)
-    return q
+    return zero_mode_basis(x)
 
 
-def _symmetric_lu(A):
-    """Sparse LU with symmetric (diagonal) pivoting, so that diag(U) is the D of an
-    LDL^T factorization and its signs give the inertia of A (Sylvester's law)."""
-    return spla.splu(sp.csc_matrix(A), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
-                     options=dict(SymmetricMode=True))
-
-
-def count_below(H, shift: float) -> tuple[int | None, object]:
-    """Number of eigenvalues of ``H`` below ``-shift`` (from the inertia of H + shift I),
-    with the factorization; None when the factorization had to pivot off the diagonal."""
-    n = H.shape[0]
-    lu = _symmetric_lu(H + shift * sp.identity(n, format="csc"))
-    if not np.array_equal(lu.perm_r, lu.perm_c):
-        return None, lu
-    return int(np.sum(lu.U.diagonal() < 0)), lu
+def morse_index(H, x: np.ndarray, eig_tol: float = EIG_TOL) -> int | None:
+    """Number of eigenvalues of ``H`` below ``-eig_tol`` on the complement of the zero
+    modes, from the inertia of ``H + eig_tol I`` (one sparse symmetric factorization,
+    Sylvester; the complement by Haynsworth); None when the factorization had to pivot."""
+    try:
+        fac = factor_shifted(H, eig_tol)
+        n_neg, _ = _complement_negatives(fac, zero_mode_basis(x))
+    except FactorizationError:
+        return None
+    return int(n_neg)
 
 
 def lowest_eigenpairs(H, x: np.ndarray, k: int = 4, eig_tol: float = EIG_TOL
                       ) -> tuple[np.ndarray, np.ndarray, int | None]:
     """The ``k`` lowest eigenvalues (eps/sigma^2) and eigenvectors of the Hessian ``H`` on
-    the complement of the zero modes at positions ``x``, and the Morse index (the number
-    of eigenvalues below ``-eig_tol``, zero modes excluded; None if unknown).
+    the complement of the zero modes at positions ``x``, and the Morse index (eigenvalues
+    below ``-eig_tol``; None if unknown).
 
-    The Morse index comes from the inertia of ``H + eig_tol I`` (one sparse symmetric
-    factorization; the zero modes sit at +eig_tol there). For the eigenpairs the shift
-    ``c`` is raised until ``H + c I`` is positive definite; shift-invert Lanczos about
-    ``-c`` then converges to the lowest eigenvalues in a few iterations, where plain
-    Lanczos needs thousands (the spectrum spans 1e-2..1e5 eps/sigma^2). The zero modes
-    are moved out of the way by ``alpha U U^T``, inverted with the Woodbury identity.
-    Falls back to plain Lanczos on the deflated operator if the factorization pivots.
+    The eigenpairs come from shift-invert Lanczos about a shift below the spectrum
+    (:func:`discrete.hessian.lowest_eigenvalues`): plain Lanczos would need thousands of
+    products, since the spectrum spans 1e-2..1e5 eps/sigma^2. Should the factorization
+    pivot, plain Lanczos on ``H + alpha U U^T`` is the fallback.
     """
     n = H.shape[0]
-    k = min(k, n - 4)
-    U = zero_modes(x)
-    alpha = float(abs(H).sum(axis=1).max()) + 1.0  # above the whole spectrum (Gershgorin)
-    A = spla.LinearOperator(H.shape, matvec=lambda v: H @ v + alpha * (U @ (U.T @ v)), dtype=float)
-    v0 = np.random.default_rng(12345).standard_normal(n)  # reproducible start vector
-    n_neg, lu = count_below(H, eig_tol)
-    c = eig_tol
-    count = n_neg
-    while count is not None and count > 0 and c < alpha:
-        c *= 8.0
-        count, lu = count_below(H, c)
-    if count == 0:
-        BU = lu.solve(U)
-        M = np.eye(3) / alpha + U.T @ BU
-
-        def solve(b: np.ndarray) -> np.ndarray:
-            y = lu.solve(b)
-            return y - BU @ np.linalg.solve(M, U.T @ y)
-
-        opinv = spla.LinearOperator(H.shape, matvec=solve, dtype=float)
-        kk = min(max(k, (n_neg or 0) + 1), n - 4)
-        w, v = spla.eigsh(A, k=kk, sigma=-c, OPinv=opinv, which="LM", v0=v0, tol=1e-10)
-    else:
+    k = min(k, n - 5)
+    morse = morse_index(H, x, eig_tol)
+    try:
+        w, v = lowest_eigenvalues(H, x, k=max(k, (morse or 0) + 1))
+    except FactorizationError:
+        U = zero_mode_basis(x)
+        alpha = float(abs(H).sum(axis=1).max()) + 1.0  # above the spectrum (Gershgorin)
+        A = spla.LinearOperator(H.shape, matvec=lambda u: H @ u + alpha * (U @ (U.T @ u)), dtype=float)
+        v0 = np.random.default_rng(12345).standard_normal(n)
         w, v = spla.eigsh(A, k=k, which="SA", tol=1e-9, v0=v0, maxiter=50 * n)
     order = np.argsort(w)
-    return w[order], v[:, order], n_neg
+    return w[order], v[:, order], morse
 
 
 @dataclass(frozen=True)

@@ -63,7 +63,7 @@ class SweepSpec:
     init: str = "sphere"
     chain_start: str = "sphere"
     protocol: str = "pole-balanced"
-    method: str = "lbfgs"
+    method: str = "lbfgs-jit"
     gtol: float = 1e-7
     save_states: bool = False
 

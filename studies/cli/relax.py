@@ -12,7 +12,7 @@ from adhesion_common.errors import ParameterError
 RELAX_KEYS = {"n": int, "cs": float, "cb": float, "l0": float, "init": str, "protocol": str,
               "gtol": float, "method": str, "max_iterations": int, "backend": str, "out": str}
 DEFAULTS = {"n": 812, "l0": 0.1, "init": "sphere", "protocol": "pole-balanced", "gtol": 1e-7,
-            "method": "lbfgs", "max_iterations": 200_000, "backend": "auto"}
+            "method": "lbfgs-jit", "max_iterations": 200_000, "backend": "auto"}
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -27,7 +27,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--init", help="'sphere' (default) or a previous final.vtu of the same mesh")
     p.add_argument("--protocol", choices=["pole-balanced", "true-minimum"], help="default pole-balanced")
     p.add_argument("--gtol", type=float, help="stop when max|dE/dx| <= gtol (eps/sigma), default 1e-7")
-    p.add_argument("--method", help="minimizer: lbfgs (default), cg (the publication's), newton, scipy-cg")
+    p.add_argument("--method", help="minimizer: lbfgs-jit (default; compiled L-BFGS), lbfgs, cg-jit or cg (the publication's conjugate gradients), newton, scipy-cg")
     p.add_argument("--max-iterations", dest="max_iterations", type=int)
     p.add_argument("--backend", choices=["auto", "numba", "numpy"])
     p.add_argument("--out", help="output directory")
