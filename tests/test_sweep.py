@@ -85,6 +85,8 @@ def test_sweep_toml_and_cli(tmp_path):
     assert spec.Cb == pytest.approx((9.0, 3.0))
     assert main(["sweep", "--config", str(cfg), "--no-progress"]) == 0
     assert len(read_results(tmp_path / "o")) == 2
+    png = tmp_path / "o" / "sweep.png"
+    assert png.stat().st_size > 10_000
     cfg.write_text("[sweep]\nN = [32]\nCss = [1]\n")
     assert main(["sweep", "--config", str(cfg)]) == 2
 
@@ -93,3 +95,20 @@ def test_sweep_toml_and_cli(tmp_path):
 def test_bad_sweep_specs(bad):
     with pytest.raises(ParameterError):
         _spec(**bad)
+
+
+def test_sweep_plot_shows_every_line(tmp_path):
+    """The figure is not blank and a bad (non-converged) point is drawn, not dropped."""
+    import matplotlib.image as mpimg
+    import numpy as np
+
+    from studies.plots import plot_sweep
+
+    run_sweep(_spec(), tmp_path, executor="serial", progress=False)
+    recs = list(read_results(tmp_path).values())
+    a = mpimg.imread(plot_sweep(recs, tmp_path / "a.png"))
+    recs[0] = dict(recs[0], converged=False)
+    b = mpimg.imread(plot_sweep(recs, tmp_path / "b.png"))
+    assert a.std() > 0.05
+    red = lambda img: np.sum((img[..., 0] > 0.9) & (img[..., 1] < 0.2) & (img[..., 2] < 0.2))
+    assert red(b) > red(a)

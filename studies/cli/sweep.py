@@ -25,6 +25,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--scheduler", help="dask scheduler address")
     p.add_argument("--out")
     p.add_argument("--no-progress", action="store_true")
+    p.add_argument("--no-plot", action="store_true", help="skip OUT/sweep.png")
     p.set_defaults(func=run)
 
 
@@ -52,4 +53,9 @@ def run(args: argparse.Namespace) -> int:
                     scheduler=opts.get("scheduler"), progress=not args.no_progress)
     print(rep.summary())
     print(f"wrote {rep.out / 'results.jsonl'} and {rep.out / 'table.csv'}")
+    if not args.no_plot:
+        from studies.plots import plot_sweep
+        from studies.sweep import read_results
+
+        print(f"wrote {plot_sweep(list(read_results(rep.out).values()), rep.out / 'sweep.png')}")
     return 3 if rep.not_converged else 0
