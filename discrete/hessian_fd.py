@@ -62,8 +62,6 @@ def finite_difference_hessian(energy, xf: np.ndarray, step: float | None = None)
     data_r, data_c, data_v = [], [], []
     for c in range(color.max() + 1):
         members = np.flatnonzero(color == c)
-        owner = -np.ones(N, dtype=np.int64)
-        owner[members] = members
         # for each coupled pair (i, j) with j of colour c, row i gets column j
         sel = color[cols] == c
         ri, cj = rows[sel], cols[sel]

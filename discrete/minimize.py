@@ -237,12 +237,8 @@ def lbfgs(energy, x0: np.ndarray, gtol: float = DEFAULT_GTOL, max_iterations: in
             a_ = rho * float(s @ q)
             alphas.append(a_)
             q -= a_ * y
-        if S:
-            q *= float(S[-1] @ Y[-1]) / float(Y[-1] @ Y[-1])
-            step0 = 1.0
-        else:
-            q *= _initial_step(g, energy.mesh.L0)
-            step0 = 1.0
+        # initial Hessian scaling: Shanno's gamma, or a hundredth of a bond on the first step
+        q *= float(S[-1] @ Y[-1]) / float(Y[-1] @ Y[-1]) if S else _initial_step(g, energy.mesh.L0)
         for (s, y, rho), a_ in zip(zip(S, Y, RHO), reversed(alphas)):
             b_ = rho * float(y @ q)
             q += (a_ - b_) * s
@@ -250,7 +246,7 @@ def lbfgs(energy, x0: np.ndarray, gtol: float = DEFAULT_GTOL, max_iterations: in
         if float(g @ p) >= 0:
             S.clear(); Y.clear(); RHO.clear()
             p = -g * _initial_step(g, energy.mesh.L0)
-        ls = _line_search(fg, x, f, g, p, step0, c1=1e-4, c2=0.9)
+        ls = _line_search(fg, x, f, g, p, 1.0, c1=1e-4, c2=0.9)
         if ls is None:
             failures += 1
             if failures > 2 or not S:

@@ -11,7 +11,7 @@ from __future__ import annotations
 import json
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -77,7 +77,6 @@ class RelaxResult:
     evaluations: int
     escapes: int
     wall_seconds: float
-    notes: list = field(default_factory=list)
 
     @property
     def converged(self) -> bool:
@@ -257,15 +256,16 @@ def write_outputs(result: RelaxResult, out_dir: str | Path, render: bool = True)
     record = result.as_dict()
     meta = {"N": mesh.N, "L0": mesh.L0, "Cs": result.constants.Cs, "Cb": Cb}
 
-    def vtu(name: str, x: np.ndarray) -> None:
+    def vtu(name: str, x: np.ndarray) -> dict:
         pd, cd = shell_fields(x, mesh, Cb)
         write_shell_vtu(out / name, mesh, x, pd, cd, meta)
         paths[name] = out / name
+        return pd
 
     vtu("initial.vtu", initial_positions(mesh))
     if record["init"] != "sphere":
         vtu("start.vtu", result.x_start)
-    vtu("final.vtu", result.x)
+    final_fields = vtu("final.vtu", result.x)
     (out / "result.json").write_text(json.dumps(record, indent=2) + "\n")
     paths["result.json"] = out / "result.json"
     cfg = "".join(f"{k} = {_toml_value(v)}\n" for k, v in resolved_config(result).items())
@@ -274,12 +274,11 @@ def write_outputs(result: RelaxResult, out_dir: str | Path, render: bool = True)
     if render:
         from .render import render_views
 
-        pd, cd = shell_fields(result.x, mesh, Cb)
         title = (f"N={mesh.N} Cs={result.constants.Cs:g} Cb={Cb:g}  {record['regime']}  "
                  f"H/R={record['H'] / mesh.R:.3f}" if record.get("H") is not None else None)
         # bending energy per bead shows the flat disk (dark), the ridge of a buckled state
         # (bright) and polygon corners far better than height does
-        render_views(out / "views.png", result.x, mesh.faces, pd["bead_bending_energy"],
+        render_views(out / "views.png", result.x, mesh.faces, final_fields["bead_bending_energy"],
                      "bending energy per bead (eps)", title=title)
         paths["views.png"] = out / "views.png"
     return paths
