@@ -221,15 +221,15 @@ def geodesic_shell(N: int, L0: float = DEFAULT_L0) -> ShellMesh:
                      hinge_vertices=hv, N=int(N), k=k, L0=L0, R=float(R), five_fold=five)
 
 
-def initial_positions(mesh: ShellMesh, bottom_height: float | None = None) -> np.ndarray:
-    """The undeformed sphere resting on its bottom five-fold vertex (vertex 0).
+def initial_positions(mesh: ShellMesh, bottom_height: float | None = None,
+                      rest_on: str = "five-fold") -> np.ndarray:
+    """The undeformed sphere resting on the site ``rest_on`` (default: the bottom five-fold
+    vertex, vertex 0), rotated rigidly so that the site is lowest, on the z axis; see
+    :func:`discrete.sites.resting_positions`.
 
     The lowest bead is placed at ``bottom_height`` (default: the wall minimum
-    2^(2/9) sigma), on the z axis.
+    2^(2/9) sigma).
     """
-    from adhesion_common.potential import Z_MIN
+    from .sites import resting_positions
 
-    z0 = Z_MIN if bottom_height is None else bottom_height
-    x = np.array(mesh.positions)
-    x[:, 2] += z0 - x[0, 2]
-    return x
+    return resting_positions(mesh, rest_on, bottom_height)

@@ -759,7 +759,8 @@ def classify(H1: float, H2: float, R: float, h: float, tolerance: float, bottom_
 
 
 def measure(x: np.ndarray, mesh: ShellMesh, Cs: float, Cb: float,
-            tolerance_factor: float = CONTACT_TOLERANCE_IN_L0) -> Observables:
+            tolerance_factor: float = CONTACT_TOLERANCE_IN_L0,
+            centre: np.ndarray | None = None) -> Observables:
     """All observables of positions ``x`` on ``mesh`` with constants Cs, Cb (eps).
 
     Parameters
@@ -771,6 +772,10 @@ def measure(x: np.ndarray, mesh: ShellMesh, Cs: float, Cb: float,
         Spring and bending constants (eps).
     tolerance_factor : float
         Contact tolerance in units of L0 (default: the shared rule).
+    centre : (2,) array, optional
+        (x, y) of the vertical axis of the poles and radial moments; default the contact
+        centre (:func:`contact_centre`). A caller passes the current point of the rest
+        site of a shell still resting on it.
     """
     x = np.asarray(x, dtype=float).reshape(-1, 3)
     gamma1, delta, S = asphericities(x)
@@ -778,7 +783,7 @@ def measure(x: np.ndarray, mesh: ShellMesh, Cs: float, Cb: float,
     hinge_e = hinge_bending_energies(x, mesh.faces, mesh.hinges, Cb)
     E_b = float(hinge_e.sum())
     W = float(per_bead_adhesion(x).sum())
-    region = contact_region(x, mesh.faces, mesh.L0, tolerance_factor)
+    region = contact_region(x, mesh.faces, mesh.L0, tolerance_factor, centre=centre)
     pl = poles(x, mesh.faces, region.centre)
     z_c = region.z_c
     H1 = 2.0 * mesh.R - (pl.z_top - z_c)

@@ -21,6 +21,7 @@ from adhesion_common.errors import ParameterError
 
 from .energy import ElasticConstants, ShellEnergy
 from .mesh import DEFAULT_L0, ShellMesh, geodesic_shell, initial_positions
+from .sites import DEFAULT_REST_ON, check_rest_on, contact_site, rest_site
 from .minimize import DEFAULT_GTOL, METHODS, MinimizeResult, minimize, _load_optional_methods
 from .stability import EIG_TOL, PROTOCOLS, StabilityReport, check_stability, escape_step
 
@@ -32,8 +33,12 @@ RESULT_KEYS = (
     "N", "k", "R", "L0", "Cs", "Cb", "init", "E_s", "E_b", "W", "E_tot", "Gamma1", "Delta", "S",
     "H1", "H2", "H", "r", "d", "w", "regime", "polygon_order", "converged", "grad_norm", "protocol",
     "min_eigenvalue", "stable", "iterations", "evaluations", "wall_seconds", "self_intersecting",
-    "min_height",
+    "min_height", "rest_on",
 )
+#: a state rests on its start site when the site lies within this distance (in L0) of the
+#: contact centre horizontally; a pole-balanced state has it there to round-off, a rolled
+#: one (tilted by tens of degrees) several bonds away
+ON_SITE_TOLERANCE_IN_L0 = 0.5
 
 
 @dataclass
@@ -88,6 +93,7 @@ class RelaxResult:
         d: dict[str, Any] = {
             "N": self.mesh.N, "k": self.mesh.k, "R": self.mesh.R, "L0": self.mesh.L0,
             "Cs": self.constants.Cs, "Cb": self.constants.Cb, "init": self.settings["init"],
+            "rest_on": self.settings["rest_on"],
         }
         d.update(self.observables)
         d.update({
@@ -129,14 +135,14 @@ def _plain(obj):
     return obj
 
 
-def _start_positions(init: Any, mesh: ShellMesh) -> tuple[np.ndarray, str]:
+def _start_positions(init: Any, mesh: ShellMesh, rest_on: str = DEFAULT_REST_ON) -> tuple[np.ndarray, str]:
     if isinstance(init, np.ndarray):
         x = np.asarray(init, dtype=float).reshape(-1, 3)
         if x.shape != (mesh.N, 3):
             raise ParameterError(f"init array has shape {x.shape}, expected ({mesh.N}, 3)")
         return x.copy(), "array"
     if init is None or init == "sphere":
-        return initial_positions(mesh), "sphere"
+        return initial_positions(mesh, rest_on=rest_on), "sphere"
     from .vtk import load_restart
 
     return load_restart(init, mesh), str(init)
@@ -146,7 +152,7 @@ def relax(N: int = 812, Cs: float = 150.0, Cb: float = 2.0, L0: float = DEFAULT_
           init: str | Path | np.ndarray = "sphere", protocol: str = "pole-balanced",
           method: str = DEFAULT_METHOD, gtol: float = DEFAULT_GTOL, max_iterations: int = 200_000,
           backend: str = "auto", max_escapes: int = 20, eig_tol: float = EIG_TOL,
-          check: bool = True) -> RelaxResult:
+          check: bool = True, rest_on: str = DEFAULT_REST_ON) -> RelaxResult:
     """Minimize E_tot of the adhering shell and measure the equilibrium.
 
     Parameters
@@ -158,8 +164,8 @@ def relax(N: int = 812, Cs: float = 150.0, Cb: float = 2.0, L0: float = DEFAULT_
     L0 : float
         Mean bond length (sigma).
     init : "sphere", path or (N, 3) array
-        Start state: the undeformed sphere on its five-fold pole (default), a previous
-        ``final.vtu`` of the same mesh, or positions.
+        Start state: the undeformed sphere resting on the site ``rest_on`` (default), a
+        previous ``final.vtu`` of the same mesh, or positions.
     protocol : {"pole-balanced", "true-minimum"}
         ``pole-balanced`` reports the state the minimizer reaches (from the symmetric
         start: the publication's protocol); ``true-minimum`` escapes along negative
@@ -177,6 +183,10 @@ def relax(N: int = 812, Cs: float = 150.0, Cb: float = 2.0, L0: float = DEFAULT_
         Eigenvalues above -eig_tol (eps/sigma^2) count as non-negative.
     check : bool
         Compute the lowest Hessian eigenvalues (always needed for ``true-minimum``).
+    rest_on : {"five-fold", "six-fold", "face"}
+        The lattice site at the bottom of the start sphere (:mod:`discrete.sites`); it is
+        the bottom pole of the observables while the state rests on it. A restart keeps
+        its own orientation and uses the site only as the pole.
 
     Returns
     -------
@@ -190,9 +200,10 @@ def relax(N: int = 812, Cs: float = 150.0, Cb: float = 2.0, L0: float = DEFAULT_
     _load_optional_methods()
     if method not in METHODS:
         raise ParameterError(f"method must be one of {', '.join(sorted(METHODS))}; got {method!r}")
+    check_rest_on(rest_on)
     mesh = geodesic_shell(N, L0)
     constants = ElasticConstants(Cs, Cb)
-    x_start, init_label = _start_positions(init, mesh)
+    x_start, init_label = _start_positions(init, mesh, rest_on)
     energy = ShellEnergy(mesh, constants, backend=backend)
 
     res = minimize(energy, x_start, method=method, gtol=gtol, max_iterations=max_iterations)
@@ -211,11 +222,8 @@ def relax(N: int = 812, Cs: float = 150.0, Cb: float = 2.0, L0: float = DEFAULT_
                 report = None
                 break
             report, vecs = check_stability(energy, res.x.ravel(), eig_tol=eig_tol)
-    from .observables import measure
-
-    obs = measure(res.x, mesh, constants.Cs, constants.Cb)
-    obs = obs.as_dict() if hasattr(obs, "as_dict") else dict(obs)
-    settings = {"init": init_label, "protocol": protocol, "method": method, "gtol": gtol,
+    obs = site_observables(res.x, mesh, constants.Cs, constants.Cb, rest_on)
+    settings = {"init": init_label, "rest_on": rest_on, "protocol": protocol, "method": method, "gtol": gtol,
                 "max_iterations": max_iterations, "backend": energy.backend, "max_escapes": max_escapes,
                 "eig_tol": eig_tol}
     return RelaxResult(mesh=mesh, constants=constants, x_start=x_start, x=res.x, minimization=res,
@@ -223,11 +231,43 @@ def relax(N: int = 812, Cs: float = 150.0, Cb: float = 2.0, L0: float = DEFAULT_
                        evaluations=evaluations, escapes=escapes, wall_seconds=time.perf_counter() - t0)
 
 
+def site_observables(x: np.ndarray, mesh: ShellMesh, Cs: float, Cb: float,
+                     rest_on: str = DEFAULT_REST_ON) -> dict[str, Any]:
+    """SPEC 1.4 observables with the rest site as the bottom pole, plus where the state rests.
+
+    While the site lies within :data:`ON_SITE_TOLERANCE_IN_L0` bonds of the contact centre
+    (horizontally) the vertical axis of the indentation lengths passes through the site's
+    current point (a vertex, or the interpolated centre of a face); otherwise the state
+    has rolled and the axis is the contact centre's, as for any state. Extra keys:
+    ``pole_offset`` (horizontal distance of the site from the contact centre, sigma),
+    ``on_site`` and the site under the contact centre (``contact_site``: five-fold,
+    six-fold or face, ``contact_site_distance`` in L0, ``contact_angle_to_five_fold`` in
+    degrees, see :func:`discrete.sites.contact_site`).
+    """
+    from .observables import contact_centre, measure, poles
+
+    x = np.asarray(x, dtype=float).reshape(-1, 3)
+    site = rest_site(mesh, rest_on)
+    c = contact_centre(x, mesh.faces, mesh.L0)
+    sp = site.point(x)[:2]
+    offset = float(np.hypot(*(sp - c)))
+    on_site = offset <= ON_SITE_TOLERANCE_IN_L0 * mesh.L0
+    centre = sp if on_site else c
+    obs = measure(x, mesh, Cs, Cb, centre=centre)
+    d = obs.as_dict() if hasattr(obs, "as_dict") else dict(obs)
+    bottom_face = poles(x, mesh.faces, centre).bottom_face
+    cs = contact_site(x, mesh, bottom_face, centre)
+    d.update({"pole_offset": offset, "on_site": bool(on_site), "contact_site": cs.kind,
+              "contact_site_distance": cs.distance, "contact_angle_to_five_fold": cs.angle_to_five_fold})
+    return d
+
+
 def resolved_config(result: RelaxResult) -> dict[str, Any]:
     """The configuration that reproduces ``result`` (written as config.toml beside it)."""
     s = result.settings
     return {"n": result.mesh.N, "cs": result.constants.Cs, "cb": result.constants.Cb,
-            "l0": result.mesh.L0, "init": s["init"], "protocol": s["protocol"], "method": s["method"],
+            "l0": result.mesh.L0, "init": s["init"], "rest_on": s["rest_on"], "protocol": s["protocol"],
+            "method": s["method"],
             "gtol": s["gtol"], "max_iterations": s["max_iterations"]}
 
 
@@ -262,7 +302,7 @@ def write_outputs(result: RelaxResult, out_dir: str | Path, render: bool = True)
         paths[name] = out / name
         return pd
 
-    vtu("initial.vtu", initial_positions(mesh))
+    vtu("initial.vtu", initial_positions(mesh, rest_on=result.settings["rest_on"]))
     if record["init"] != "sphere":
         vtu("start.vtu", result.x_start)
     final_fields = vtu("final.vtu", result.x)

@@ -50,6 +50,8 @@ class SweepSpec:
     init : {"sphere", "chain"}
     chain_start : str
         "sphere" or a final.vtu to start every chained line from.
+    rest_on : {"five-fold", "six-fold", "face"}
+        The lattice site of the start sphere at the bottom (the bottom pole).
     protocol, method : str
     gtol : float
     save_states : bool
@@ -62,6 +64,7 @@ class SweepSpec:
     L0: float = 0.1
     init: str = "sphere"
     chain_start: str = "sphere"
+    rest_on: str = "five-fold"
     protocol: str = "pole-balanced"
     method: str = "lbfgs-jit"
     gtol: float = 1e-7
@@ -78,6 +81,9 @@ class SweepSpec:
             check_positive_finite("Cb", c)
         if not (self.N and self.Cs and self.Cb):
             raise ParameterError("N, Cs and Cb must each list at least one value")
+        from discrete.sites import check_rest_on
+
+        check_rest_on(self.rest_on)
         if self.init not in INITS:
             raise ParameterError(f"init must be one of {', '.join(INITS)}; got {self.init!r}")
 
@@ -91,7 +97,8 @@ class SweepSpec:
 
 
 def point_params(spec: SweepSpec, N: int, Cs: float, Cb: float) -> dict:
-    p = {"N": int(N), "Cs": float(Cs), "Cb": float(Cb), "L0": spec.L0, "protocol": spec.protocol,
+    p = {"N": int(N), "Cs": float(Cs), "Cb": float(Cb), "L0": spec.L0, "rest_on": spec.rest_on,
+         "protocol": spec.protocol,
          "method": spec.method, "gtol": spec.gtol, "init": spec.init,
          "chain_start": spec.chain_start if spec.init == "chain" else None}
     p["id"] = point_id(p)
@@ -104,7 +111,7 @@ def point_id(p: dict) -> str:
     return f"N{p['N']}_Cs{p['Cs']:g}_Cb{p['Cb']:g}_" + hashlib.sha1(key.encode()).hexdigest()[:8]
 
 
-SWEEP_KEYS = {"N", "Cs", "Cb", "L0", "init", "chain_start", "protocol", "method", "gtol", "save_states",
+SWEEP_KEYS = {"N", "Cs", "Cb", "L0", "init", "chain_start", "rest_on", "protocol", "method", "gtol", "save_states",
               "out", "executor", "workers", "scheduler"}
 
 
@@ -134,7 +141,7 @@ def load_sweep(path: str | Path) -> tuple[SweepSpec, dict]:
     for k in ("N", "Cs", "Cb"):
         if k in data:
             spec_kw[k] = _values(k, data[k])
-    for k in ("L0", "init", "chain_start", "protocol", "method", "gtol", "save_states"):
+    for k in ("L0", "init", "chain_start", "rest_on", "protocol", "method", "gtol", "save_states"):
         if k in data:
             spec_kw[k] = data[k]
     run = {k: data[k] for k in ("out", "executor", "workers", "scheduler") if k in data}
@@ -148,7 +155,7 @@ def run_point(p: dict, out_dir: str, start: str | None = None, save_state: bool 
 
     init = start if start is not None else "sphere"
     res = relax(N=p["N"], Cs=p["Cs"], Cb=p["Cb"], L0=p["L0"], init=init, protocol=p["protocol"],
-                method=p["method"], gtol=p["gtol"])
+                method=p["method"], gtol=p["gtol"], rest_on=p.get("rest_on", "five-fold"))
     rec = res.as_dict()
     rec["id"] = p["id"]
     rec["sweep_init"] = p["init"]
@@ -331,7 +338,7 @@ def _execute(tasks: list, executor: str, workers: int | None, scheduler: str | N
         client.close()
 
 
-TABLE_COLUMNS = ("id", "N", "Cs", "Cb", "init", "sweep_init", "regime", "polygon_order", "H1", "H2", "H", "r",
+TABLE_COLUMNS = ("id", "N", "Cs", "Cb", "init", "sweep_init", "rest_on", "contact_site", "regime", "polygon_order", "H1", "H2", "H", "r",
                  "d", "w", "Gamma1", "Delta", "S", "E_s", "E_b", "W", "E_tot", "n_contact", "converged",
                  "stop_reason", "grad_norm", "stable", "min_eigenvalue", "protocol", "method",
                  "self_intersecting", "iterations", "wall_seconds")

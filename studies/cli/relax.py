@@ -9,9 +9,9 @@ from adhesion_common.config import check_keys, load_toml
 from adhesion_common.errors import ParameterError
 
 #: config-file keys of ``relax`` and their types (the same names as the long options)
-RELAX_KEYS = {"n": int, "cs": float, "cb": float, "l0": float, "init": str, "protocol": str,
+RELAX_KEYS = {"n": int, "cs": float, "cb": float, "l0": float, "init": str, "rest_on": str, "protocol": str,
               "gtol": float, "method": str, "max_iterations": int, "backend": str, "out": str}
-DEFAULTS = {"n": 812, "l0": 0.1, "init": "sphere", "protocol": "pole-balanced", "gtol": 1e-7,
+DEFAULTS = {"n": 812, "l0": 0.1, "init": "sphere", "rest_on": "five-fold", "protocol": "pole-balanced", "gtol": 1e-7,
             "method": "lbfgs-jit", "max_iterations": 200_000, "backend": "auto"}
 
 
@@ -25,6 +25,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--cb", type=float, help="bending constant C_b (eps), > 0")
     p.add_argument("--l0", type=float, help="mean bond length (sigma), default 0.1")
     p.add_argument("--init", help="'sphere' (default) or a previous final.vtu of the same mesh")
+    p.add_argument("--rest-on", dest="rest_on", choices=["five-fold", "six-fold", "face"],
+                   help="lattice site resting on the substrate (the bottom pole): a five-fold vertex (default, "
+                        "the publication's start), the six-fold vertex or the face farthest from the five-fold ones")
     p.add_argument("--protocol", choices=["pole-balanced", "true-minimum"], help="default pole-balanced")
     p.add_argument("--gtol", type=float, help="stop when max|dE/dx| <= gtol (eps/sigma), default 1e-7")
     p.add_argument("--method", help="minimizer: lbfgs-jit (default; compiled L-BFGS), lbfgs, cg-jit or cg (the publication's conjugate gradients), newton, scipy-cg")
@@ -87,7 +90,7 @@ def run_relax(args: argparse.Namespace) -> int:
 
     cfg = resolve(args)
     result = relax(N=cfg["n"], Cs=cfg["cs"], Cb=cfg["cb"], L0=cfg["l0"], init=cfg["init"],
-                   protocol=cfg["protocol"], method=cfg["method"], gtol=cfg["gtol"],
+                   rest_on=cfg["rest_on"], protocol=cfg["protocol"], method=cfg["method"], gtol=cfg["gtol"],
                    max_iterations=cfg["max_iterations"], backend=cfg["backend"])
     paths = write_outputs(result, cfg["out"], render=not args.no_render)
     return _report(result, paths)

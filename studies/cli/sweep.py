@@ -12,12 +12,14 @@ def register(sub: argparse._SubParsersAction) -> None:
                                    "OUT/results.jsonl at once, so an interrupted sweep resumes "
                                    "where it stopped when started again with the same OUT.")
     p.add_argument("--config", help="sweep TOML (keys N, Cs, Cb as lists or {start, stop, num, spacing}, "
-                                    "init, chain_start, protocol, method, gtol, out, executor, workers)")
+                                    "init, chain_start, rest_on, protocol, method, gtol, out, executor, workers)")
     p.add_argument("--n", type=int, nargs="+")
     p.add_argument("--cs", type=float, nargs="+")
     p.add_argument("--cb", type=float, nargs="+", help="C_b values, in sweep order")
     p.add_argument("--init", choices=["sphere", "chain"])
     p.add_argument("--chain-start", dest="chain_start", help="'sphere' or a final.vtu for chained lines")
+    p.add_argument("--rest-on", dest="rest_on", choices=["five-fold", "six-fold", "face"],
+                   help="lattice site of the start sphere on the substrate (default five-fold)")
     p.add_argument("--protocol", choices=["pole-balanced", "true-minimum"])
     p.add_argument("--method")
     p.add_argument("--executor", choices=["serial", "process", "dask"])
@@ -37,7 +39,7 @@ def run(args: argparse.Namespace) -> int:
     else:
         spec, opts = SweepSpec(), {}
     overrides = {k: tuple(v) for k, v in (("N", args.n), ("Cs", args.cs), ("Cb", args.cb)) if v}
-    for k in ("init", "chain_start", "protocol", "method"):
+    for k in ("init", "chain_start", "rest_on", "protocol", "method"):
         if getattr(args, k):
             overrides[k] = getattr(args, k)
     if overrides:
