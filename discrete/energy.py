@@ -196,6 +196,11 @@ class ShellEnergy:
         self.backend = "numba" if self._kernel is not None else "numpy"
 
     @property
+    def kernel(self):
+        """The compiled :class:`discrete.kernels.ShellKernel`, or None on the numpy backend."""
+        return self._kernel
+
+    @property
     def n_beads(self) -> int:
         return self.mesh.N
 

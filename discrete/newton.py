@@ -1,6 +1,5 @@
-"""Newton's method on the exact sparse Hessian, registered as the minimizer ``"newton"``
-(and the compiled L-BFGS and CG loops, registered as ``"lbfgs-jit"`` and ``"cg-jit"``,
-see the end of the file).
+"""Newton's method on the exact sparse Hessian: the minimizer ``"newton"`` of
+:func:`discrete.minimize.minimize`.
 
 Each iteration solves ``(H + lam I) p = -g`` with a sparse factorization that also
 gives the inertia of ``H + lam I`` (:func:`discrete.hessian.factor_shifted`):
@@ -41,12 +40,11 @@ import time
 import numpy as np
 
 from .hessian import FactorizationError, factor_shifted
-from .minimize import DEFAULT_GTOL, _Counter, _finish, _line_search, register_method
+from .minimizer_base import DEFAULT_GTOL, EvaluationCounter, MinimizeResult, finish_result, wolfe_line_search
 
 
-@register_method("newton")
 def newton(energy, x0: np.ndarray, gtol: float = DEFAULT_GTOL, max_iterations: int = 500,
-           callback=None, max_step: float | None = None, lam0: float | None = None) -> "MinimizeResult":  # noqa: F821
+           callback=None, max_step: float | None = None, lam0: float | None = None) -> MinimizeResult:
     """Inertia-controlled shifted Newton with a Wolfe line search.
 
     Parameters
@@ -75,7 +73,7 @@ def newton(energy, x0: np.ndarray, gtol: float = DEFAULT_GTOL, max_iterations: i
         ``-lam_tried``), ``alpha``, ``factorizations`` (cumulative), ``grad_max``.
     """
     t0 = time.perf_counter()
-    fg = _Counter(energy)
+    fg = EvaluationCounter(energy)
     L0 = float(energy.mesh.L0)
     max_step = 0.5 * L0 if max_step is None else float(max_step)
     x = np.array(x0, dtype=float).ravel()
@@ -125,7 +123,7 @@ def newton(energy, x0: np.ndarray, gtol: float = DEFAULT_GTOL, max_iterations: i
         # cap the largest bead displacement; the line search starts at the capped step
         disp = float(np.sqrt((p.reshape(-1, 3) ** 2).sum(axis=1)).max())
         alpha0 = min(1.0, max_step / disp) if disp > 0 else 1.0
-        ls = _line_search(fg, x, f, g, p, alpha0, c1=1e-4, c2=0.9)
+        ls = wolfe_line_search(fg, x, f, g, p, alpha0, c1=1e-4, c2=0.9)
         if ls is None:
             if lam > 1e3 * scale:
                 reason = "line_search_failure"
@@ -143,62 +141,5 @@ def newton(energy, x0: np.ndarray, gtol: float = DEFAULT_GTOL, max_iterations: i
         it += 1
         if callback is not None:
             callback(it, x, f, g)
-    res = _finish("newton", fg, x, f, g, gtol, reason, it, t0, history)
+    res = finish_result("newton", fg, x, f, g, gtol, reason, it, t0, history)
     return res
-
-
-@register_method("lbfgs-jit")
-def lbfgs_jit(energy, x0: np.ndarray, gtol: float = DEFAULT_GTOL, max_iterations: int = 200_000,
-              callback=None, memory: int = 20) -> "MinimizeResult":  # noqa: F821
-    """The ``"lbfgs"`` algorithm with its whole loop compiled (:func:`discrete.kernels.lbfgs_compiled`).
-
-    Same initial step, memory, line search and stop criterion as
-    :func:`discrete.minimize.lbfgs`; only the order of floating-point sums differs, so
-    iterates agree to round-off for many steps and the same state is reached (tested).
-    Falls back to the Python version when a ``callback`` is given (it cannot be called
-    from compiled code) or when ``energy`` has no compiled kernel (numpy backend).
-    """
-    from .minimize import lbfgs
-
-    kernel = getattr(energy, "_kernel", None)
-    if callback is not None or kernel is None or not hasattr(kernel, "_edges"):
-        res = lbfgs(energy, x0, gtol=gtol, max_iterations=max_iterations, callback=callback, memory=memory)
-        res.method = "lbfgs-jit"
-        return res
-    from .kernels import lbfgs_compiled
-
-    t0 = time.perf_counter()
-    x, f, g, it, nev, code = lbfgs_compiled(kernel, x0, gtol, max_iterations, memory=memory)
-    energy.evaluations += nev
-
-    class _N:  # _finish reads the evaluation count from .n
-        n = nev
-
-    reason = "line_search_failure" if code == 2 else "max_iterations"
-    return _finish("lbfgs-jit", _N, x, f, g, gtol, reason, it, t0, [])
-
-
-@register_method("cg-jit")
-def cg_jit(energy, x0: np.ndarray, gtol: float = DEFAULT_GTOL, max_iterations: int = 200_000,
-           callback=None) -> "MinimizeResult":  # noqa: F821
-    """The publication's method, ``"cg"`` (Polak-Ribiere+ with restarts), with its whole loop
-    compiled (:func:`discrete.kernels.cg_compiled`): same steps, line search and stop
-    criterion; falls back to the Python version with a ``callback`` or the numpy backend."""
-    from .minimize import conjugate_gradient
-
-    kernel = getattr(energy, "_kernel", None)
-    if callback is not None or kernel is None or not hasattr(kernel, "_edges"):
-        res = conjugate_gradient(energy, x0, gtol=gtol, max_iterations=max_iterations, callback=callback)
-        res.method = "cg-jit"
-        return res
-    from .kernels import cg_compiled
-
-    t0 = time.perf_counter()
-    x, f, g, it, nev, code = cg_compiled(kernel, x0, gtol, max_iterations)
-    energy.evaluations += nev
-
-    class _N:
-        n = nev
-
-    reason = "line_search_failure" if code == 2 else "max_iterations"
-    return _finish("cg-jit", _N, x, f, g, gtol, reason, it, t0, [])

@@ -21,8 +21,8 @@ from adhesion_common.errors import ParameterError
 
 from .energy import ElasticConstants, ShellEnergy
 from .mesh import DEFAULT_L0, ShellMesh, geodesic_shell, initial_positions
+from .minimize import DEFAULT_GTOL, METHODS, MinimizeResult, minimize
 from .sites import DEFAULT_REST_ON, check_rest_on, contact_site, rest_site
-from .minimize import DEFAULT_GTOL, METHODS, MinimizeResult, minimize, _load_optional_methods
 from .stability import EIG_TOL, PROTOCOLS, StabilityReport, check_stability, escape_step
 
 #: the compiled L-BFGS: the same algorithm, memory and line search as "lbfgs", 1.5-2.5x
@@ -197,7 +197,6 @@ def relax(N: int = 812, Cs: float = 150.0, Cb: float = 2.0, L0: float = DEFAULT_
     t0 = time.perf_counter()
     if protocol not in PROTOCOLS:
         raise ParameterError(f"protocol must be one of {', '.join(PROTOCOLS)}; got {protocol!r}")
-    _load_optional_methods()
     if method not in METHODS:
         raise ParameterError(f"method must be one of {', '.join(sorted(METHODS))}; got {method!r}")
     check_rest_on(rest_on)

@@ -95,14 +95,16 @@ def test_fresh_process_loads_compiled_kernels_from_cache() -> None:
     script = textwrap.dedent("""
         import json
         from discrete.energy import ElasticConstants
-        from discrete.kernels import make_kernel, _energy_gradient, _energy_only, _hessian
+        from discrete.compiled_minimizers import lbfgs_compiled, lbfgs_loop
+        from discrete.hessian_kernel import hessian_fill
+        from discrete.kernels import make_kernel, energy_gradient, energy_only
         from discrete.mesh import geodesic_shell, initial_positions
         m = geodesic_shell(32)
         k = make_kernel(m, ElasticConstants(10.0, 1.0))
         x = initial_positions(m).ravel()
-        k.value_and_gradient(x); k.value(x); k.hessian(x)
+        k.value_and_gradient(x); k.value(x); k.hessian(x); lbfgs_compiled(k, x, 1e-3, 2)
         print(json.dumps({f.__name__: [sum(f.stats.cache_hits.values()), sum(f.stats.cache_misses.values())]
-                          for f in (_energy_gradient, _energy_only, _hessian)}))
+                          for f in (energy_gradient, energy_only, hessian_fill, lbfgs_loop)}))
     """)
     env = dict(os.environ, PYTHONPATH=REPO)
     out = None
