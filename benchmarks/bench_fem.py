@@ -43,7 +43,7 @@ def bench_tangent(n_el: int = 200) -> dict:
     from skfem import BilinearForm, CellBasis, ElementLineP2, ElementVector
 
     from adhesion_common.potential import Z_MIN
-    from fem_shell.setup import ShellSetup
+    from fem_shell.shell_setup import ShellSetup
 
     S = ShellSetup(N=812, Cs=900.0, Cb=50.0, n_el=n_el)
     P = S.problem("Cb", log=False)
@@ -77,9 +77,9 @@ def bench_tangent(n_el: int = 200) -> dict:
     base = _median_time(baseline, repeat=3)
     # consistency of the two assemblies (same matrix up to dof numbering): compare spectra norms
     band = np.zeros((17, m.ndof))
-    from fem_shell.energy import _add_tangent_band
+    from fem_shell.energy import add_tangent_band
 
-    _add_tangent_band(np.ascontiguousarray(Hf), m.full.w, m.full.phi, m.full.dphi, band)
+    add_tangent_band(np.ascontiguousarray(Hf), m.full.w, m.full.phi, m.full.dphi, band)
     same = bool(np.isclose(np.abs(band).sum(), np.abs(K.data).sum(), rtol=1e-9))
     return {"n_el": n_el, "ours_s": ours, "skfem_generic_s": base, "speedup": base / ours,
             "same_matrix_abs_sum": same}
@@ -88,7 +88,7 @@ def bench_tangent(n_el: int = 200) -> dict:
 def bench_newton(n_el: int = 200) -> dict:
     from adhesion_common.potential import Z_MIN
     from fem_shell.newton import newton
-    from fem_shell.setup import ShellSetup
+    from fem_shell.shell_setup import ShellSetup
 
     S = ShellSetup(N=812, Cs=900.0, Cb=50.0, n_el=n_el)
     P = S.problem("Cb", log=False)
@@ -107,7 +107,7 @@ def bench_newton(n_el: int = 200) -> dict:
 
 def bench_branch(n_el: int = 200) -> dict:
     from fem_shell import api
-    from fem_shell.setup import ShellSetup
+    from fem_shell.shell_setup import ShellSetup
 
     S = ShellSetup(N=812, Cs=900.0, Cb=50.0, n_el=n_el)
     t = time.perf_counter()
@@ -120,7 +120,7 @@ def bench_branch(n_el: int = 200) -> dict:
 
 def bench_cusp(n_el: int = 200, bending: str = "zero-spontaneous") -> dict:
     from fem_shell import api
-    from fem_shell.setup import ShellSetup
+    from fem_shell.shell_setup import ShellSetup
 
     S = ShellSetup(N=812, Cs=900.0, Cb=40.0, n_el=n_el, bending=bending)
     t = time.perf_counter()

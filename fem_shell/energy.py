@@ -43,10 +43,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, replace
 
-import numba
 import numpy as np
 
 from adhesion_common.errors import ParameterError, check_positive_finite
+from adhesion_common.jit import njit
 from adhesion_common.potential import WALL_PREFACTOR
 
 from .meridian import Meridian, HALF_BANDWIDTH
@@ -160,8 +160,8 @@ def _wall(z: np.ndarray, order: int) -> tuple[np.ndarray, np.ndarray | None, np.
     return W, dW, d2W
 
 
-@numba.njit(cache=True)
-def _add_tangent_band(H: np.ndarray, w: np.ndarray, phi: np.ndarray, dphi: np.ndarray,
+@njit(cache=True)
+def add_tangent_band(H: np.ndarray, w: np.ndarray, phi: np.ndarray, dphi: np.ndarray,
                       band: np.ndarray) -> None:
     """Add sum_q w B^T H B of every element into the (17, ndof) band (in place).
 
@@ -418,8 +418,8 @@ class ShellModel:
             out.grad_dc = g2
         if order >= 2:
             band = np.zeros((2 * HALF_BANDWIDTH + 1, m.ndof))
-            _add_tangent_band(np.ascontiguousarray(Hf), wf, m.full.phi, m.full.dphi, band)
-            _add_tangent_band(np.ascontiguousarray(Hr), wr, m.reduced.phi, m.reduced.dphi, band)
+            add_tangent_band(np.ascontiguousarray(Hf), wf, m.full.phi, m.full.dphi, band)
+            add_tangent_band(np.ascontiguousarray(Hr), wr, m.reduced.phi, m.reduced.dphi, band)
             if apply_bc:
                 scale = float(np.max(np.abs(band[HALF_BANDWIDTH]))) or 1.0
                 band[self._dirichlet_mask] = 0.0

@@ -24,8 +24,8 @@ from skfem import CellBasis, ElementLineHermite, MeshLine
 from adhesion_common.errors import ParameterError
 
 from .energy import Coefficients, _wall
-from .meridian import HALF_BANDWIDTH, _graded_vertices
-from .newton import band_solve, morse_index
+from .meridian import HALF_BANDWIDTH, graded_vertices
+from .banded import band_solve, morse_index
 
 TWO_PI = 2.0 * math.pi
 
@@ -74,7 +74,7 @@ class KirchhoffShell:
         if bending not in ("classical", "zero-spontaneous"):
             raise ParameterError(f"bending must be classical or zero-spontaneous, got {bending!r}")
         self.R, self.n_el, self.c, self.bending, self.nu = R, n_el, c, bending, nu
-        self.mesh = MeshLine(_graded_vertices(math.pi * R, n_el, grading))
+        self.mesh = MeshLine(graded_vertices(math.pi * R, n_el, grading))
         basis = CellBasis(self.mesh, ElementLineHermite(), intorder=7)
         self.w = np.asarray(basis.dx)
         self.s = np.asarray(basis.global_coordinates())[0]

@@ -94,7 +94,7 @@ class Quadrature:
         return out
 
 
-def _graded_vertices(length: float, n_el: int, grading: float) -> np.ndarray:
+def graded_vertices(length: float, n_el: int, grading: float) -> np.ndarray:
     """Vertex arclengths, refined towards the bottom pole when ``grading`` > 1.
 
     A node density proportional to ``1 + (grading - 1) * exp(-s / (0.25 L))`` puts up to
@@ -144,7 +144,7 @@ class Meridian:
         self.n_el = int(n_el)
         self.grading = check_positive_finite("grading", grading)
         self.length = np.pi * self.R
-        self.mesh = MeshLine(_graded_vertices(self.length, self.n_el, self.grading))
+        self.mesh = MeshLine(graded_vertices(self.length, self.n_el, self.grading))
         self.n_nodes = 2 * self.n_el + 1
         self.ndof = NFIELD * self.n_nodes
         # node-major ordering: element e owns nodes 2e (left), 2e+1 (mid), 2e+2 (right);

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .api import BRANCH_COLUMNS, BranchResult
+from .branches import BRANCH_COLUMNS, BranchResult
 from .vtk import write_pvd, write_vtu
 
 

@@ -6,7 +6,7 @@ from typing import Callable
 import numpy as np
 
 from .energy import Coefficients, ShellModel
-from .newton import band_solve, morse_index
+from .banded import band_solve, morse_index
 
 
 class ShellProblem:

@@ -84,7 +84,7 @@ def test_natural_continuation_stops_at_the_fold():
 def test_shell_continuation_in_adhesion_strength_and_cs():
     """Stronger adhesion flattens more; a softer shell (lower C_s) flattens more."""
     from fem_shell import api
-    from fem_shell.setup import ShellSetup
+    from fem_shell.shell_setup import ShellSetup
 
     S = ShellSetup(N=812, Cs=300.0, Cb=10.0, n_el=60)
     br = api.solve_branch(S, param="eps", stop=(1.0, 2.0), method="natural", direction=1.0, ds=0.1)

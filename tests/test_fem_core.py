@@ -9,8 +9,9 @@ import pytest
 from adhesion_common.potential import Z_MIN
 from fem_shell.energy import Coefficients, ShellModel, ShellModelOptions
 from fem_shell.meridian import HALF_BANDWIDTH, Meridian
-from fem_shell.newton import band_solve, morse_index, newton
-from fem_shell.setup import ShellSetup
+from fem_shell.banded import band_solve, morse_index
+from fem_shell.newton import newton
+from fem_shell.shell_setup import ShellSetup
 
 NU = 1.0 / 3.0
 

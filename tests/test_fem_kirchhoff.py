@@ -10,8 +10,9 @@ from fem_shell import api
 from fem_shell.energy import Coefficients
 from fem_shell.kirchhoff import KirchhoffShell
 from fem_shell.meridian import HALF_BANDWIDTH
-from fem_shell.newton import band_solve, newton
-from fem_shell.setup import ShellSetup
+from fem_shell.banded import band_solve
+from fem_shell.newton import newton
+from fem_shell.shell_setup import ShellSetup
 
 NU = 1.0 / 3.0
 

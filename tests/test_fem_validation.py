@@ -12,9 +12,10 @@ import pytest
 from fem_shell import api
 from fem_shell.energy import Coefficients, ShellModel, ShellModelOptions
 from fem_shell.meridian import Meridian
-from fem_shell.newton import lowest_eigenvalues, newton
+from fem_shell.banded import lowest_eigenvalues
+from fem_shell.newton import newton
 from fem_shell.problem import ShellProblem
-from fem_shell.setup import ShellSetup
+from fem_shell.shell_setup import ShellSetup
 
 NU = 1.0 / 3.0
 

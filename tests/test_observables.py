@@ -13,11 +13,12 @@ import pytest
 
 from adhesion_common.contact import CONTACT_TOLERANCE_IN_L0
 from adhesion_common.potential import Z_MIN
+from adhesion_common.regime import ANISOTROPY_THRESHOLD, REGIMES, classify
 from discrete.energy import bending_energy, adhesion_energy
 from discrete.mesh import geodesic_shell, initial_positions
-from discrete.observables import (ANISOTROPY_THRESHOLD, OBSERVABLE_KEYS, REGIMES, angular_modes,
-                                  asphericities, classify, indentation_lengths, inertia_tensor, measure,
-                                  per_bead_adhesion, per_face_bending, self_intersecting)
+from discrete.geometry import asphericities, inertia_tensor, self_intersecting
+from discrete.observables import (OBSERVABLE_KEYS, angular_modes, indentation_lengths, measure, per_bead_adhesion,
+                                  per_face_bending)
 
 
 # ---------------------------------------------------------------- synthetic shapes
@@ -282,17 +283,18 @@ def test_angular_modes():
 def test_classify_decision_order():
     R, h, tol = 0.75, 0.03, 0.01
 
-    class Strip:            # stand-in with a chosen dominant mode
-        def __init__(self, m, a):
-            self.dominant_mode = (m, a)
+    def label(H1, H2, curvature, strip, rise):
+        mode, amp = strip if strip is not None else (None, None)
+        return classify(H1=H1, H2=H2, R=R, h=h, tolerance=tol, bottom_curvature=curvature, rise=rise,
+                        dominant_mode=mode, dominant_amplitude=amp)
 
-    assert classify(0.01, 0.0, R, h, tol, 1.0 / R, Strip(5, 0.1), 0.0) == ("small", None)
-    assert classify(0.1, 0.001, R, h, tol, 0.1 / R, Strip(5, 0.1), 0.0) == ("disk", None)
-    assert classify(0.3, 0.28, R, h, tol, -1.0 / R, Strip(5, 0.1), 0.0) == ("isotropic", None)
-    assert classify(0.3, 0.28, R, h, tol, -1.0 / R, Strip(4, 0.4), 0.0) == ("anisotropic", 4)
-    assert classify(0.3, 0.05, R, h, tol, 1.0 / R, Strip(4, 0.4), 2 * h) == ("multi", None)
+    assert label(0.01, 0.0, 1.0 / R, (5, 0.1), 0.0) == ("small", None)
+    assert label(0.1, 0.001, 0.1 / R, (5, 0.1), 0.0) == ("disk", None)
+    assert label(0.3, 0.28, -1.0 / R, (5, 0.1), 0.0) == ("isotropic", None)
+    assert label(0.3, 0.28, -1.0 / R, (4, 0.4), 0.0) == ("anisotropic", 4)
+    assert label(0.3, 0.05, 1.0 / R, (4, 0.4), 2 * h) == ("multi", None)
     # a shallow dimple (H2 << H1) is a flattened bottom, not an inversion
-    assert classify(0.1, 0.01, R, h, tol, -0.5 / R, None, 0.0)[0] == "disk"
+    assert label(0.1, 0.01, -0.5 / R, None, 0.0)[0] == "disk"
 
 
 @pytest.mark.parametrize("depth2", [0.08, 0.15])

@@ -70,7 +70,7 @@ def register(subparsers) -> None:
 
 
 def _setup(args, **kw):
-    from fem_shell.setup import ShellSetup, check_bead_number
+    from fem_shell.shell_setup import ShellSetup, check_bead_number
 
     check_bead_number(args.n)
     for name in ("l0", "eps", "grading", "shear_penalty"):

@@ -1,0 +1,88 @@
+"""Band linear algebra of the meridian problem: solves, inertia (Morse index), lowest eigenvalues.
+
+The tangent of the meridian problem is a symmetric band matrix (half-bandwidth 8,
+see :mod:`fem_shell.meridian`), stored in LAPACK general band form
+``band[8 + i - j, j] = K[i, j]``.  Solves use LAPACK's band LU; the Morse index (the
+number of negative eigenvalues, Sylvester's law of inertia) comes from an O(n)
+band LDL^T factorization compiled with numba, which is ~100x cheaper than band
+eigenvalues and so affordable at every continuation point.
+"""
+from __future__ import annotations
+
+import numpy as np
+from scipy.linalg import eigvals_banded, solve_banded
+
+from adhesion_common.jit import njit
+
+from .meridian import HALF_BANDWIDTH
+
+KU = HALF_BANDWIDTH
+
+
+def band_solve(band: np.ndarray, rhs: np.ndarray) -> np.ndarray:
+    """Solve K x = rhs for a (17, n) general band matrix; rhs (n,) or (n, k)."""
+    return solve_banded((KU, KU), band, rhs, overwrite_ab=False, check_finite=False)
+
+
+@njit(cache=True)
+def _band_ldlt_inertia(band: np.ndarray, ku: int) -> tuple[int, int, float]:
+    """Inertia of a symmetric band matrix by LDL^T without pivoting.
+
+    Returns (negatives, zero-or-tiny pivots, smallest |pivot| / largest |pivot|).
+    """
+    n = band.shape[1]
+    # work on the lower triangle L[i, j] (i >= j) as a dense (n, ku+1) array W[j, i-j]
+    W = np.zeros((n, ku + 1))
+    for j in range(n):
+        for k in range(ku + 1):
+            i = j + k
+            if i < n:
+                W[j, k] = band[ku + i - j, j]
+    neg = 0
+    tiny = 0
+    dmax = 0.0
+    dmin = np.inf
+    for j in range(n):
+        d = W[j, 0]
+        ad = abs(d)
+        if ad > dmax:
+            dmax = ad
+        if ad < dmin:
+            dmin = ad
+        if d < 0.0:
+            neg += 1
+        if ad == 0.0:
+            tiny += 1
+            continue
+        # column j of L: l_ij = W[j, i-j] / d ; update trailing block
+        for a in range(1, ku + 1):
+            i = j + a
+            if i >= n:
+                break
+            lij = W[j, a] / d
+            if lij == 0.0:
+                continue
+            for b in range(1, a + 1):
+                k = j + b  # update entry (i, k), i >= k
+                W[k, i - k] -= lij * W[j, b]
+    ratio = dmin / dmax if dmax > 0 else 0.0
+    return neg, tiny, ratio
+
+
+def morse_index(band: np.ndarray) -> int:
+    """Number of negative eigenvalues of the symmetric band matrix (Sylvester inertia).
+
+    Falls back to band eigenvalues when a pivot is too small to trust the
+    unpivoted factorization.
+    """
+    neg, tiny, ratio = _band_ldlt_inertia(np.ascontiguousarray(band), KU)
+    if tiny == 0 and ratio > 1e-13:
+        return int(neg)
+    scale = float(np.max(np.abs(band)))
+    w = eigvals_banded(band[: KU + 1], lower=False, select="v", select_range=(-2 * (2 * KU + 1) * scale, 0.0))
+    return int(np.sum(w < -1e-12 * scale))
+
+
+def lowest_eigenvalues(band: np.ndarray, k: int = 3) -> np.ndarray:
+    """The ``k`` lowest eigenvalues of the symmetric band matrix (ascending)."""
+    return eigvals_banded(band[: KU + 1], lower=False, select="i", select_range=(0, k - 1), check_finite=False)
