@@ -14,12 +14,10 @@ from functools import lru_cache
 
 import numpy as np
 
-from adhesion_common.errors import ParameterError
+from adhesion_common.spec import MAX_LEVEL, level_of_bead_number
 
 #: default mean bond length (sigma), as in all reference work
 DEFAULT_L0 = 0.1
-#: the largest refinement level we build (N = 10 * 3**9 + 2 = 196832)
-MAX_LEVEL = 9
 
 
 def level_of(N: int) -> int:
@@ -28,27 +26,11 @@ def level_of(N: int) -> int:
     Raises
     ------
     ParameterError
-        If N is not of that form; the message lists the nearest valid values.
+        If N is not of that form (the shared check
+        :func:`adhesion_common.spec.check_bead_number`; the message lists the nearest
+        valid values).
     """
-    valid = [10 * 3**k + 2 for k in range(1, MAX_LEVEL + 1)]
-    try:
-        n = int(N)
-        ok = n == N
-    except (TypeError, ValueError):
-        ok = False
-        n = None
-    if ok and n in valid:
-        return valid.index(n) + 1
-    if n is None:
-        raise ParameterError(f"N must be an integer of the form 10*3^k+2 (k = 1..{MAX_LEVEL}), got {N!r}")
-    below = [v for v in valid if v < n]
-    above = [v for v in valid if v > n]
-    near = ([below[-1]] if below else []) + ([above[0]] if above else [])
-    raise ParameterError(
-        f"N must be of the form 10*3^k+2 with k = 1..{MAX_LEVEL} "
-        f"(32, 92, 272, 812, 2432, 7292, 21872, ...); got N = {N}; "
-        f"nearest valid: {', '.join(map(str, near))}"
-    )
+    return level_of_bead_number(N)
 
 
 def _icosahedron() -> tuple[np.ndarray, np.ndarray]:

@@ -8,8 +8,6 @@ views.png).
 """
 from __future__ import annotations
 
-import json
-import math
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -18,23 +16,22 @@ from typing import Any
 import numpy as np
 
 from adhesion_common.errors import ParameterError
+from adhesion_common.record import RECORD_KEYS, make_record, write_result_json
+from adhesion_common.spec import RunSpec
 
 from .energy import ElasticConstants, ShellEnergy
-from .mesh import DEFAULT_L0, ShellMesh, geodesic_shell, initial_positions
-from .minimize import DEFAULT_GTOL, METHODS, MinimizeResult, minimize
-from .sites import DEFAULT_REST_ON, check_rest_on, contact_site, rest_site
-from .stability import EIG_TOL, PROTOCOLS, StabilityReport, check_stability, escape_step
+from .mesh import ShellMesh, geodesic_shell, initial_positions
+from .sites import check_rest_on, contact_site, rest_site
+from .minimize import MinimizeResult, minimize
+from .stability import EIG_TOL, StabilityReport, check_stability, escape_step
 
 #: the compiled L-BFGS: the same algorithm, memory and line search as "lbfgs", 1.5-2.5x
 #: faster; at N = 812 every method reaches the same states (docs/performance.md)
 DEFAULT_METHOD = "lbfgs-jit"
-#: keys of result.json that the output contract guarantees
-RESULT_KEYS = (
-    "N", "k", "R", "L0", "Cs", "Cb", "init", "E_s", "E_b", "W", "E_tot", "Gamma1", "Delta", "S",
-    "H1", "H2", "H", "r", "d", "w", "regime", "polygon_order", "converged", "grad_norm", "protocol",
-    "min_eigenvalue", "stable", "iterations", "evaluations", "wall_seconds", "self_intersecting",
-    "min_height", "rest_on",
-)
+#: keys of result.json that the output contract guarantees (both models)
+RESULT_KEYS = RECORD_KEYS
+#: buckled regimes (the bottom pole has left the contact plane)
+BUCKLED_REGIMES = ("isotropic", "anisotropic", "multi")
 #: a state rests on its start site when the site lies within this distance (in L0) of the
 #: contact centre horizontally; a pole-balanced state has it there to round-off, a rolled
 #: one (tilted by tens of degrees) several bonds away
@@ -68,6 +65,8 @@ class RelaxResult:
         Steps taken along negative curvature (``true-minimum`` only).
     wall_seconds : float
         Solver time: mesh, minimization, stability check and observables (s).
+    spec : RunSpec
+        The validated run specification.
     """
 
     mesh: ShellMesh
@@ -82,60 +81,46 @@ class RelaxResult:
     evaluations: int
     escapes: int
     wall_seconds: float
+    spec: RunSpec = None
 
     @property
     def converged(self) -> bool:
         return self.minimization.converged
 
     def as_dict(self) -> dict[str, Any]:
-        """Plain-data record (JSON-serialisable); None where a quantity is undefined."""
+        """The result record (:mod:`adhesion_common.record`): the contract keys, then the
+        discrete extras (k, init, method, lowest eigenvalues, observables details, ...);
+        plain data, None where a quantity is undefined."""
         m, st = self.minimization, self.stability
-        d: dict[str, Any] = {
-            "N": self.mesh.N, "k": self.mesh.k, "R": self.mesh.R, "L0": self.mesh.L0,
-            "Cs": self.constants.Cs, "Cb": self.constants.Cb, "init": self.settings["init"],
-            "rest_on": self.settings["rest_on"],
+        obs = dict(self.observables)
+        details = obs.pop("details", {}) or {}
+        values: dict[str, Any] = {
+            "model": "discrete", "N": self.mesh.N, "R": self.mesh.R, "L0": self.mesh.L0,
+            "Cs": self.constants.Cs, "Cb": self.constants.Cb, "eps": self.spec.eps,
         }
-        d.update(self.observables)
-        d.update({
+        values.update(obs)
+        values.update({
+            "branch": "buckled" if obs["regime"] in BUCKLED_REGIMES else "flattened",
             "converged": m.converged,
             "stop_reason": m.reason,
             "grad_norm": m.grad_max,
-            "gtol": m.gtol,
-            "method": m.method,
-            "backend": self.settings["backend"],
-            "protocol": self.settings["protocol"],
-            "min_eigenvalue": st.min_eigenvalue if st else None,
-            "lowest_eigenvalues": list(st.eigenvalues) if st else None,
-            "n_negative_eigenvalues": st.n_negative if st else None,
-            "eig_tol": st.eig_tol if st else None,
             "stable": st.stable if st else None,
-            "escapes": self.escapes,
-            "iterations": self.iterations,
-            "evaluations": self.evaluations,
+            "min_eigenvalue": st.min_eigenvalue if st else None,
+            "morse_index": st.n_negative if st else None,
             "wall_seconds": self.wall_seconds,
         })
-        missing = [k for k in RESULT_KEYS if k not in d]
-        if missing:  # the contract is a promise: fail loudly if observables lost a key
-            raise RuntimeError(f"result record misses contract keys {missing}")
-        return _plain(d)
+        extras = {
+            "k": self.mesh.k, "init": self.settings["init"], "rest_on": self.settings["rest_on"], "gtol": m.gtol, "method": m.method,
+            "backend": self.settings["backend"], "protocol": self.settings["protocol"],
+            "lowest_eigenvalues": list(st.eigenvalues) if st else None,
+            "eig_tol": st.eig_tol if st else None,
+            "escapes": self.escapes, "iterations": self.iterations, "evaluations": self.evaluations,
+        }
+        extras.update(details)
+        return make_record(values, extras)
 
 
-def _plain(obj):
-    if isinstance(obj, dict):
-        return {k: _plain(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_plain(v) for v in obj]
-    if isinstance(obj, (np.integer,)):
-        return int(obj)
-    if isinstance(obj, (np.floating, float)):
-        v = float(obj)
-        return v if math.isfinite(v) else None
-    if isinstance(obj, np.bool_):
-        return bool(obj)
-    return obj
-
-
-def _start_positions(init: Any, mesh: ShellMesh, rest_on: str = DEFAULT_REST_ON) -> tuple[np.ndarray, str]:
+def _start_positions(init: Any, mesh: ShellMesh, rest_on: str) -> tuple[np.ndarray, str]:
     if isinstance(init, np.ndarray):
         x = np.asarray(init, dtype=float).reshape(-1, 3)
         if x.shape != (mesh.N, 3):
@@ -148,24 +133,24 @@ def _start_positions(init: Any, mesh: ShellMesh, rest_on: str = DEFAULT_REST_ON)
     return load_restart(init, mesh), str(init)
 
 
-def relax(N: int = 812, Cs: float = 150.0, Cb: float = 2.0, L0: float = DEFAULT_L0,
-          init: str | Path | np.ndarray = "sphere", protocol: str = "pole-balanced",
-          method: str = DEFAULT_METHOD, gtol: float = DEFAULT_GTOL, max_iterations: int = 200_000,
-          backend: str = "auto", max_escapes: int = 20, eig_tol: float = EIG_TOL,
-          check: bool = True, rest_on: str = DEFAULT_REST_ON) -> RelaxResult:
+def relax(spec: RunSpec | None = None, *, max_escapes: int = 20, eig_tol: float = EIG_TOL,
+          check: bool = True, **params: Any) -> RelaxResult:
     """Minimize E_tot of the adhering shell and measure the equilibrium.
 
     Parameters
     ----------
+    spec : RunSpec, optional
+        The run (model "discrete"); or give its parameters as keywords (validated by
+        :class:`adhesion_common.spec.RunSpec`, defaults from there):
     N : int
         Bead number, 10 * 3**k + 2.
     Cs, Cb : float
-        Spring and bending constants (eps), finite and > 0.
+        Spring and bending constants (eps), finite and > 0 (required).
     L0 : float
         Mean bond length (sigma).
     init : "sphere", path or (N, 3) array
-        Start state: the undeformed sphere resting on the site ``rest_on`` (default), a
-        previous ``final.vtu`` of the same mesh, or positions.
+        Start state: the undeformed sphere on its five-fold pole (default), a previous
+        ``final.vtu`` of the same mesh, or positions.
     protocol : {"pole-balanced", "true-minimum"}
         ``pole-balanced`` reports the state the minimizer reaches (from the symmetric
         start: the publication's protocol); ``true-minimum`` escapes along negative
@@ -183,10 +168,6 @@ def relax(N: int = 812, Cs: float = 150.0, Cb: float = 2.0, L0: float = DEFAULT_
         Eigenvalues above -eig_tol (eps/sigma^2) count as non-negative.
     check : bool
         Compute the lowest Hessian eigenvalues (always needed for ``true-minimum``).
-    rest_on : {"five-fold", "six-fold", "face"}
-        The lattice site at the bottom of the start sphere (:mod:`discrete.sites`); it is
-        the bottom pole of the observables while the state rests on it. A restart keeps
-        its own orientation and uses the site only as the pole.
 
     Returns
     -------
@@ -195,15 +176,24 @@ def relax(N: int = 812, Cs: float = 150.0, Cb: float = 2.0, L0: float = DEFAULT_
         such a state is never labelled an equilibrium.
     """
     t0 = time.perf_counter()
-    if protocol not in PROTOCOLS:
-        raise ParameterError(f"protocol must be one of {', '.join(PROTOCOLS)}; got {protocol!r}")
-    if method not in METHODS:
-        raise ParameterError(f"method must be one of {', '.join(sorted(METHODS))}; got {method!r}")
-    check_rest_on(rest_on)
-    mesh = geodesic_shell(N, L0)
-    constants = ElasticConstants(Cs, Cb)
-    x_start, init_label = _start_positions(init, mesh, rest_on)
-    energy = ShellEnergy(mesh, constants, backend=backend)
+    x_init = None
+    init = params.get("init")
+    if isinstance(init, np.ndarray):
+        x_init, params["init"] = init, "array"
+    elif isinstance(init, Path):
+        params["init"] = str(init)
+    if spec is None:
+        spec = RunSpec.make("discrete", params)
+    elif params:
+        spec = spec.replace(**params)
+    if spec.model != "discrete":
+        raise ParameterError(f"relax needs a discrete run specification, got model {spec.model!r}")
+    mesh = geodesic_shell(spec.N, spec.L0)
+    constants = ElasticConstants(spec.Cs, spec.Cb)
+    check_rest_on(spec.rest_on)
+    x_start, init_label = _start_positions(x_init if x_init is not None else spec.init, mesh, spec.rest_on)
+    energy = ShellEnergy(mesh, constants, backend=spec.backend)
+    method, gtol, max_iterations, protocol = spec.method, spec.gtol, spec.max_iterations, spec.protocol
 
     res = minimize(energy, x_start, method=method, gtol=gtol, max_iterations=max_iterations)
     iterations, evaluations = res.iterations, res.evaluations
@@ -221,17 +211,18 @@ def relax(N: int = 812, Cs: float = 150.0, Cb: float = 2.0, L0: float = DEFAULT_
                 report = None
                 break
             report, vecs = check_stability(energy, res.x.ravel(), eig_tol=eig_tol)
-    obs = site_observables(res.x, mesh, constants.Cs, constants.Cb, rest_on)
-    settings = {"init": init_label, "rest_on": rest_on, "protocol": protocol, "method": method, "gtol": gtol,
+    obs = site_observables(res.x, mesh, constants.Cs, constants.Cb, spec.rest_on)
+    settings = {"init": init_label, "rest_on": spec.rest_on, "protocol": protocol, "method": method, "gtol": gtol,
                 "max_iterations": max_iterations, "backend": energy.backend, "max_escapes": max_escapes,
                 "eig_tol": eig_tol}
     return RelaxResult(mesh=mesh, constants=constants, x_start=x_start, x=res.x, minimization=res,
                        stability=report, observables=obs, settings=settings, iterations=iterations,
-                       evaluations=evaluations, escapes=escapes, wall_seconds=time.perf_counter() - t0)
+                       evaluations=evaluations, escapes=escapes, wall_seconds=time.perf_counter() - t0,
+                       spec=spec)
 
 
 def site_observables(x: np.ndarray, mesh: ShellMesh, Cs: float, Cb: float,
-                     rest_on: str = DEFAULT_REST_ON) -> dict[str, Any]:
+                     rest_on: str = "five-fold") -> dict[str, Any]:
     """SPEC 1.4 observables with the rest site as the bottom pole, plus where the state rests.
 
     While the site lies within :data:`ON_SITE_TOLERANCE_IN_L0` bonds of the contact centre
@@ -241,7 +232,8 @@ def site_observables(x: np.ndarray, mesh: ShellMesh, Cs: float, Cb: float,
     ``pole_offset`` (horizontal distance of the site from the contact centre, sigma),
     ``on_site`` and the site under the contact centre (``contact_site``: five-fold,
     six-fold or face, ``contact_site_distance`` in L0, ``contact_angle_to_five_fold`` in
-    degrees, see :func:`discrete.sites.contact_site`).
+    degrees, see :func:`discrete.sites.contact_site`); ``details``: the observables'
+    diagnostic values (contact-ring width, contact area, ...).
     """
     from .observables import contact_centre, measure, poles
 
@@ -253,7 +245,8 @@ def site_observables(x: np.ndarray, mesh: ShellMesh, Cs: float, Cb: float,
     on_site = offset <= ON_SITE_TOLERANCE_IN_L0 * mesh.L0
     centre = sp if on_site else c
     obs = measure(x, mesh, Cs, Cb, centre=centre)
-    d = obs.as_dict() if hasattr(obs, "as_dict") else dict(obs)
+    d = obs.as_dict()
+    d["details"] = dict(obs.details)
     bottom_face = poles(x, mesh.faces, centre).bottom_face
     cs = contact_site(x, mesh, bottom_face, centre)
     d.update({"pole_offset": offset, "on_site": bool(on_site), "contact_site": cs.kind,
@@ -261,21 +254,9 @@ def site_observables(x: np.ndarray, mesh: ShellMesh, Cs: float, Cb: float,
     return d
 
 
-def resolved_config(result: RelaxResult) -> dict[str, Any]:
-    """The configuration that reproduces ``result`` (written as config.toml beside it)."""
-    s = result.settings
-    return {"n": result.mesh.N, "cs": result.constants.Cs, "cb": result.constants.Cb,
-            "l0": result.mesh.L0, "init": s["init"], "rest_on": s["rest_on"], "protocol": s["protocol"],
-            "method": s["method"],
-            "gtol": s["gtol"], "max_iterations": s["max_iterations"]}
-
-
-def _toml_value(v: Any) -> str:
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, (int, float)):
-        return repr(v)
-    return json.dumps(str(v))
+def resolved_config(result: RelaxResult) -> RunSpec:
+    """The specification that reproduces ``result`` (written as config.toml beside it)."""
+    return result.spec
 
 
 def write_outputs(result: RelaxResult, out_dir: str | Path, render: bool = True) -> dict[str, Path]:
@@ -305,10 +286,9 @@ def write_outputs(result: RelaxResult, out_dir: str | Path, render: bool = True)
     if record["init"] != "sphere":
         vtu("start.vtu", result.x_start)
     final_fields = vtu("final.vtu", result.x)
-    (out / "result.json").write_text(json.dumps(record, indent=2) + "\n")
-    paths["result.json"] = out / "result.json"
-    cfg = "".join(f"{k} = {_toml_value(v)}\n" for k, v in resolved_config(result).items())
-    (out / "config.toml").write_text("# resolved configuration: shell-adhesion relax --config config.toml\n" + cfg)
+    paths["result.json"] = write_result_json(out / "result.json", record)
+    (out / "config.toml").write_text(result.spec.to_toml(
+        header="resolved configuration: shell-adhesion relax --config config.toml"))
     paths["config.toml"] = out / "config.toml"
     if render:
         from .render import render_views

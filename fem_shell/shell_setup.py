@@ -14,6 +14,7 @@ from dataclasses import asdict, dataclass, replace
 
 from adhesion_common.errors import ParameterError, check_positive_finite
 from adhesion_common.mapping import MAPPING_NAME, discrete_to_continuum
+from adhesion_common.spec import check_bead_number
 
 from .energy import BENDING_MODELS, Coefficients, ShellModel, ShellModelOptions
 from .meridian import Meridian
@@ -21,23 +22,6 @@ from .problem import ShellProblem
 
 #: parameters a branch can be continued in
 CONTINUATION_PARAMETERS = ("Cb", "Cs", "eps", "force", "pressure")
-
-
-def check_bead_number(N: int) -> int:
-    """N must be 10 * 3**k + 2 with k >= 1 (the geodesic meshes of SPEC 1.1)."""
-    try:
-        n = int(N)
-    except (TypeError, ValueError):
-        raise ParameterError(f"N must be an integer 10*3^k+2 (k >= 1), got {N!r}") from None
-    if n != N or n < 32:
-        raise ParameterError(f"N must be an integer 10*3^k+2 with k >= 1 (32, 92, 272, 812, ...), got {N!r}")
-    k, rest = 0, n - 2
-    while rest % 3 == 0 and rest > 10:
-        rest //= 3
-        k += 1
-    if rest != 10 or k < 1:
-        raise ParameterError(f"N must be of the form 10*3^k+2 with k >= 1 (32, 92, 272, 812, 2432, ...), got {N}")
-    return n
 
 
 @lru_cache(maxsize=64)

@@ -29,11 +29,21 @@ from typing import Any, Callable, Iterable
 
 import numpy as np
 
-from adhesion_common.config import check_keys, load_toml
-from adhesion_common.errors import ParameterError, check_positive_finite
+from adhesion_common.config import load_toml
+from adhesion_common.errors import ParameterError
+from adhesion_common.record import TABLE_COLUMNS
+from adhesion_common.record import write_table as write_records_table
+from adhesion_common.spec import COMMON, MODELS, OPTIONS, RunSpec, check_keys, options_of
 
 EXECUTORS = ("serial", "process", "dask")
 INITS = ("sphere", "chain")
+#: options of a single run that a sweep sets itself (the start state, the continuation)
+SWEEP_OWNED = {"discrete": ("init",), "fem": ("continue", "arclength", "max_steps")}
+
+
+def sweep_option_names(model: str) -> tuple[str, ...]:
+    """The model options a sweep passes on to every point (e.g. method, gtol, bending)."""
+    return tuple(o.name for o in OPTIONS[model] if o.name not in SWEEP_OWNED[model])
 
 
 @dataclass(frozen=True)
@@ -42,50 +52,86 @@ class SweepSpec:
 
     Attributes
     ----------
-    N : list of int
-    Cs : list of float
-    Cb : list of float
-        Visited in the given order along every line (matters for ``init = "chain"``).
-    L0 : float
+    N : tuple of int
+    Cs : tuple of float
+    Cb : tuple of float
+        Visited in the given order along every line (matters for ``init = "chain"``
+        and for the FEM, which continues along it).
+    L0, eps : float
     init : {"sphere", "chain"}
+        Discrete model: every point from the sphere, or each from the previous point.
     chain_start : str
         "sphere" or a final.vtu to start every chained line from.
-    rest_on : {"five-fold", "six-fold", "face"}
-        The lattice site of the start sphere at the bottom (the bottom pole).
-    protocol, method : str
-    gtol : float
     save_states : bool
         Keep final.vtu of every point (needed for chained sweeps; they always keep it).
+    model : {"discrete", "fem"}
+    options : tuple of (name, value)
+        The model options of every point (discrete: protocol, method, gtol, ...; FEM:
+        bending, n_el, ...), validated by :class:`adhesion_common.spec.RunSpec`; also
+        readable as attributes. :meth:`make` takes them as keywords.
     """
 
     N: tuple = (812,)
     Cs: tuple = (150.0,)
     Cb: tuple = (2.0,)
     L0: float = 0.1
+    eps: float = 1.0
     init: str = "sphere"
     chain_start: str = "sphere"
-    rest_on: str = "five-fold"
-    protocol: str = "pole-balanced"
-    method: str = "lbfgs-jit"
-    gtol: float = 1e-7
     save_states: bool = False
+    model: str = "discrete"
+    options: tuple = ()
 
     def __post_init__(self) -> None:
-        from discrete.mesh import level_of
-
-        for n in self.N:
-            level_of(n)
-        for c in self.Cs:
-            check_positive_finite("Cs", c)
-        for c in self.Cb:
-            check_positive_finite("Cb", c)
+        if self.model not in MODELS:
+            raise ParameterError(f"model must be one of {', '.join(MODELS)}; got {self.model!r}")
         if not (self.N and self.Cs and self.Cb):
             raise ParameterError("N, Cs and Cb must each list at least one value")
-        from discrete.sites import check_rest_on
-
-        check_rest_on(self.rest_on)
+        opts = dict(self.options)
+        check_keys(opts, sweep_option_names(self.model), where=f"{self.model} sweep option")
+        # every value through the run specification: the whole sweep is valid before it starts
+        by_name = {o.name: o for o in COMMON}
+        object.__setattr__(self, "N", tuple(by_name["N"].validate(n) for n in self.N))
+        object.__setattr__(self, "Cs", tuple(by_name["Cs"].validate(c) for c in self.Cs))
+        object.__setattr__(self, "Cb", tuple(by_name["Cb"].validate(c) for c in self.Cb))
+        template = RunSpec.make(self.model, opts, N=self.N[0], Cs=self.Cs[0], Cb=self.Cb[0], L0=self.L0,
+                                eps=self.eps)
+        object.__setattr__(self, "L0", template.L0)
+        object.__setattr__(self, "eps", template.eps)
+        object.__setattr__(self, "options", tuple((k, template.get(k)) for k in sweep_option_names(self.model)))
         if self.init not in INITS:
             raise ParameterError(f"init must be one of {', '.join(INITS)}; got {self.init!r}")
+        if not isinstance(self.chain_start, str):
+            raise ParameterError(f"chain_start must be a string, got {self.chain_start!r}")
+        if not isinstance(self.save_states, bool):
+            raise ParameterError(f"save_states must be true or false, got {self.save_states!r}")
+
+    def __getattr__(self, name: str) -> Any:
+        if name.startswith("__"):
+            raise AttributeError(name)
+        for k, v in object.__getattribute__(self, "options"):
+            if k == name:
+                return v
+        raise AttributeError(f"sweep specification has no parameter {name!r}")
+
+    @classmethod
+    def make(cls, **kw: Any) -> "SweepSpec":
+        """Build from keywords: the fields, plus the model options by name."""
+        fields = {f for f in cls.__dataclass_fields__}
+        opts = dict(kw.pop("options", ()))
+        for k in list(kw):
+            if k not in fields:
+                opts[k] = kw.pop(k)
+        return cls(options=tuple(opts.items()), **kw)
+
+    def run_spec(self, N: int, Cs: float, Cb: float, **kw: Any) -> RunSpec:
+        """The run specification of one point."""
+        return RunSpec.make(self.model, dict(self.options), N=N, Cs=Cs, Cb=Cb, L0=self.L0, eps=self.eps, **kw)
+
+    def as_json(self) -> dict:
+        d = asdict(self)
+        d["options"] = dict(self.options)
+        return d
 
     def lines(self) -> list[list[dict]]:
         """The points, grouped by line (N, C_s), C_b in sweep order."""
@@ -96,11 +142,14 @@ class SweepSpec:
         return out
 
 
+#: keys of a point that are not run parameters
+POINT_ONLY = ("id", "model", "chain_start")
+
+
 def point_params(spec: SweepSpec, N: int, Cs: float, Cb: float) -> dict:
-    p = {"N": int(N), "Cs": float(Cs), "Cb": float(Cb), "L0": spec.L0, "rest_on": spec.rest_on,
-         "protocol": spec.protocol,
-         "method": spec.method, "gtol": spec.gtol, "init": spec.init,
-         "chain_start": spec.chain_start if spec.init == "chain" else None}
+    p = {"model": spec.model, "N": int(N), "Cs": float(Cs), "Cb": float(Cb), "L0": spec.L0, "eps": spec.eps,
+         "init": spec.init, "chain_start": spec.chain_start if spec.init == "chain" else None}
+    p.update(dict(spec.options))
     p["id"] = point_id(p)
     return p
 
@@ -111,19 +160,27 @@ def point_id(p: dict) -> str:
     return f"N{p['N']}_Cs{p['Cs']:g}_Cb{p['Cb']:g}_" + hashlib.sha1(key.encode()).hexdigest()[:8]
 
 
-SWEEP_KEYS = {"N", "Cs", "Cb", "L0", "init", "chain_start", "rest_on", "protocol", "method", "gtol", "save_states",
-              "out", "executor", "workers", "scheduler"}
+#: sweep-file keys besides the model options
+SWEEP_KEYS = ("model", "N", "Cs", "Cb", "L0", "eps", "init", "chain_start", "save_states",
+              "out", "executor", "workers", "scheduler")
+RUN_KEYS = ("out", "executor", "workers", "scheduler")
 
 
 def _values(name: str, v: Any) -> tuple:
     """A list, a scalar, or a range table {start, stop, num, spacing = "linear"|"log"}."""
     if isinstance(v, dict):
         check_keys(v, {"start", "stop", "num", "spacing"}, where=f"{name} range")
-        num = int(v.get("num", 10))
-        if num < 1:
-            raise ParameterError(f"{name}.num must be >= 1, got {num}")
-        start, stop = float(v["start"]), float(v["stop"])
-        if v.get("spacing", "linear") == "log":
+        num = v.get("num", 10)
+        if isinstance(num, bool) or not isinstance(num, int) or num < 1:
+            raise ParameterError(f"{name}.num must be an integer >= 1, got {num!r}")
+        if "start" not in v or "stop" not in v:
+            raise ParameterError(f"{name} range needs start and stop")
+        opt = {o.name: o for o in COMMON}[name]
+        start, stop = opt.validate(v["start"]), opt.validate(v["stop"])
+        spacing = v.get("spacing", "linear")
+        if spacing not in ("linear", "log"):
+            raise ParameterError(f"{name}.spacing must be one of linear, log; got {spacing!r}")
+        if spacing == "log":
             return tuple(np.geomspace(start, stop, num).tolist())
         return tuple(np.linspace(start, stop, num).tolist())
     if isinstance(v, (list, tuple)):
@@ -131,21 +188,59 @@ def _values(name: str, v: Any) -> tuple:
     return (v,)
 
 
-def load_sweep(path: str | Path) -> tuple[SweepSpec, dict]:
+def check_run_options(opts: dict) -> dict:
+    """Validate the run options (out, executor, workers, scheduler) of a sweep."""
+    if "executor" in opts and opts["executor"] not in EXECUTORS:
+        raise ParameterError(f"executor must be one of {', '.join(EXECUTORS)}; got {opts['executor']!r}")
+    w = opts.get("workers")
+    if w is not None and (isinstance(w, bool) or not isinstance(w, int) or w < 1):
+        raise ParameterError(f"workers must be an integer >= 1, got {w!r}")
+    for k in ("out", "scheduler"):
+        if k in opts and opts[k] is not None and not isinstance(opts[k], str):
+            raise ParameterError(f"{k} must be a string, got {opts[k]!r}")
+    return opts
+
+
+def sweep_from_mapping(data: dict, overrides: dict | None = None) -> tuple[SweepSpec, dict]:
+    """A sweep spec and its run options from sweep-file keys (case of the model options
+    ignored), then ``overrides`` (same keys, e.g. from the command line)."""
+    data = dict(data)
+    data.update(overrides or {})
+    model = data.get("model", "discrete")
+    if model not in MODELS:
+        raise ParameterError(f"model must be one of {', '.join(MODELS)}; got {model!r}")
+    allowed = {k.lower(): k for k in SWEEP_KEYS}
+    opt_names = {o.key: o.name for o in OPTIONS[model] if o.name in sweep_option_names(model)}
+    spec_kw: dict[str, Any] = {}
+    opts: dict[str, Any] = {}
+    run: dict[str, Any] = {}
+    unknown = []
+    for k, v in data.items():
+        lk = str(k).lower()
+        if lk in allowed:
+            name = allowed[lk]
+            if name in RUN_KEYS:
+                run[name] = v
+            elif name in ("N", "Cs", "Cb"):
+                spec_kw[name] = _values(name, v)
+            else:
+                spec_kw[name] = v
+        elif lk in opt_names:
+            opts[opt_names[lk]] = v
+        else:
+            unknown.append(str(k))
+    if unknown:
+        raise ParameterError(f"unknown sweep config key(s) {', '.join(sorted(unknown))}; allowed keys: "
+                             f"{', '.join(list(SWEEP_KEYS) + list(opt_names))}")
+    return SweepSpec(options=tuple(opts.items()), **spec_kw), check_run_options(run)
+
+
+def load_sweep(path: str | Path, overrides: dict | None = None) -> tuple[SweepSpec, dict]:
     """Read a sweep TOML file (keys at top level or under [sweep]); returns the spec and
     the run options (out, executor, workers, scheduler)."""
     data = load_toml(path)
     data = data.get("sweep", data)
-    check_keys(data, SWEEP_KEYS, where="sweep config")
-    spec_kw = {}
-    for k in ("N", "Cs", "Cb"):
-        if k in data:
-            spec_kw[k] = _values(k, data[k])
-    for k in ("L0", "init", "chain_start", "rest_on", "protocol", "method", "gtol", "save_states"):
-        if k in data:
-            spec_kw[k] = data[k]
-    run = {k: data[k] for k in ("out", "executor", "workers", "scheduler") if k in data}
-    return SweepSpec(**spec_kw), run
+    return sweep_from_mapping(data, overrides)
 
 
 # ------------------------------------------------------------------ running points
@@ -154,8 +249,8 @@ def run_point(p: dict, out_dir: str, start: str | None = None, save_state: bool 
     from discrete.relax import relax, write_outputs
 
     init = start if start is not None else "sphere"
-    res = relax(N=p["N"], Cs=p["Cs"], Cb=p["Cb"], L0=p["L0"], init=init, protocol=p["protocol"],
-                method=p["method"], gtol=p["gtol"], rest_on=p.get("rest_on", "five-fold"))
+    spec = RunSpec.make("discrete", {k: v for k, v in p.items() if k not in POINT_ONLY}, init=init)
+    res = relax(spec)
     rec = res.as_dict()
     rec["id"] = p["id"]
     rec["sweep_init"] = p["init"]
@@ -256,12 +351,11 @@ def run_sweep(spec: SweepSpec, out: str | Path, executor: str = "process", worke
     on_record : callable, optional
         Called in the parent with every new record (e.g. to stop early in tests).
     """
-    if executor not in EXECUTORS:
-        raise ParameterError(f"executor must be one of {', '.join(EXECUTORS)}; got {executor!r}")
+    check_run_options({"executor": executor, "workers": workers, "scheduler": scheduler})
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     spec_file = out / "sweep.json"
-    spec_json = json.dumps(asdict(spec), indent=2, default=list)
+    spec_json = json.dumps(spec.as_json(), indent=2, default=list)
     if spec_file.exists() and json.loads(spec_file.read_text()) != json.loads(spec_json):
         raise ParameterError(f"{out} holds a different sweep ({spec_file}); use another --out")
     spec_file.write_text(spec_json + "\n")
@@ -338,22 +432,9 @@ def _execute(tasks: list, executor: str, workers: int | None, scheduler: str | N
         client.close()
 
 
-TABLE_COLUMNS = ("id", "N", "Cs", "Cb", "init", "sweep_init", "rest_on", "contact_site", "regime", "polygon_order", "H1", "H2", "H", "r",
-                 "d", "w", "Gamma1", "Delta", "S", "E_s", "E_b", "W", "E_tot", "n_contact", "converged",
-                 "stop_reason", "grad_norm", "stable", "min_eigenvalue", "protocol", "method",
-                 "self_intersecting", "iterations", "wall_seconds")
-
-
 def write_table(out: str | Path) -> Path:
-    """Tidy CSV (one row per point, sorted by N, C_s, C_b) of a sweep directory."""
-    import csv
-
+    """Tidy CSV (one row per point, sorted by N, C_s, descending C_b) of a sweep
+    directory, with the shared columns :data:`adhesion_common.record.TABLE_COLUMNS`."""
     out = Path(out)
     recs = sorted(read_results(out).values(), key=lambda r: (r["N"], r["Cs"], -r["Cb"]))
-    path = out / "table.csv"
-    with open(path, "w", newline="", encoding="utf-8") as fh:
-        w = csv.writer(fh)
-        w.writerow(TABLE_COLUMNS)
-        for r in recs:
-            w.writerow(["" if r.get(c) is None else r.get(c) for c in TABLE_COLUMNS])
-    return path
+    return write_records_table(out / "table.csv", recs, TABLE_COLUMNS)

@@ -5,14 +5,8 @@ import argparse
 import sys
 from pathlib import Path
 
-from adhesion_common.config import check_keys, load_toml
 from adhesion_common.errors import ParameterError
-
-#: config-file keys of ``relax`` and their types (the same names as the long options)
-RELAX_KEYS = {"n": int, "cs": float, "cb": float, "l0": float, "init": str, "rest_on": str, "protocol": str,
-              "gtol": float, "method": str, "max_iterations": int, "backend": str, "out": str}
-DEFAULTS = {"n": 812, "l0": 0.1, "init": "sphere", "rest_on": "five-fold", "protocol": "pole-balanced", "gtol": 1e-7,
-            "method": "lbfgs-jit", "max_iterations": 200_000, "backend": "auto"}
+from adhesion_common.spec import add_arguments, spec_from_args
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -20,20 +14,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                        description="Minimize the energy of one adhering shell (SPEC 1) and write "
                                    "result.json, config.toml, initial.vtu, final.vtu and views.png.")
     p.add_argument("--config", help="TOML file with any of the options below (flags override it)")
-    p.add_argument("--n", type=int, help="number of beads, 10*3^k+2 (default 812)")
-    p.add_argument("--cs", type=float, help="spring constant C_s (eps), > 0")
-    p.add_argument("--cb", type=float, help="bending constant C_b (eps), > 0")
-    p.add_argument("--l0", type=float, help="mean bond length (sigma), default 0.1")
-    p.add_argument("--init", help="'sphere' (default) or a previous final.vtu of the same mesh")
-    p.add_argument("--rest-on", dest="rest_on", choices=["five-fold", "six-fold", "face"],
-                   help="lattice site resting on the substrate (the bottom pole): a five-fold vertex (default, "
-                        "the publication's start), the six-fold vertex or the face farthest from the five-fold ones")
-    p.add_argument("--protocol", choices=["pole-balanced", "true-minimum"], help="default pole-balanced")
-    p.add_argument("--gtol", type=float, help="stop when max|dE/dx| <= gtol (eps/sigma), default 1e-7")
-    p.add_argument("--method", help="minimizer: lbfgs-jit (default; compiled L-BFGS), lbfgs, cg-jit or cg (the publication's conjugate gradients), newton, scipy-cg")
-    p.add_argument("--max-iterations", dest="max_iterations", type=int)
-    p.add_argument("--backend", choices=["auto", "numba", "numpy"])
-    p.add_argument("--out", help="output directory")
+    add_arguments(p, "discrete")
+    p.add_argument("--out", help="output directory (required)")
     p.add_argument("--no-render", action="store_true", help="skip views.png")
     p.set_defaults(func=run_relax)
 
@@ -43,26 +25,14 @@ def register(sub: argparse._SubParsersAction) -> None:
     d.set_defaults(func=run_demo)
 
 
-def resolve(args: argparse.Namespace) -> dict:
-    """Merge defaults, the TOML file and the flags; reject unknown keys and missing ones."""
-    cfg = dict(DEFAULTS)
-    if args.config:
-        data = load_toml(args.config)
-        data = data.get("relax", data)
-        check_keys(data, RELAX_KEYS, where="relax config")
-        for k, v in data.items():
-            try:
-                cfg[k] = RELAX_KEYS[k](v)
-            except (TypeError, ValueError):
-                raise ParameterError(f"config key {k} must be a {RELAX_KEYS[k].__name__}, got {v!r}") from None
-    for k in RELAX_KEYS:
-        v = getattr(args, k, None)
-        if v is not None:
-            cfg[k] = v
-    for k in ("cs", "cb", "out"):
-        if k not in cfg:
-            raise ParameterError(f"--{k} is required (or give it in --config)")
-    return cfg
+def resolve(args: argparse.Namespace):
+    """The run specification (defaults < --config < flags, validated by RunSpec) and
+    the output directory."""
+    spec, run = spec_from_args(args, "discrete", section="relax", run_keys={"out": str})
+    out = args.out if args.out is not None else run.get("out")
+    if out is None:
+        raise ParameterError("--out is required (or give out in --config)")
+    return spec, out
 
 
 def _report(result, paths: dict) -> int:
@@ -88,11 +58,9 @@ def _report(result, paths: dict) -> int:
 def run_relax(args: argparse.Namespace) -> int:
     from discrete.relax import relax, write_outputs
 
-    cfg = resolve(args)
-    result = relax(N=cfg["n"], Cs=cfg["cs"], Cb=cfg["cb"], L0=cfg["l0"], init=cfg["init"],
-                   rest_on=cfg["rest_on"], protocol=cfg["protocol"], method=cfg["method"], gtol=cfg["gtol"],
-                   max_iterations=cfg["max_iterations"], backend=cfg["backend"])
-    paths = write_outputs(result, cfg["out"], render=not args.no_render)
+    spec, out = resolve(args)
+    result = relax(spec)
+    paths = write_outputs(result, out, render=not args.no_render)
     return _report(result, paths)
 
 
