@@ -32,6 +32,7 @@ from typing import Any, Callable, Iterable, Mapping
 
 from .config import check_keys, load_toml
 from .errors import ParameterError
+from .mapping import DEFAULT_MAPPING, MAPPINGS
 
 MODELS = ("discrete", "fem")
 #: largest refinement level k of the geodesic meshes (N = 10 * 3**k + 2)
@@ -242,8 +243,8 @@ OPTIONS: dict[str, tuple[Option, ...]] = {
     "fem": (
         Option("bending", str, "zero-spontaneous", "bending measure: zero-spontaneous (default) or classical",
                choices=BENDING_MODELS),
-        Option("mapping", str, "seung-nelson", "discrete-to-continuum mapping (default seung-nelson)",
-               choices=("seung-nelson",)),
+        Option("mapping", str, DEFAULT_MAPPING, f"discrete-to-continuum mapping: {', '.join(MAPPINGS)} "
+               f"(default {DEFAULT_MAPPING}; docs/mapping.md)", choices=MAPPINGS),
         Option("n_el", int, 200, "P2 elements along the meridian, >= 8; default 200", at_least(8)),
         Option("grading", float, 3.0, "element density ratio bottom pole / far field, > 0; default 3",
                positive),

@@ -11,7 +11,6 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from adhesion_common.errors import ConvergenceError
-from adhesion_common.mapping import MAPPING_NAME
 
 from .height_control import PoleSweep, pole_distance_sweep, pole_vector, solve_at_distance
 from .shell_setup import ShellSetup
@@ -263,7 +262,7 @@ def locate_cusp(setup: ShellSetup, Cs_bracket: tuple[float, float] = (100.0, 900
     H_c = fp.H_inflection
     curve.sort(key=lambda d: d["Cs"])
     return CuspResult(N=setup.N, Cs_c=Cs_c, Cb_c=fp.Cb_inflection, H_over_R_c=H_c / R, h_over_R_c=cc.h / R,
-                      H_over_h_c=H_c / cc.h, bending=setup.bending, mapping=MAPPING_NAME, fold_curve=curve,
+                      H_over_h_c=H_c / cc.h, bending=setup.bending, mapping=setup.mapping, fold_curve=curve,
                       converged=converged,
                       reason=("ln Cs bracket below xtol" if converged else "iteration limit"))
 

@@ -13,7 +13,7 @@ from functools import lru_cache
 from dataclasses import asdict, dataclass, replace
 
 from adhesion_common.errors import ParameterError, check_positive_finite
-from adhesion_common.mapping import MAPPING_NAME, discrete_to_continuum
+from adhesion_common.mapping import DEFAULT_MAPPING, canonical_mapping, discrete_to_continuum
 from adhesion_common.spec import check_bead_number
 
 from .energy import BENDING_MODELS, Coefficients, ShellModel, ShellModelOptions
@@ -63,6 +63,9 @@ class ShellSetup:
         Element density ratio bottom pole / far field.
     shear_penalty : float
         Transverse shear stiffness in units of Yh.
+    mapping : str
+        Discrete-to-continuum mapping, one of ``adhesion_common.mapping.MAPPINGS``
+        (``lattice`` = SPEC 2.2, ``measured`` = constants measured on the lattice).
     """
 
     N: int = 812
@@ -74,8 +77,10 @@ class ShellSetup:
     n_el: int = 200
     grading: float = 3.0
     shear_penalty: float = 1.0e2
+    mapping: str = DEFAULT_MAPPING
 
     def __post_init__(self) -> None:
+        object.__setattr__(self, "mapping", canonical_mapping(self.mapping))
         check_bead_number(self.N)
         for name in ("Cs", "Cb", "L0", "eps", "grading", "shear_penalty"):
             check_positive_finite(name, getattr(self, name))
@@ -92,9 +97,9 @@ class ShellSetup:
         return replace(self, **kw)
 
     def continuum(self, Cs: float | None = None, Cb: float | None = None):
-        """Continuum constants of SPEC 2.2 (adhesion_common.mapping.ContinuumConstants)."""
+        """Continuum constants under the setup's mapping (adhesion_common.mapping.ContinuumConstants)."""
         return discrete_to_continuum(self.Cs if Cs is None else Cs, self.Cb if Cb is None else Cb,
-                                     self.L0, N=self.N, R=self.R)
+                                     self.L0, N=self.N, R=self.R, mapping=self.mapping)
 
     def coefficients(self, Cs: float | None = None, Cb: float | None = None,
                      eps: float | None = None) -> Coefficients:
@@ -107,7 +112,7 @@ class ShellSetup:
         return _meridian_cache(self.R, self.n_el, self.grading)
 
     def model(self) -> ShellModel:
-        return ShellModel(self.meridian(), ShellModelOptions(nu=1.0 / 3.0, bending=self.bending,
+        return ShellModel(self.meridian(), ShellModelOptions(nu=self.continuum().nu, bending=self.bending,
                                                              shear_penalty=self.shear_penalty))
 
     def problem(self, param: str = "Cb", log: bool = True) -> ShellProblem:
@@ -140,7 +145,6 @@ class ShellSetup:
         """Everything needed to reproduce the run, with the mapping used."""
         d = asdict(self)
         d["R"] = self.R
-        d["mapping"] = MAPPING_NAME
         d["continuum"] = self.continuum().as_dict()
         return d
 

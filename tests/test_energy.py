@@ -115,53 +115,14 @@ def test_sphere_bending_energy_converges_to_lattice_limit():
     assert abs(limit - 8 * np.pi / np.sqrt(3)) > 0.4 * limit
 
 
-def _triangular_patch(n: int, a: float):
-    """Flat triangular lattice (n x n points, spacing a) with its triangles."""
-    j, i = np.divmod(np.arange(n * n), n)
-    pts = np.stack([i * a + (j % 2) * a / 2, j * a * np.sqrt(3) / 2], axis=1)
-    tris = []
-    for jj in range(n - 1):
-        for ii in range(n - 1):
-            p, q = jj * n + ii, (jj + 1) * n + ii
-            if jj % 2 == 0:
-                tris += [(p, p + 1, q), (p + 1, q + 1, q)]
-            else:
-                tris += [(p, p + 1, q + 1), (p, q + 1, q)]
-    return pts, np.array(tris)
-
-
-@pytest.mark.parametrize("axis", [0, 1])
-def test_cylinder_bending_gives_seung_nelson_rigidity(axis):
+@pytest.mark.parametrize("orientation", ["around", "along"])
+def test_cylinder_bending_gives_seung_nelson_rigidity(orientation):
     """A triangular lattice rolled into a cylinder of radius rho stores
     (kappa / 2) / rho^2 per unit area with kappa = sqrt(3) C_b / 2 (SPEC 2.2), whichever
     lattice direction runs around the cylinder."""
-    a, n, rho = 0.1, 40, 3.0
-    pts, tris = _triangular_patch(n, a)
-    u, v = pts[:, axis], pts[:, 1 - axis]
-    x = np.stack([rho * np.sin(u / rho), v, rho * np.cos(u / rho)], axis=1)
-    normals = np.cross(x[tris[:, 1]] - x[tris[:, 0]], x[tris[:, 2]] - x[tris[:, 0]])
-    tris[normals[:, 2] < 0] = tris[normals[:, 2] < 0][:, [0, 2, 1]]  # orient outward
-    # interior hinges only (every edge shared by two triangles), away from the boundary
-    he = np.concatenate([tris[:, [0, 1]], tris[:, [1, 2]], tris[:, [2, 0]]])
-    face = np.tile(np.arange(len(tris)), 3)
-    key = {tuple(e): f for e, f in zip(he.tolist(), face.tolist())}
-    pairs = [(f, key[(b, a_)]) for (a_, b), f in zip(he.tolist(), face.tolist()) if (b, a_) in key and a_ < b]
-    pairs = np.array(pairs)
-    centre = pts[tris].mean(axis=1)
-    lo, hi = pts.min(axis=0) + 3 * a, pts.max(axis=0) - 3 * a
-    inside = np.all((centre > lo) & (centre < hi), axis=1)
-    e_h = hinge_bending_energies_of(x, tris, pairs, 1.0)
-    # half of every hinge's energy to each of its faces; average over interior faces
-    e_f = 0.5 * (np.bincount(pairs[:, 0], e_h, len(tris)) + np.bincount(pairs[:, 1], e_h, len(tris)))
-    per_area = e_f[inside].sum() / (inside.sum() * np.sqrt(3) / 4 * a * a)
-    kappa = 2 * per_area * rho**2
-    assert kappa == pytest.approx(np.sqrt(3) / 2, rel=0.01)
+    from discrete.elastic_constants import cylinder_rigidity
 
-
-def hinge_bending_energies_of(x, faces, hinges, Cb):
-    from discrete.energy import hinge_bending_energies
-
-    return hinge_bending_energies(x, faces, hinges, Cb)
+    assert cylinder_rigidity(orientation, a=0.1, rho=3.0) == pytest.approx(np.sqrt(3) / 2, rel=0.01)
 
 
 def test_energy_object_matches_terms_and_flags_wall(mesh92):

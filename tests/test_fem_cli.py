@@ -34,7 +34,7 @@ def test_fem_branch_writes_all_outputs(tmp_path):
         # flattened rows carry d, buckled rows r and w
         assert (r["d"] == "") != (r["r"] == "")
     run = json.loads((out / "run.json").read_text())
-    assert run["bending"] == "zero-spontaneous" and run["setup"]["mapping"] == "seung-nelson"
+    assert run["bending"] == "zero-spontaneous" and run["setup"]["mapping"] == "lattice"
     assert len(run["folds"]) == 2
     assert (out / "H_vs_Cb.png").stat().st_size > 1000
     pvd = (out / "branch.pvd").read_text()
@@ -67,6 +67,7 @@ def test_vtu_round_trip(tmp_path):
     ["fem", "--continue", "cb:50", "--out", "x"],
     ["fem", "--continue", "kappa:1:2", "--out", "x"],
     ["fem", "--n-el", "3", "--out", "x"],
+    ["fem", "--mapping", "bogus", "--out", "x"],
     ["fem-cusp", "--cs-min", "500", "--cs-max", "100", "--out", "x"],
     ["fem-cusp", "--n", "10", "--out", "x"],
 ])

@@ -11,6 +11,7 @@ import time
 from pathlib import Path
 
 from adhesion_common.errors import ParameterError, check_positive_finite
+from adhesion_common.mapping import DEFAULT_MAPPING, MAPPING_DESCRIPTIONS, MAPPINGS, canonical_mapping
 
 PARAM_NAMES = {"cb": "Cb", "cs": "Cs", "eps": "eps"}
 
@@ -38,6 +39,9 @@ def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--eps", type=float, default=1.0, help="well-depth scale of the adhesion")
     p.add_argument("--bending", choices=("zero-spontaneous", "classical"), default="zero-spontaneous",
                    help="bending measure (recorded in every output)")
+    p.add_argument("--mapping", default=DEFAULT_MAPPING, metavar="|".join(MAPPINGS),
+                   help="discrete-to-continuum mapping (recorded in every output): " +
+                        "; ".join(f"{k}: {v}" for k, v in MAPPING_DESCRIPTIONS.items()))
     p.add_argument("--n-el", type=int, default=200, help="P2 elements along the meridian")
     p.add_argument("--grading", type=float, default=3.0, help="element density ratio bottom pole / far field")
     p.add_argument("--shear-penalty", type=float, default=100.0, help="transverse shear stiffness / Yh")
@@ -73,12 +77,13 @@ def _setup(args, **kw):
     from fem_shell.shell_setup import ShellSetup, check_bead_number
 
     check_bead_number(args.n)
+    canonical_mapping(args.mapping)
     for name in ("l0", "eps", "grading", "shear_penalty"):
         check_positive_finite("--" + name.replace("_", "-"), getattr(args, name))
     if args.n_el < 8:
         raise ParameterError(f"--n-el must be an integer >= 8, got {args.n_el}")
     return ShellSetup(N=args.n, L0=args.l0, eps=args.eps, bending=args.bending, n_el=args.n_el,
-                      grading=args.grading, shear_penalty=args.shear_penalty, **kw)
+                      grading=args.grading, shear_penalty=args.shear_penalty, mapping=args.mapping, **kw)
 
 
 def run_fem(args) -> int:
@@ -149,7 +154,7 @@ def run_fem_cusp(args) -> int:
     d["setup"] = setup.record()
     d["seconds"] = time.perf_counter() - t0
     (out / "cusp.json").write_text(json.dumps(d, indent=2, default=float))
-    print(f"fem-cusp: N={res.N} {res.bending}: Cs_c={res.Cs_c:.5g} Cb_c={res.Cb_c:.5g} "
+    print(f"fem-cusp: N={res.N} {res.bending}, {res.mapping} mapping: Cs_c={res.Cs_c:.5g} Cb_c={res.Cb_c:.5g} "
           f"H/R_c={res.H_over_R_c:.4g} h/R_c={res.h_over_R_c:.4g} H/h_c={res.H_over_h_c:.4g} "
           f"({'converged' if res.converged else 'NOT CONVERGED'}; {d['seconds']:.1f} s); wrote {out / 'cusp.json'}")
     return 0 if res.converged else 1
