@@ -1,0 +1,208 @@
+"""Second variation for Fourier harmonics m (fem_shell.fourier): consistency and validation.
+
+* the m = 0 block restricted to (r, z, psi) is the axisymmetric tangent of fem_shell.energy;
+* the quadratic form of every harmonic equals finite differences of the energy of the
+  3-D perturbed state, evaluated with finite rotations by quadrature in theta;
+* the symmetry modes (translation parallel to the wall, rotation about the axis,
+  rolling) are null vectors, rolling exactly so on the stress-free sphere;
+* m = 0 counts the same unstable modes as the axisymmetric Morse index;
+* a sphere under external pressure buckles at the classical (Zoelly) pressure in every m.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from fem_shell import api, fourier
+from fem_shell.energy import Coefficients, ShellModel, ShellModelOptions
+from fem_shell.meridian import Meridian
+from fem_shell.newton import newton
+from fem_shell.problem import ShellProblem
+from fem_shell.setup import ShellSetup
+
+NU = 1.0 / 3.0
+
+
+@pytest.fixture(scope="module", params=["classical", "zero-spontaneous"])
+def adhering(request):
+    """A flattened adhering equilibrium at N = 812, (C_s, C_b) = (900, 3), 40 elements."""
+    S = ShellSetup(N=812, Cs=900.0, Cb=3.0, bending=request.param, n_el=40)
+    eq = api.solve_equilibrium(S)
+    model, c = S.model(), S.coefficients()
+    return S, eq, model, c, fourier.pointwise_hessians(model, eq.u, c)
+
+
+def _dense_band(band: np.ndarray) -> np.ndarray:
+    n = band.shape[1]
+    K = np.zeros((n, n))
+    for j in range(n):
+        for i in range(max(0, j - 8), min(n, j + 9)):
+            K[i, j] = band[8 + i - j, j]
+    return K
+
+
+def test_m0_block_is_the_axisymmetric_tangent(adhering):
+    S, eq, model, c, H = adhering
+    blk = fourier.harmonic_block(model, eq.u, c, 0, "A", hessians=H)
+    K6 = (blk.T @ blk.K @ blk.T.T).toarray()
+    idx = (6 * np.arange(model.m.n_nodes)[:, None] + np.arange(3)[None, :]).ravel()
+    K3 = K6[np.ix_(idx, idx)][np.ix_(model.free, model.free)]
+    Kax = _dense_band(model.assemble(eq.u, c, order=2, apply_bc=False).band)[np.ix_(model.free, model.free)]
+    assert np.max(np.abs(K3 - Kax)) < 1e-12 * np.max(np.abs(Kax))
+
+
+def test_3d_energy_of_an_axisymmetric_state_is_the_axisymmetric_energy(adhering):
+    S, eq, model, c, H = adhering
+    zero = np.zeros(6 * model.m.n_nodes)
+    e3 = fourier.energy_3d(model, eq.u, c, zero, 1)
+    e_ax = model.energy(eq.u, c)
+    if S.bending == "classical":
+        assert abs(e3 - e_ax) < 1e-12 * abs(e_ax)
+    else:
+        # zero-spontaneous: the linear term differs by a constant (and a discretization error)
+        u2 = eq.u + 0.01 * (model.m.reference_state(1.0) - eq.u)
+        d1 = e3 - e_ax
+        d2 = fourier.energy_3d(model, u2, c, zero, 1) - model.energy(u2, c)
+        assert abs(d1 - d2) < 1e-5 * abs(e_ax)
+
+
+@pytest.mark.parametrize("m", [1, 2, 5])
+def test_quadratic_form_matches_finite_differences_of_the_3d_energy(adhering, m):
+    S, eq, model, c, H = adhering
+    rng = np.random.default_rng(m)
+    # membrane+shear dominate a random field: check the bending and adhesion parts alone too
+    parts = [c, Coefficients(kappa=c.kappa, kappa_bar=c.kappa_bar), Coefficients(adhesion=c.adhesion)]
+    for cc in parts:
+        Hc = fourier.pointwise_hessians(model, eq.u, cc) if cc is not c else H
+        blk = fourier.harmonic_block(model, eq.u, cc, m, "A", hessians=Hc)
+        y = 1e-3 * rng.standard_normal(blk.K.shape[0])
+        a = blk.T @ y
+        q = float(y @ (blk.K @ y))
+        errs = []
+        for h in (0.1, 0.05):
+            e = [fourier.energy_3d(model, eq.u, cc, s * h * a, m) for s in (-1, 0, 1)]
+            errs.append(abs((e[0] - 2 * e[1] + e[2]) / h ** 2 - q) / abs(q))
+        assert errs[1] < 1e-6
+        assert errs[1] < errs[0] / 3 or errs[1] < 1e-10  # O(h^2) until round-off
+
+
+def test_translation_and_axial_rotation_are_exact_zero_modes(adhering):
+    S, eq, model, c, H = adhering
+    s1 = fourier.block_spectrum(fourier.harmonic_block(model, eq.u, c, 1, "A", hessians=H), k=2)
+    s0 = fourier.block_spectrum(fourier.harmonic_block(model, eq.u, c, 0, "B", hessians=H), k=2)
+    assert s1.zero_residuals["translation"] < 1e-14
+    assert s0.zero_residuals["rotation_z"] < 1e-9  # exact symmetry at a converged equilibrium
+    # rolling is a symmetry of the continuum, broken only by the discretization: a discrete
+    # near-null mode, many orders below the spectrum, that is the interpolated rolling field
+    assert abs(s1.rolling_rayleigh) < 1e-6 * s1.values[0]
+    assert s1.info["rolling_overlap"] > 0.99
+
+
+def test_removed_modes_leave_the_rest_of_the_spectrum(adhering):
+    """Deflated spectrum = dense generalized spectrum minus the near-zero eigenvalues."""
+    import scipy.linalg as sl
+
+    S, eq, model, c, H = adhering
+    for m, cls in ((0, "B"), (1, "A"), (2, "A")):
+        blk = fourier.harmonic_block(model, eq.u, c, m, cls, hessians=H)
+        w = sl.eigh(blk.K.toarray(), blk.M.toarray(), eigvals_only=True)
+        nz = len(blk.zero_names)
+        sp_ = fourier.block_spectrum(blk, k=3)
+        assert np.all(np.abs(w[:nz]) < 1e-8 * abs(w[nz]))
+        assert np.allclose(sp_.values, w[nz:nz + 3], rtol=1e-7)
+
+
+@pytest.mark.parametrize("bending", ["classical", "zero-spontaneous"])
+def test_rolling_is_an_exact_zero_mode_of_the_free_sphere(bending):
+    """No wall, the reference sphere: rolling on the contact point is a rigid rotation and null.
+
+    Rolling about the bottom pole = rotation about the y axis through it = the rotation
+    about the origin minus z_pole times the translation; the continuum rolling field
+    (material flowing through the shape) interpolated on the mesh is that mode to O(h^2).
+    """
+    R, Yh = 1.0, 1.0
+    h = 0.02
+    kappa = Yh * h * h / (12 * (1 - NU * NU))
+    model = ShellModel(Meridian(R, 30), ShellModelOptions(bending=bending))
+    c = Coefficients(Yh=Yh, kappa=kappa, kappa_bar=-(1 - NU) * kappa)
+    u = model.m.reference_state(0.3)
+    blk = fourier.harmonic_block(model, u, c, 1, "A")
+    modes = fourier.rigid_modes(model, u, 1)
+    z_pole = model.m.nodal(u)[0, 1]
+    roll_rigid = blk.T.T @ (modes["rotation"] - z_pole * modes["translation"])
+    kn = float(np.max(np.abs(blk.K).sum(axis=1)))
+    for v in (roll_rigid, blk.T.T @ modes["translation"]):
+        assert np.linalg.norm(blk.K @ v) < 1e-13 * kn * np.linalg.norm(v)
+    # the continuum rolling field about the centre (z = R + 0.3): minus the rigid rotation there
+    about_centre = blk.T.T @ (modes["rotation"] - (R + 0.3) * modes["translation"])
+    cosang = abs(blk.rolling @ about_centre) / (np.linalg.norm(blk.rolling) * np.linalg.norm(about_centre))
+    assert cosang > 1 - 1e-3
+
+
+def test_rolling_stiffness_vanishes_under_refinement():
+    """On an adhering (deformed) state rolling costs only a discretization error."""
+    vals = []
+    for n_el in (20, 40):
+        S = ShellSetup(N=812, Cs=900.0, Cb=3.0, n_el=n_el)
+        eq = api.solve_equilibrium(S)
+        sp1 = fourier.block_spectrum(fourier.harmonic_block(S.model(), eq.u, S.coefficients(), 1, "A"), k=1)
+        vals.append(abs(sp1.info["rolling_interpolant_rayleigh"]) / sp1.values[0])
+    assert vals[1] < vals[0] / 3  # O(h^2): 884 -> 227 -> 57 (relative 9e-3 -> 6e-4) at 20/40/80
+
+
+def test_m0_negatives_equal_the_axisymmetric_morse_index():
+    """Across the S-curve at fixed C_s (both folds): m = 0 agrees with the band Morse index."""
+    S = ShellSetup(N=272, Cs=300.0, Cb=3.0, n_el=30)
+    sw = api.pole_distance_sweep(S, H_end_over_R=0.5, n_steps=16)
+    P = S.problem("Cb", log=True)
+    model = S.model()
+    seen = set()
+    for u, lnCb, mi in zip(sw.states, np.log(sw.Cb), sw.morse_index):
+        c = P.coefficients(lnCb)
+        sp0 = fourier.block_spectrum(fourier.harmonic_block(model, u, c, 0, "A"), k=2)
+        assert sp0.negatives == mi
+        seen.add(int(mi))
+    assert seen == {0, 1}  # the sweep passes the unstable middle branch
+
+
+def _pressure_problem(R_over_h: float, n_el: int):
+    R, Yh = 1.0, 1.0
+    h = R / R_over_h
+    kappa = Yh * h * h / (12.0 * (1.0 - NU * NU))
+    pc = 2.0 * Yh * h / (R * R * math.sqrt(3.0 * (1.0 - NU * NU)))
+    model = ShellModel(Meridian(R, n_el), ShellModelOptions(bending="classical", fix_bottom_z=True))
+    coef = lambda x: Coefficients(Yh=Yh, kappa=kappa, kappa_bar=-(1 - NU) * kappa, pressure=x * pc)  # noqa: E731
+    return model, ShellProblem(model, coef), coef
+
+
+def zoelly_ratio(m: int, R_over_h: float = 100.0, n_el: int = 200) -> float:
+    """Critical pressure of harmonic m over 2 Y h^2/(R^2 sqrt(3(1-nu^2))) (secant on lambda_m)."""
+    model, P, coef = _pressure_problem(R_over_h, n_el)
+    cache = {"u": model.m.reference_state()}
+
+    def lam(x: float) -> float:
+        r = newton(P, cache["u"], x)
+        cache["u"] = r.u
+        return fourier.block_spectrum(fourier.harmonic_block(model, r.u, coef(x), m, "A"), k=1).values[0]
+
+    x0, x1 = 0.9, 1.0
+    f0, f1 = lam(x0), lam(x1)
+    for _ in range(30):
+        x2 = x1 - f1 * (x1 - x0) / (f1 - f0)
+        x0, f0, x1, f1 = x1, f1, x2, lam(x2)
+        if abs(x1 - x0) < 1e-7:
+            break
+    return x1
+
+
+def test_zoelly_pressure_in_a_non_axisymmetric_harmonic():
+    assert abs(zoelly_ratio(3, n_el=120) - 1.0) < 0.02
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("m", list(range(9)))
+def test_zoelly_pressure_in_every_harmonic(m):
+    """Degenerate in m (R/h = 100, 200 elements): +0.25 % (m = 0), +0.63 % (m = 1..8)."""
+    assert abs(zoelly_ratio(m) - 1.0) < 0.02
