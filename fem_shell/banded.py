@@ -86,3 +86,66 @@ def morse_index(band: np.ndarray) -> int:
 def lowest_eigenvalues(band: np.ndarray, k: int = 3) -> np.ndarray:
     """The ``k`` lowest eigenvalues of the symmetric band matrix (ascending)."""
     return eigvals_banded(band[: KU + 1], lower=False, select="i", select_range=(0, k - 1), check_finite=False)
+
+
+@njit(cache=True)
+def band_ldlt_factor(ab: np.ndarray, ku: int) -> tuple[np.ndarray, int]:
+    """LDL^T of a symmetric band matrix (upper storage) without pivoting.
+
+    ``ab[ku + i - j, j] = A[i, j]`` for i <= j (LAPACK upper symmetric band storage).
+    Returns W with W[j, 0] = D_j and W[j, a] = L[j + a, j], and the number of negative
+    pivots (the inertia, Sylvester's law).  Used with a shift below the spectrum (then
+    SPD, where no pivoting is needed).  Compiled: LAPACK's band Cholesky goes through
+    threaded BLAS, which on a shared, oversubscribed machine can cost seconds.
+    """
+    n = ab.shape[1]
+    W = np.zeros((n, ku + 1))
+    for j in range(n):
+        for k in range(ku + 1):
+            if j + k < n:
+                W[j, k] = ab[ku - k, j + k]
+    neg = 0
+    for j in range(n):
+        d = W[j, 0]
+        if d < 0.0:
+            neg += 1
+        if d == 0.0:
+            d = 1e-300
+            W[j, 0] = d
+        for a in range(1, ku + 1):
+            i = j + a
+            if i >= n:
+                break
+            lij = W[j, a] / d
+            if lij != 0.0:
+                for b in range(1, a + 1):
+                    W[j + b, a - b] -= lij * W[j, b]
+        for a in range(1, ku + 1):
+            if j + a < n:
+                W[j, a] /= d
+    return W, neg
+
+
+@njit(cache=True)
+def band_ldlt_solve(W: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Solve A x = b with the factors of :func:`band_ldlt_factor`."""
+    n, kp = W.shape
+    ku = kp - 1
+    y = b.copy()
+    for i in range(n):
+        acc = y[i]
+        for a in range(1, ku + 1):
+            if i - a < 0:
+                break
+            acc -= W[i - a, a] * y[i - a]
+        y[i] = acc
+    for i in range(n):
+        y[i] /= W[i, 0]
+    for i in range(n - 1, -1, -1):
+        acc = y[i]
+        for a in range(1, ku + 1):
+            if i + a >= n:
+                break
+            acc -= W[i, a] * y[i + a]
+        y[i] = acc
+    return y

@@ -65,13 +65,13 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-import numba
 import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.linalg import LinearOperator, eigsh
 
 from adhesion_common.errors import ParameterError
 
+from .banded import band_ldlt_factor as _band_ldlt, band_ldlt_solve as _band_ldlt_solve
 from .energy import Coefficients, ShellModel, _wall
 
 #: local quantities of the pointwise Hessian: 6 fields, 6 s-derivatives, 6 theta-derivatives
@@ -703,66 +703,6 @@ def _upper_band(A: sp.spmatrix, ku: int) -> np.ndarray:
     ab = np.zeros((ku + 1, A.shape[0]))
     ab[ku + C.row - C.col, C.col] = C.data
     return ab
-
-
-@numba.njit(cache=True)
-def _band_ldlt(ab: np.ndarray, ku: int) -> tuple[np.ndarray, int]:
-    """LDL^T of a symmetric band matrix (upper storage) without pivoting.
-
-    Returns W with W[j, 0] = D_j and W[j, a] = L[j + a, j], and the number of negative
-    pivots (the inertia, Sylvester's law).  Compiled: LAPACK's band Cholesky goes
-    through threaded BLAS, which on a shared, oversubscribed machine can cost seconds.
-    """
-    n = ab.shape[1]
-    W = np.zeros((n, ku + 1))
-    for j in range(n):
-        for k in range(ku + 1):
-            if j + k < n:
-                W[j, k] = ab[ku - k, j + k]
-    neg = 0
-    for j in range(n):
-        d = W[j, 0]
-        if d < 0.0:
-            neg += 1
-        if d == 0.0:
-            d = 1e-300
-            W[j, 0] = d
-        for a in range(1, ku + 1):
-            i = j + a
-            if i >= n:
-                break
-            lij = W[j, a] / d
-            if lij != 0.0:
-                for b in range(1, a + 1):
-                    W[j + b, a - b] -= lij * W[j, b]
-        for a in range(1, ku + 1):
-            if j + a < n:
-                W[j, a] /= d
-    return W, neg
-
-
-@numba.njit(cache=True)
-def _band_ldlt_solve(W: np.ndarray, b: np.ndarray) -> np.ndarray:
-    n, kp = W.shape
-    ku = kp - 1
-    y = b.copy()
-    for i in range(n):
-        acc = y[i]
-        for a in range(1, ku + 1):
-            if i - a < 0:
-                break
-            acc -= W[i - a, a] * y[i - a]
-        y[i] = acc
-    for i in range(n):
-        y[i] /= W[i, 0]
-    for i in range(n - 1, -1, -1):
-        acc = y[i]
-        for a in range(1, ku + 1):
-            if i + a >= n:
-                break
-            acc -= W[i, a] * y[i + a]
-        y[i] = acc
-    return y
 
 
 def _negatives(K: sp.spmatrix, M: sp.spmatrix, shift: float) -> int:

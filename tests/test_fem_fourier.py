@@ -20,7 +20,7 @@ from fem_shell.energy import Coefficients, ShellModel, ShellModelOptions
 from fem_shell.meridian import Meridian
 from fem_shell.newton import newton
 from fem_shell.problem import ShellProblem
-from fem_shell.setup import ShellSetup
+from fem_shell.shell_setup import ShellSetup
 
 NU = 1.0 / 3.0
 
