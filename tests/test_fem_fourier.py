@@ -80,12 +80,14 @@ def test_quadratic_form_matches_finite_differences_of_the_3d_energy(adhering, m)
         y = 1e-3 * rng.standard_normal(blk.K.shape[0])
         a = blk.T @ y
         q = float(y @ (blk.K @ y))
-        errs = []
+        errs, floors = [], []
         for h in (0.1, 0.05):
             e = [fourier.energy_3d(model, eq.u, cc, s * h * a, m) for s in (-1, 0, 1)]
             errs.append(abs((e[0] - 2 * e[1] + e[2]) / h ** 2 - q) / abs(q))
+            # round-off of the second difference of energies of size |E|, relative to q
+            floors.append(4 * np.finfo(float).eps * max(abs(x) for x in e) / (h * h * abs(q)))
         assert errs[1] < 1e-6
-        assert errs[1] < errs[0] / 3 or errs[1] < 1e-10  # O(h^2) until round-off
+        assert errs[1] < max(errs[0] / 3, 30 * floors[1])  # O(h^2) until round-off
 
 
 def test_translation_and_axial_rotation_are_exact_zero_modes(adhering):
