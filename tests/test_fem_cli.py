@@ -68,6 +68,8 @@ def test_vtu_round_trip(tmp_path):
     ["fem", "--continue", "kappa:1:2", "--out", "x"],
     ["fem", "--n-el", "3", "--out", "x"],
     ["fem", "--mapping", "bogus", "--out", "x"],
+    ["fem", "--continue", "", "--out", "x"],
+    ["fem", "--vtu-every", "0", "--out", "x"],
     ["fem-cusp", "--cs-min", "500", "--cs-max", "100", "--out", "x"],
     ["fem-cusp", "--n", "10", "--out", "x"],
 ])
@@ -76,6 +78,7 @@ def test_bad_input_is_a_parameter_error(argv, tmp_path, capsys):
     assert main(argv) == 2
     err = capsys.readouterr().err.strip()
     assert err.startswith("shell-adhesion fem") and "\n" not in err
+    assert not (tmp_path / "x").exists()
 
 
 def test_fem_cusp_writes_cusp_json(tmp_path):

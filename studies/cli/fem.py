@@ -94,8 +94,10 @@ def run_fem(args) -> int:
     check_positive_finite("--cb", args.cb)
     if args.max_steps < 1:
         raise ParameterError(f"--max-steps must be >= 1, got {args.max_steps}")
+    if args.vtu_every < 1:
+        raise ParameterError(f"--vtu-every must be an integer >= 1, got {args.vtu_every}")
     t0 = time.perf_counter()
-    if args.cont:
+    if args.cont is not None:  # an empty --continue "" is refused, not read as "no continuation"
         name, a, b = _parse_continue(args.cont)
         kw = {"Cs": args.cs, "Cb": args.cb}
         kw[name if name != "eps" else "Cb"] = a if name != "eps" else args.cb
@@ -116,7 +118,7 @@ def run_fem(args) -> int:
     folds = ", ".join(f"{br.parameter}={br.rows[i][br.parameter]:.6g} (H/R={br.rows[i]['H'] / setup.R:.4g})"
                       for i in br.folds) or "none"
     ok = all(r["converged"] for r in br.rows)
-    if args.cont:
+    if args.cont is not None:
         print(f"fem: {len(br.rows)} equilibria ({'all converged' if ok else 'NOT ALL CONVERGED'}), "
               f"folds: {folds}; stopped: {br.reason}; {dt:.1f} s; wrote {paths['branch_csv']}")
     else:

@@ -22,11 +22,23 @@ SUBCOMMAND_MODULES = (
 )
 
 
+def package_version() -> str:
+    """The installed distribution's version (package metadata), or "unknown" when the
+    package runs from a source tree that was never installed."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("shell-adhesion")
+    except PackageNotFoundError:
+        return "unknown (not installed)"
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="shell-adhesion",
         description="Elastic spherical shells adhering to a rigid substrate.",
     )
+    parser.add_argument("--version", action="version", version=f"%(prog)s {package_version()}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
     for name in SUBCOMMAND_MODULES:
