@@ -15,17 +15,19 @@ Two ways to start a point:
   sphere or a ``final.vtu``); lines run in parallel, points of a line in order.
 
 Executors: ``serial``, ``process`` (a local process pool, default) or ``dask``
-(``dask.distributed``; give ``scheduler`` an address, or none for a local cluster).
+(``dask.distributed``; give ``scheduler`` an address, which implies ``dask``, or none
+for a local cluster), see :mod:`studies.executors`. An interrupted sweep cancels the
+points not yet finished.
 """
 from __future__ import annotations
 
 import hashlib
 import json
 import os
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from contextlib import closing
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Iterable
+from typing import Any, Callable
 
 import numpy as np
 
@@ -35,7 +37,9 @@ from adhesion_common.record import TABLE_COLUMNS
 from adhesion_common.record import write_table as write_records_table
 from adhesion_common.spec import COMMON, MODELS, OPTIONS, RunSpec, check_keys, options_of
 
-EXECUTORS = ("serial", "process", "dask")
+from .executors import (  # noqa: F401  (EXECUTORS: the executor names, re-exported)
+    DEFAULT_SCHEDULER_TIMEOUT, EXECUTORS, check_timeout, execute, probe_scheduler, resolve_executor)
+
 INITS = ("sphere", "chain")
 #: options of a single run that a sweep sets itself (the start state, the continuation)
 SWEEP_OWNED = {"discrete": ("init",), "fem": ("continue", "arclength", "max_steps")}
@@ -162,8 +166,8 @@ def point_id(p: dict) -> str:
 
 #: sweep-file keys besides the model options
 SWEEP_KEYS = ("model", "N", "Cs", "Cb", "L0", "eps", "init", "chain_start", "save_states",
-              "out", "executor", "workers", "scheduler")
-RUN_KEYS = ("out", "executor", "workers", "scheduler")
+              "out", "executor", "workers", "scheduler", "scheduler_timeout")
+RUN_KEYS = ("out", "executor", "workers", "scheduler", "scheduler_timeout")
 
 
 def _values(name: str, v: Any) -> tuple:
@@ -198,6 +202,10 @@ def check_run_options(opts: dict) -> dict:
     for k in ("out", "scheduler"):
         if k in opts and opts[k] is not None and not isinstance(opts[k], str):
             raise ParameterError(f"{k} must be a string, got {opts[k]!r}")
+    if opts.get("scheduler_timeout") is not None:
+        opts["scheduler_timeout"] = check_timeout(opts["scheduler_timeout"])
+    if opts.get("executor") is not None or opts.get("scheduler") is not None:
+        resolve_executor(opts.get("executor"), opts.get("scheduler"))
     return opts
 
 
@@ -237,7 +245,7 @@ def sweep_from_mapping(data: dict, overrides: dict | None = None) -> tuple[Sweep
 
 def load_sweep(path: str | Path, overrides: dict | None = None) -> tuple[SweepSpec, dict]:
     """Read a sweep TOML file (keys at top level or under [sweep]); returns the spec and
-    the run options (out, executor, workers, scheduler)."""
+    the run options (out, executor, workers, scheduler, scheduler_timeout)."""
     data = load_toml(path)
     data = data.get("sweep", data)
     return sweep_from_mapping(data, overrides)
@@ -330,9 +338,10 @@ class SweepReport:
         return s
 
 
-def run_sweep(spec: SweepSpec, out: str | Path, executor: str = "process", workers: int | None = None,
+def run_sweep(spec: SweepSpec, out: str | Path, executor: str | None = None, workers: int | None = None,
               scheduler: str | None = None, progress: bool = True,
-              on_record: Callable[[dict], None] | None = None) -> SweepReport:
+              on_record: Callable[[dict], None] | None = None,
+              scheduler_timeout: float = DEFAULT_SCHEDULER_TIMEOUT) -> SweepReport:
     """Run (or resume) a sweep into directory ``out``.
 
     Parameters
@@ -341,17 +350,26 @@ def run_sweep(spec: SweepSpec, out: str | Path, executor: str = "process", worke
     out : path
         Sweep directory: ``sweep.json`` (the spec), ``results.jsonl`` (one record per
         finished point), ``points/<id>/`` (saved states), ``table.csv`` (tidy table).
-    executor : {"serial", "process", "dask"}
+    executor : {"serial", "process", "dask"}, optional
+        Default ``"dask"`` when a ``scheduler`` is given, else ``"process"``.
     workers : int, optional
         Processes for the local pool (default: number of cores).
     scheduler : str, optional
-        Address of a dask scheduler (``executor="dask"``); none starts a local cluster.
+        Address of a dask scheduler (implies ``executor="dask"``); none starts a local
+        cluster.
     progress : bool
         Show a progress bar.
     on_record : callable, optional
         Called in the parent with every new record (e.g. to stop early in tests).
+    scheduler_timeout : float
+        Seconds to wait for the dask scheduler (s); a malformed address or a scheduler
+        that does not answer in time is a ParameterError before anything is written.
     """
-    check_run_options({"executor": executor, "workers": workers, "scheduler": scheduler})
+    check_run_options({"executor": executor, "workers": workers, "scheduler": scheduler,
+                       "scheduler_timeout": scheduler_timeout})
+    executor = resolve_executor(executor, scheduler)
+    if executor == "dask" and scheduler is not None:
+        probe_scheduler(scheduler, scheduler_timeout)  # before anything is written
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     spec_file = out / "sweep.json"
@@ -377,15 +395,17 @@ def run_sweep(spec: SweepSpec, out: str | Path, executor: str = "process", worke
         if spec.init == "sphere":
             todo = [p for l in lines for p in l if p["id"] not in done]
             tasks = [(run_point, (p, str(out), None, spec.save_states)) for p in todo]
-            for rec in _execute(tasks, executor, workers, scheduler):
-                _append(out / "results.jsonl", rec)
-                record(rec)
+            with closing(execute(tasks, executor, workers, scheduler, scheduler_timeout)) as results:
+                for rec in results:
+                    _append(out / "results.jsonl", rec)
+                    record(rec)
         else:
             tasks = [(run_line, (l, str(out), done, spec.chain_start, True)) for l in lines
                      if any(p["id"] not in done for p in l)]
-            for recs in _execute(tasks, executor, workers, scheduler):
-                for rec in recs:  # run_line appended them as they finished
-                    record(rec)
+            with closing(execute(tasks, executor, workers, scheduler, scheduler_timeout)) as results:
+                for recs in results:
+                    for rec in recs:  # run_line appended them as they finished
+                        record(rec)
     finally:
         bar.close()
         write_table(out)
@@ -397,39 +417,6 @@ def _progress(total: int, initial: int, enabled: bool):
     from tqdm import tqdm
 
     return tqdm(total=total, initial=initial, disable=not enabled, unit="pt", desc="sweep")
-
-
-def _execute(tasks: list, executor: str, workers: int | None, scheduler: str | None) -> Iterable:
-    """Yield the results of ``tasks`` (function, args) as they complete."""
-    if not tasks:
-        return
-    if executor == "serial" or (executor == "process" and (workers or os.cpu_count() or 1) == 1):
-        for f, args in tasks:
-            yield f(*args)
-        return
-    if executor == "process":
-        with ProcessPoolExecutor(max_workers=workers) as pool:
-            pending = {pool.submit(f, *args) for f, args in tasks}
-            try:
-                while pending:
-                    finished, pending = wait(pending, return_when=FIRST_COMPLETED)
-                    for fut in finished:
-                        yield fut.result()
-            finally:
-                for fut in pending:
-                    fut.cancel()
-        return
-    try:
-        from dask.distributed import Client, as_completed
-    except ImportError:
-        raise ParameterError("executor 'dask' needs dask.distributed: pip install 'shell-adhesion[dask]'") from None
-    client = Client(scheduler) if scheduler else Client(n_workers=workers or os.cpu_count(), threads_per_worker=1)
-    try:
-        futures = [client.submit(f, *args, pure=False) for f, args in tasks]
-        for fut in as_completed(futures):
-            yield fut.result()
-    finally:
-        client.close()
 
 
 def write_table(out: str | Path) -> Path:

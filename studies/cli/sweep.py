@@ -5,6 +5,7 @@ import argparse
 
 from adhesion_common.errors import ParameterError
 from adhesion_common.spec import COMMON, MODELS, OPTIONS
+from studies.executors import DEFAULT_SCHEDULER_TIMEOUT, check_timeout
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -34,9 +35,11 @@ def register(sub: argparse._SubParsersAction) -> None:
             seen.add(o.name)
             p.add_argument(o.flag, dest="opt_" + o.name, default=None, metavar=o.key.upper(),
                            help=f"({model}) {o.help}")
-    p.add_argument("--executor", help="serial, process (default) or dask")
+    p.add_argument("--executor", help="serial, process (default) or dask (the default with --scheduler)")
     p.add_argument("--workers", help="processes of the local pool (integer >= 1; default: cores)")
-    p.add_argument("--scheduler", help="dask scheduler address")
+    p.add_argument("--scheduler", help="dask scheduler address, e.g. tcp://HOST:8786 (implies --executor dask)")
+    p.add_argument("--scheduler-timeout", dest="scheduler_timeout", metavar="SECONDS",
+                   help=f"seconds to wait for the scheduler (default {DEFAULT_SCHEDULER_TIMEOUT:g})")
     p.add_argument("--out", help="sweep directory")
     p.add_argument("--no-progress", action="store_true")
     p.add_argument("--no-plot", action="store_true", help="skip OUT/sweep.png")
@@ -61,6 +64,8 @@ def overrides_from_args(args: argparse.Namespace) -> dict:
     for k in ("init", "chain_start", "out", "executor", "scheduler"):
         if getattr(args, k) is not None:
             out[k] = getattr(args, k)
+    if args.scheduler_timeout is not None:
+        out["scheduler_timeout"] = check_timeout(args.scheduler_timeout)
     if args.workers is not None:
         try:
             out["workers"] = int(args.workers)
@@ -90,8 +95,9 @@ def run(args: argparse.Namespace) -> int:
         spec, opts = sweep_from_mapping({}, over)
     if "out" not in opts:
         raise ParameterError("--out is required (or give out in --config)")
-    rep = run_sweep(spec, opts["out"], executor=opts.get("executor", "process"), workers=opts.get("workers"),
-                    scheduler=opts.get("scheduler"), progress=not args.no_progress)
+    rep = run_sweep(spec, opts["out"], executor=opts.get("executor"), workers=opts.get("workers"),
+                    scheduler=opts.get("scheduler"), progress=not args.no_progress,
+                    scheduler_timeout=opts.get("scheduler_timeout", DEFAULT_SCHEDULER_TIMEOUT))
     print(rep.summary())
     print(f"wrote {rep.out / 'results.jsonl'} and {rep.out / 'table.csv'}")
     if not args.no_plot:
