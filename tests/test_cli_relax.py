@@ -64,6 +64,19 @@ def test_config_file_and_resolved_config_reproduce(run92, tmp_path):
     assert b["E_tot"] == pytest.approx(a["E_tot"], rel=1e-12)
 
 
+def test_known_saddle_is_reported_unstable(tmp_path, capsys):
+    """N = 92 at (900, 3) from the symmetric start on the five-fold pole: the minimizer
+    converges to the pole-balanced state, a saddle (it rolls off under true-minimum)."""
+    code = main(["relax", "--n", "92", "--cs", "900", "--cb", "3", "--protocol", "pole-balanced",
+                 "--out", str(tmp_path), "--no-render"])
+    assert code == 0  # converged: a saddle is an equilibrium, reported as such
+    rec = json.loads((tmp_path / "result.json").read_text())
+    assert rec["converged"] is True
+    assert rec["stable"] is False
+    assert rec["min_eigenvalue"] < -rec["eig_tol"]
+    assert "UNSTABLE (saddle)" in capsys.readouterr().out
+
+
 def test_not_converged_exits_nonzero(tmp_path, capsys):
     code = main(["relax", "--n", "92", "--cs", "150", "--cb", "2", "--max-iterations", "3",
                  "--out", str(tmp_path), "--no-render"])

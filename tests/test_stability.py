@@ -56,7 +56,12 @@ def test_pole_balanced_saddle_and_true_minimum():
 
 
 def test_stable_state_is_stable_under_both_protocols(mesh92):
-    a = relax(N=92, Cs=150, Cb=9, protocol="pole-balanced").as_dict()
-    b = relax(N=92, Cs=150, Cb=9, protocol="true-minimum").as_dict()
-    if a["stable"]:
-        assert b["escapes"] == 0 and b["E_tot"] == pytest.approx(a["E_tot"], rel=1e-12)
+    """N = 92 at (150, 9) resting on a six-fold vertex: the minimizer reaches a local
+    minimum (on the five-fold pole the same point is a saddle), so true-minimum has
+    nothing to escape."""
+    a = relax(N=92, Cs=150, Cb=9, rest_on="six-fold", protocol="pole-balanced").as_dict()
+    b = relax(N=92, Cs=150, Cb=9, rest_on="six-fold", protocol="true-minimum").as_dict()
+    assert a["converged"] and b["converged"]
+    assert a["stable"] is True and a["min_eigenvalue"] > 0
+    assert b["stable"] is True and b["escapes"] == 0
+    assert b["E_tot"] == pytest.approx(a["E_tot"], rel=1e-12)

@@ -1,0 +1,123 @@
+"""The discrete-to-continuum mapping returns the lattice's own constants, measured independently.
+
+The continuum constants are measured from the discrete energy functions themselves,
+independently of :mod:`adhesion_common.mapping`:
+
+* bending rigidity kappa: a triangular lattice rolled into a cylinder of radius rho
+  stores (kappa / 2) / rho^2 per unit area;
+* 2-D Young's modulus Y h and Poisson ratio nu: a flat patch under small homogeneous
+  strains (e_x, e_y) stores w = Yh / (2 (1 - nu^2)) (e_x^2 + e_y^2 + 2 nu e_x e_y) per
+  unit area (an affine strain is an equilibrium of a Bravais lattice of central springs);
+* thickness h from kappa = Y h^3 / (12 (1 - nu^2)), and Y = Yh / h.
+
+Tolerances are 1 % or tighter, so a mapping 5 % off fails.
+"""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from adhesion_common.mapping import discrete_to_continuum
+from discrete.energy import hinge_bending_energies, stretching_energy
+
+CS, CB, L0 = 150.0, 2.0, 0.1
+
+
+def triangular_patch(n: int, a: float) -> tuple[np.ndarray, np.ndarray]:
+    """Flat triangular lattice: (n*n, 2) points of spacing ``a`` and (T, 3) triangles."""
+    j, i = np.divmod(np.arange(n * n), n)
+    pts = np.stack([i * a + (j % 2) * a / 2, j * a * np.sqrt(3) / 2], axis=1)
+    tris = []
+    for jj in range(n - 1):
+        for ii in range(n - 1):
+            p, q = jj * n + ii, (jj + 1) * n + ii
+            if jj % 2 == 0:
+                tris += [(p, p + 1, q), (p + 1, q + 1, q)]
+            else:
+                tris += [(p, p + 1, q + 1), (p, q + 1, q)]
+    return pts, np.array(tris)
+
+
+def _edges_by_faces(tris: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Unique edges (E, 2) and how many triangles share each (1 on the boundary, else 2)."""
+    e = np.sort(np.concatenate([tris[:, [0, 1]], tris[:, [1, 2]], tris[:, [2, 0]]]), axis=1)
+    edges, count = np.unique(e, axis=0, return_counts=True)
+    return edges, count
+
+
+def measured_kappa(Cb: float, a: float, axis: int, n: int = 40) -> float:
+    """kappa (eps) of the lattice (spacing ``a``) rolled into a cylinder of radius 30 a;
+    the discreteness correction is O((a / rho)^2) ~ 1e-3."""
+    rho = 30.0 * a
+    pts, tris = triangular_patch(n, a)
+    u, v = pts[:, axis], pts[:, 1 - axis]
+    x = np.stack([rho * np.sin(u / rho), v, rho * np.cos(u / rho)], axis=1)
+    normals = np.cross(x[tris[:, 1]] - x[tris[:, 0]], x[tris[:, 2]] - x[tris[:, 0]])
+    tris[normals[:, 2] < 0] = tris[normals[:, 2] < 0][:, [0, 2, 1]]  # orient outward
+    # hinges: the face pairs across every interior edge
+    he = np.concatenate([tris[:, [0, 1]], tris[:, [1, 2]], tris[:, [2, 0]]])
+    face = np.tile(np.arange(len(tris)), 3)
+    key = {tuple(e): f for e, f in zip(he.tolist(), face.tolist())}
+    pairs = np.array([(f, key[(b, a_)]) for (a_, b), f in zip(he.tolist(), face.tolist())
+                      if (b, a_) in key and a_ < b])
+    # average over faces away from the boundary, each face owning half of its hinges
+    centre = pts[tris].mean(axis=1)
+    lo, hi = pts.min(axis=0) + 3 * a, pts.max(axis=0) - 3 * a
+    inside = np.all((centre > lo) & (centre < hi), axis=1)
+    e_h = hinge_bending_energies(x, tris, pairs, Cb)
+    e_f = 0.5 * (np.bincount(pairs[:, 0], e_h, len(tris)) + np.bincount(pairs[:, 1], e_h, len(tris)))
+    per_area = e_f[inside].sum() / (inside.sum() * np.sqrt(3) / 4 * a * a)
+    return 2.0 * per_area * rho**2
+
+
+def strain_energy_density(Cs: float, a: float, ex: float, ey: float, n: int = 8) -> float:
+    """Stretching energy per unit area (eps/sigma^2) of a flat patch under the affine
+    strain diag(ex, ey); each triangle owns half of each of its bonds, so boundary bonds
+    count half and the density is that of the infinite lattice."""
+    pts, tris = triangular_patch(n, a)
+    edges, count = _edges_by_faces(tris)
+    rest = np.linalg.norm(pts[edges[:, 1]] - pts[edges[:, 0]], axis=1)
+    x = np.column_stack([pts[:, 0] * (1 + ex), pts[:, 1] * (1 + ey), np.zeros(len(pts))])
+    inner, outer = count == 2, count == 1
+    E = (stretching_energy(x, edges[inner], rest[inner], Cs)
+         + 0.5 * stretching_energy(x, edges[outer], rest[outer], Cs))
+    return E / (len(tris) * np.sqrt(3) / 4 * a * a)
+
+
+def measured_plane_constants(Cs: float, a: float, h: float = 1e-4) -> tuple[float, float, float]:
+    """(Yh, nu, C22 / C11) from central second differences of the strain energy density."""
+    w = lambda ex, ey: strain_energy_density(Cs, a, ex, ey)  # noqa: E731
+    C11 = (w(h, 0) - 2 * w(0, 0) + w(-h, 0)) / h**2
+    C22 = (w(0, h) - 2 * w(0, 0) + w(0, -h)) / h**2
+    C12 = (w(h, h) - w(h, -h) - w(-h, h) + w(-h, -h)) / (4 * h * h)
+    nu = C12 / C11
+    return C11 * (1 - nu * nu), nu, C22 / C11
+
+
+@pytest.mark.parametrize("axis", [0, 1])
+def test_kappa_is_the_cylinder_rigidity(axis):
+    """Whichever lattice direction runs around the cylinder."""
+    kappa = measured_kappa(CB, L0, axis)
+    assert discrete_to_continuum(CS, CB, L0).kappa == pytest.approx(kappa, rel=0.01)
+    assert kappa == pytest.approx(np.sqrt(3) / 2 * CB, rel=0.01)  # the SPEC's closed form
+
+
+def test_plane_constants_of_a_stretched_patch():
+    Yh, nu, iso = measured_plane_constants(CS, L0)
+    c = discrete_to_continuum(CS, CB, L0)
+    assert iso == pytest.approx(1.0, rel=1e-4)  # the lattice is isotropic in the plane
+    assert c.Yh == pytest.approx(Yh, rel=1e-4)
+    assert c.nu == pytest.approx(nu, rel=1e-4)
+    assert nu == pytest.approx(1.0 / 3.0, rel=1e-4)
+
+
+@pytest.mark.parametrize("Cs, Cb, L0", [(150.0, 2.0, 0.1), (900.0, 3.0, 0.1), (40.0, 20.0, 0.25)])
+def test_thickness_and_young_modulus_follow_from_the_lattice(Cs, Cb, L0):
+    kappa = measured_kappa(Cb, L0, axis=0)
+    Yh, nu, _ = measured_plane_constants(Cs, L0)
+    h = np.sqrt(12 * (1 - nu * nu) * kappa / Yh)
+    c = discrete_to_continuum(Cs, Cb, L0)
+    assert c.h == pytest.approx(h, rel=0.01)
+    assert c.Y == pytest.approx(Yh / h, rel=0.01)
+    assert c.kappa == pytest.approx(kappa, rel=0.01)
+    assert c.Y * c.h**3 / (12 * (1 - c.nu**2)) == pytest.approx(c.kappa, rel=1e-12)
