@@ -1,16 +1,21 @@
-"""Off-screen figures of a shell on the substrate: top, side and bottom views (pyvista).
+"""Off-screen figures of a shell on the substrate: top, side, section and bottom views (pyvista).
 
-One PNG, three panels side by side, as in the publication's figures of shell states:
+One PNG, four panels side by side, as in the publication's figures of shell states:
 
 * top view, from +z looking down;
 * side view, from -y, with the substrate plane z = 0 drawn as a grey slab and the height
   of the wall minimum 2^(2/9) sigma as a thin line (where contact beads sit);
+* section: the far half of the shell (y >= the centre), cut by the vertical mid-plane
+  through the centre of its bounding box and seen from -y, with the cut drawn as a
+  thick black line. From outside, a mirror-buckled (inverted) bottom looks merely
+  flattened; the section shows it curving up into the shell;
 * bottom view, from -z looking up through the substrate (x is mirrored with respect to
   the top view, as it must be when a surface is seen from the other side).
 
-All three use parallel projection, the same focal point (the centre of the shell's bounding box, in the side
-view lowered to show the substrate) and the same scale, so lengths compare across panels.
-One colour map with one colour bar serves all panels.
+All four use parallel projection, the same focal point (the centre of the shell's
+bounding box, in the side and section views lowered to show the substrate) and the same
+scale, so lengths compare across panels. One colour map with one colour bar serves all
+panels. Both models use it: the FEM passes its surface of revolution, triangulated.
 
 Rendering needs no display: pyvista is switched to off-screen mode, and on a headless
 Linux machine with libEGL VTK is pointed at its EGL (surfaceless) window, which avoids a
@@ -30,9 +35,10 @@ from adhesion_common.potential import Z_MIN
 __all__ = ["render_views", "PANELS"]
 
 #: panel names, left to right
-PANELS = ("top", "side", "bottom")
-#: default window (pixels): three views of 600 x 520 between a title and a colour-bar strip
-DEFAULT_WINDOW = (1800, 680)
+PANELS = ("top", "side", "section", "bottom")
+#: default window (pixels): four views of 600 x 520 between a title and a colour-bar strip
+DEFAULT_WINDOW = (2400, 680)
+_SECTION_LINE = "#000000"
 #: relative heights of the title strip, the views and the colour-bar strip
 _ROW_WEIGHTS = (1, 13, 3)
 _SUBSTRATE = "#b0b0b0"
@@ -89,7 +95,7 @@ def render_views(path_png: str | os.PathLike | None, x: np.ndarray, faces: np.nd
                  cmap: str = "viridis", clim: tuple[float, float] | None = None,
                  show_edges: bool | None = None,
                  window_size: tuple[int, int] = DEFAULT_WINDOW) -> np.ndarray:
-    """Render top, side and bottom views of a shell into one PNG.
+    """Render top, side, section and bottom views of a shell into one PNG.
 
     Parameters
     ----------
@@ -114,7 +120,7 @@ def render_views(path_png: str | os.PathLike | None, x: np.ndarray, faces: np.nd
         Draw the triangle edges; default: only when F <= 6000 (N <= ~3000), where they
         help to see the lattice rather than turning the surface black.
     window_size : (int, int)
-        Image width and height in pixels (the width holds three panels).
+        Image width and height in pixels (the width holds the four panels).
 
     Returns
     -------
@@ -166,21 +172,23 @@ def render_views(path_png: str | os.PathLike | None, x: np.ndarray, faces: np.nd
     slab = 0.04 * max(half_w, 1e-12) + 0.02           # substrate slab thickness (sigma)
     z_bottom = min(0.0, float(lo_b[2])) - slab
     z_top = float(hi_b[2])
-    panel_aspect = (window_size[0] / 3.0) / (window_size[1] * _ROW_WEIGHTS[1] / sum(_ROW_WEIGHTS))
+    panel_aspect = (window_size[0] / len(PANELS)) / (window_size[1] * _ROW_WEIGHTS[1] / sum(_ROW_WEIGHTS))
     scale = 1.12 * max(0.5 * (z_top - z_bottom), half_w / panel_aspect, 1e-12)
     dist = 10.0 * (scale + float(np.abs(x).max()))     # far enough never to clip
     side_focus = np.array([centre[0], centre[1], 0.5 * (z_top + z_bottom)])
     cams = {
         "top": ([centre[0], centre[1], centre[2] + dist], centre, (0.0, 1.0, 0.0)),
         "side": ([side_focus[0], side_focus[1] - dist, side_focus[2]], side_focus, (0.0, 0.0, 1.0)),
+        "section": ([side_focus[0], side_focus[1] - dist, side_focus[2]], side_focus, (0.0, 0.0, 1.0)),
         "bottom": ([centre[0], centre[1], centre[2] - dist], centre, (0.0, 1.0, 0.0)),
     }
-    labels = {"top": "top (from +z)", "side": "side (from -y)", "bottom": "bottom (from -z)"}
+    labels = {"top": "top (from +z)", "side": "side (from -y)",
+              "section": "section through the centre (from -y)", "bottom": "bottom (from -z)"}
 
     try:
         # three rows: title strip, the three views, colour-bar strip; the strips span all
         # columns so that neither text nor colour bar covers a view of the shell
-        pl = pv.Plotter(shape=(3, 3), groups=[(0, np.s_[:]), (2, np.s_[:])],
+        pl = pv.Plotter(shape=(3, len(PANELS)), groups=[(0, np.s_[:]), (2, np.s_[:])],
                         row_weights=list(_ROW_WEIGHTS), off_screen=True,
                         window_size=list(window_size), border=False)
         pl.set_background("white", all_renderers=True)
@@ -190,8 +198,19 @@ def render_views(path_png: str | os.PathLike | None, x: np.ndarray, faces: np.nd
         actor = None
         for j, name in enumerate(PANELS):
             pl.subplot(1, j)
-            actor = pl.add_mesh(surf, **mesh_kw)
-            if name == "side":
+            if name == "section":
+                # the far half: its inside faces the camera, the cut outlines the wall
+                half = surf.clip(normal=(0.0, -1.0, 0.0), origin=centre)
+                if half.n_cells:
+                    pl.add_mesh(half, **mesh_kw)
+                cut = surf.slice(normal=(0.0, 1.0, 0.0), origin=centre)
+                if cut.n_points:
+                    # just in front of the half shell, so that no face hides the line
+                    cut.points[:, 1] = centre[1] - 1e-3 * scale
+                    pl.add_mesh(cut, color=_SECTION_LINE, line_width=3.0, lighting=False)
+            else:
+                actor = pl.add_mesh(surf, **mesh_kw)
+            if name in ("side", "section"):
                 ext = max(half_w * 1.6, scale * panel_aspect * 1.2)
                 sub = pv.Box(bounds=(centre[0] - ext, centre[0] + ext, centre[1] - ext, centre[1] + ext,
                                      z_bottom, 0.0))

@@ -1,4 +1,4 @@
-"""Off-screen rendering of top, side and bottom views (discrete.render)."""
+"""Off-screen rendering of top, side, section and bottom views (discrete.render)."""
 from __future__ import annotations
 
 import numpy as np
@@ -13,12 +13,12 @@ from discrete.vtk import shell_fields  # noqa: E402
 
 
 def _views(img: np.ndarray) -> dict[str, np.ndarray]:
-    """Cut the image into its three view panels (between title and colour-bar strips)."""
+    """Cut the image into its view panels (between title and colour-bar strips)."""
     h, w = img.shape[:2]
     wts = render._ROW_WEIGHTS
     r0 = round(h * wts[0] / sum(wts))
     r1 = round(h * (wts[0] + wts[1]) / sum(wts))
-    c = w // 3
+    c = w // len(PANELS)
     return {name: img[r0:r1, j * c:(j + 1) * c] for j, name in enumerate(PANELS)}
 
 
@@ -37,13 +37,23 @@ def _flatten_bottom(x: np.ndarray, depth: float) -> np.ndarray:
     return xf
 
 
+def _mirror_bottom(x: np.ndarray, depth: float) -> np.ndarray:
+    """Mirror-buckle the sphere: reflect the cap below ``depth`` (sigma) above the lowest
+    bead in the plane that cuts it off, and lower the shell back by ``depth``."""
+    z0 = x[:, 2].min()
+    xm = x.copy()
+    zp = z0 + depth
+    xm[:, 2] = np.where(x[:, 2] < zp, 2 * zp - x[:, 2], x[:, 2]) - depth
+    return xm
+
+
 @pytest.fixture(scope="module")
 def rendered(tmp_path_factory, mesh812):
     out = tmp_path_factory.mktemp("render")
     x = initial_positions(mesh812)
     xf = _flatten_bottom(x, 0.3)
     imgs = {}
-    for name, xx in (("sphere", x), ("flat", xf)):
+    for name, xx in (("sphere", x), ("flat", xf), ("inverted", _mirror_bottom(x, 0.3))):
         pd, _ = shell_fields(xx, mesh812, Cb=2.0)
         path = out / f"{name}.png"
         imgs[name] = (path, render_views(path, xx, mesh812.faces, pd["height"], "height (sigma)",
@@ -117,6 +127,34 @@ def test_side_view_shows_substrate_and_flattening(rendered):
     # and it is flatter: height / width of the silhouette (the sphere's is 1)
     assert len(rows_s) / ws.max() == pytest.approx(1.0, abs=0.05)
     assert len(rows_f) / wf.max() < 0.9
+
+
+def _section_line(panel: np.ndarray) -> np.ndarray:
+    """Mask of the black cut line of the section panel (the mesh edges are dark grey)."""
+    return (panel.max(axis=2) < 20)
+
+
+def test_section_shows_an_inverted_bottom(rendered):
+    """From outside, the mirror-buckled and the flattened shells look alike; in the section
+    the cut through the inverted bottom rises into the shell at the centre, while the
+    flattened bottom stays at the contact plane."""
+    drop = {}
+    for name in ("sphere", "flat", "inverted"):
+        line = _section_line(_views(rendered[name][1])["section"])
+        line[:30] = False                                        # the panel label
+        rows, cols = np.nonzero(line)
+        assert len(rows) > 100, name
+        mid = int(np.median(cols))
+        centre_rows = np.flatnonzero(line[:, mid - 2:mid + 3].any(axis=1))
+        # how far the lowest point of the cut lies below the cut at the centre line
+        drop[name] = (rows.max() - centre_rows.max()) / (rows.max() - rows.min())
+    assert drop["sphere"] < 0.03 and drop["flat"] < 0.03
+    # the reflected cap rises 0.3 sigma above its rim in a shell 1.5 - 0.3 sigma high
+    assert drop["inverted"] == pytest.approx(0.3 / 1.2, abs=0.05), drop
+    # the outside views cannot tell the inverted from the flattened shell this well
+    side_f = _side_silhouette(_views(rendered["flat"][1])["side"])
+    side_i = _side_silhouette(_views(rendered["inverted"][1])["side"])
+    assert abs(len(np.flatnonzero(side_f)) - len(np.flatnonzero(side_i))) <= 3
 
 
 def test_camera_is_consistent_across_panels(rendered):
