@@ -16,6 +16,10 @@ from adhesion_common.jit import njit
 from .kernels import ShellKernel, energy_gradient
 
 
+#: stop reasons of the compiled loops, by the code they return (discrete.minimizer_base names)
+REASONS = {0: "gtol", 1: "max_iterations", 2: "line_search_failure", 3: "non_finite"}
+
+
 # ====================================================================== compiled L-BFGS
 # The Python L-BFGS of discrete.minimize spends ~5x more time in its own loop (two-loop
 # recursion over 20 pairs, line-search bookkeeping: ~40 small numpy calls) than in the
@@ -59,7 +63,8 @@ def wolfe_jit(x, f0, g0, p, alpha0, c1, c2, max_evals, eps_scale, xt, gt, gbest,
               edges, rest, inv_rest2, faces, fadj, Cs, Cb, nrm, area, msum):  # pragma: no cover (jit)
     """Strong-Wolfe line search robust to energy round-off, statement by statement
     :func:`discrete.minimizer_base.wolfe_line_search`. On success ``gnew`` holds the gradient at
-    ``x + a p``. Returns (found, a, f, evaluations)."""
+    ``x + a p``. Returns (status, a, f, evaluations) with status 1 = found, 0 = not found,
+    -1 = a NaN energy or slope at a trial point (``NonFiniteEnergy`` of the Python twin)."""
     n = x.shape[0]
     d0 = _dot(g0, p)
     eps_f = 1e-12 * (abs(f0) + 1.0) * eps_scale
@@ -73,6 +78,7 @@ def wolfe_jit(x, f0, g0, p, alpha0, c1, c2, max_evals, eps_scale, xt, gt, gbest,
     best_a = 0.0
     best_f = np.inf
     ft = np.inf
+    d = np.nan
     nev = 0
     for _ in range(max_evals):
         for i in range(n):
@@ -80,16 +86,18 @@ def wolfe_jit(x, f0, g0, p, alpha0, c1, c2, max_evals, eps_scale, xt, gt, gbest,
         es, eb, w, ok = energy_gradient(xt, edges, rest, inv_rest2, faces, fadj, Cs, Cb, nrm, area, msum, gt)
         nev += 1
         ft = es + eb + w if ok else np.inf
-        if not np.isfinite(ft):
+        d = _dot(gt, p) if np.isfinite(ft) else np.nan
+        if np.isnan(ft) or (np.isfinite(ft) and np.isnan(d)):
+            return -1, a, ft, nev
+        if not np.isfinite(d):  # inside the wall (ft = inf) or an overflow: back off
             hi = a
             dhi_set = False
         else:
-            d = _dot(gt, p)
             energy_ok = ft <= f0 + c1 * a * d0 + eps_f
             if energy_ok and abs(d) <= -c2 * d0:
                 for i in range(n):
                     gnew[i] = gt[i]
-                return True, a, ft, nev
+                return 1, a, ft, nev
             if not energy_ok:
                 hi = a
                 dhi = d
@@ -121,22 +129,22 @@ def wolfe_jit(x, f0, g0, p, alpha0, c1, c2, max_evals, eps_scale, xt, gt, gbest,
             a = lo - dlo * width / (dhi - dlo)
             a = min(max(a, lo + 0.05 * width), hi - 0.05 * width)
         else:
-            a = lo + 0.25 * width if not np.isfinite(ft) else lo + 0.5 * width
+            a = lo + 0.25 * width if not np.isfinite(d) else lo + 0.5 * width
         if width <= 1e-16 * max(1.0, hi):
             break
     if have_best and best_a > 0 and best_f <= f0 + eps_f:
         for i in range(n):
             gnew[i] = gbest[i]
-        return True, best_a, best_f, nev
-    return False, 0.0, np.inf, nev
+        return 1, best_a, best_f, nev
+    return 0, 0.0, np.inf, nev
 
 
 @njit(cache=True, fastmath=False, error_model="numpy")
 def lbfgs_loop(x, edges, rest, inv_rest2, faces, fadj, Cs, Cb, nrm, area, msum,
                 gtol, max_iterations, memory, L0, c1, c2, max_evals):  # pragma: no cover (jit)
     """Run L-BFGS in place on ``x`` (3N,). Returns (f, g, iterations, evaluations, reason)
-    with reason 0 = stopped by gtol or a non-finite energy, 1 = max_iterations,
-    2 = line_search_failure."""
+    with the codes of :data:`REASONS`: 0 = gtol, 1 = max_iterations, 2 =
+    line_search_failure, 3 = a non-finite energy, gradient or slope at an iterate."""
     n = x.shape[0]
     g = np.empty(n)
     es, eb, w, ok = energy_gradient(x, edges, rest, inv_rest2, faces, fadj, Cs, Cb, nrm, area, msum, g)
@@ -162,6 +170,9 @@ def lbfgs_loop(x, edges, rest, inv_rest2, faces, fadj, Cs, Cb, nrm, area, msum,
         if _absmax(g) <= gtol:
             reason = 0
             break
+        if not np.isfinite(_dot(g, g)):
+            reason = 3
+            break
         # ---- two-loop recursion
         for i in range(n):
             q[i] = g[i]
@@ -186,6 +197,9 @@ def lbfgs_loop(x, edges, rest, inv_rest2, faces, fadj, Cs, Cb, nrm, area, msum,
                 q[i] += coef * S[j, i]
         for i in range(n):
             p[i] = -q[i]
+        if not np.isfinite(_dot(g, p)):
+            reason = 3
+            break
         if _dot(g, p) >= 0.0:
             m = 0
             head = 0
@@ -196,7 +210,10 @@ def lbfgs_loop(x, edges, rest, inv_rest2, faces, fadj, Cs, Cb, nrm, area, msum,
         found, acc_a, acc_f, nls = wolfe_jit(x, f, g, p, 1.0, c1, c2, max_evals, eps_scale, xt, gt, gbest,
                                              gnew, edges, rest, inv_rest2, faces, fadj, Cs, Cb, nrm, area, msum)
         nev += nls
-        if not found:
+        if found < 0:
+            reason = 3
+            break
+        if found == 0:
             failures += 1
             if failures > 2 or m == 0:
                 reason = 2
@@ -226,7 +243,7 @@ def lbfgs_loop(x, edges, rest, inv_rest2, faces, fadj, Cs, Cb, nrm, area, msum,
         f = acc_f
         it += 1
     if reason == 1 and it < max_iterations:
-        reason = 0  # left the loop on a non-finite energy
+        reason = 3  # left the loop on a non-finite energy (the start)
     return f, g, it, nev, reason
 
 
@@ -237,7 +254,7 @@ def lbfgs_compiled(kernel: ShellKernel, x0: np.ndarray, gtol: float, max_iterati
     Returns
     -------
     x, f, g, iterations, evaluations, reason
-        ``reason``: 0 gtol or non-finite energy, 1 iteration limit, 2 line-search failure.
+        ``reason``: a key of :data:`REASONS`.
     """
     x = np.array(x0, dtype=np.float64).ravel()
     f, g, it, nev, reason = lbfgs_loop(x, *kernel.energy_arguments(), float(gtol), int(max_iterations),
@@ -272,13 +289,19 @@ def cg_loop(x, edges, rest, inv_rest2, faces, fadj, Cs, Cb, nrm, area, msum,
             reason = 0
             break
         d = _dot(g, p)
+        if not (np.isfinite(_dot(g, g)) and np.isfinite(d)):
+            reason = 3
+            break
         if d >= 0:
             for i in range(n):
                 p[i] = -g[i]
         found, a, fn, nls = wolfe_jit(x, f, g, p, alpha, c1, c2, max_evals, eps_scale, xt, gt, gbest, gnew,
                                       edges, rest, inv_rest2, faces, fadj, Cs, Cb, nrm, area, msum)
         nev += nls
-        if not found:
+        if found < 0:
+            reason = 3
+            break
+        if found == 0:
             steepest = True
             for i in range(n):
                 if p[i] != -g[i]:
@@ -293,7 +316,10 @@ def cg_loop(x, edges, rest, inv_rest2, faces, fadj, Cs, Cb, nrm, area, msum,
                                           max_evals, eps_scale, xt, gt, gbest, gnew, edges, rest, inv_rest2,
                                           faces, fadj, Cs, Cb, nrm, area, msum)
             nev += nls
-            if not found:
+            if found < 0:
+                reason = 3
+                break
+            if found == 0:
                 reason = 2
                 break
         for i in range(n):
@@ -312,7 +338,7 @@ def cg_loop(x, edges, rest, inv_rest2, faces, fadj, Cs, Cb, nrm, area, msum,
             g[i] = gnew[i]
         it += 1
     if reason == 1 and it < max_iterations:
-        reason = 0
+        reason = 3
     return f, g, it, nev, reason
 
 

@@ -8,7 +8,12 @@ reason (as LAMMPS and HOOMD-blue do):
 * ``"max_iterations"`` -- the iteration limit was reached first;
 * ``"line_search_failure"`` -- no step along the search direction reduced the energy
   or the directional derivative any more;
-* ``"bead_below_wall"`` -- a bead reached z <= 0 (the energy is undefined there).
+* ``"bead_below_wall"`` -- a bead reached z <= 0 (the energy is undefined there);
+* ``"non_finite"`` -- the energy, the gradient or the slope ``g . p`` along the search
+  direction at an iterate is not finite (an overflow, e.g. ``Cs = 1e300``): nothing a
+  further step could repair, so the run stops at once instead of spending its iteration
+  limit on round-off. A trial point of the line search with an infinite energy is not
+  this case: it means "inside the wall" and the line search backs off.
 
 All share the round-off-robust strong-Wolfe line search of
 :mod:`discrete.minimizer_base`, which lets CG and L-BFGS reach gtol = 1e-7 and beyond.
@@ -39,7 +44,9 @@ from .minimizer_base import (
     STOP_REASONS,
     EvaluationCounter,
     MinimizeResult,
+    NonFiniteEnergy,
     finish_result,
+    finite_slope,
     initial_step,
     wolfe_line_search,
 )
@@ -64,20 +71,22 @@ def conjugate_gradient(energy, x0: np.ndarray, gtol: float = DEFAULT_GTOL, max_i
     while it < max_iterations and np.isfinite(f):
         if np.abs(g).max() <= gtol:
             break
-        d = float(g @ p)
-        if d >= 0:
+        if not (finite_slope(f, g, g) and finite_slope(f, g, p)):
+            reason = "non_finite"
+            break
+        if float(g @ p) >= 0:
             p = -g
-            d = -float(g @ g)
-        ls = wolfe_line_search(fg, x, f, g, p, alpha, c1=1e-4, c2=0.1)
+        try:
+            ls = wolfe_line_search(fg, x, f, g, p, alpha, c1=1e-4, c2=0.1)
+            if ls is None and not np.array_equal(p, -g):
+                p = -g  # restart along steepest descent once
+                ls = wolfe_line_search(fg, x, f, g, p, initial_step(g, energy.mesh.L0), c1=1e-4, c2=0.1)
+        except NonFiniteEnergy:
+            reason = "non_finite"
+            break
         if ls is None:
-            if np.array_equal(p, -g):
-                reason = "line_search_failure"
-                break
-            p = -g  # restart along steepest descent once
-            ls = wolfe_line_search(fg, x, f, g, p, initial_step(g, energy.mesh.L0), c1=1e-4, c2=0.1)
-            if ls is None:
-                reason = "line_search_failure"
-                break
+            reason = "line_search_failure"
+            break
         a, f_new, g_new = ls
         x = x + a * p
         beta = max(0.0, float(g_new @ (g_new - g)) / float(g @ g))
@@ -109,22 +118,33 @@ def lbfgs(energy, x0: np.ndarray, gtol: float = DEFAULT_GTOL, max_iterations: in
     while it < max_iterations and np.isfinite(f):
         if np.abs(g).max() <= gtol:
             break
+        if not finite_slope(f, g, g):
+            reason = "non_finite"
+            break
         q = g.copy()
         alphas = []
-        for s, y, rho in zip(reversed(S), reversed(Y), reversed(RHO)):
-            a_ = rho * float(s @ q)
-            alphas.append(a_)
-            q -= a_ * y
-        # initial Hessian scaling: Shanno's gamma, or a hundredth of a bond on the first step
-        q *= float(S[-1] @ Y[-1]) / float(Y[-1] @ Y[-1]) if S else initial_step(g, energy.mesh.L0)
-        for (s, y, rho), a_ in zip(zip(S, Y, RHO), reversed(alphas)):
-            b_ = rho * float(y @ q)
-            q += (a_ - b_) * s
+        with np.errstate(over="ignore", invalid="ignore"):  # an overflow is caught just below
+            for s, y, rho in zip(reversed(S), reversed(Y), reversed(RHO)):
+                a_ = rho * float(s @ q)
+                alphas.append(a_)
+                q -= a_ * y
+            # initial Hessian scaling: Shanno's gamma, or a hundredth of a bond on the first step
+            q *= float(S[-1] @ Y[-1]) / float(Y[-1] @ Y[-1]) if S else initial_step(g, energy.mesh.L0)
+            for (s, y, rho), a_ in zip(zip(S, Y, RHO), reversed(alphas)):
+                b_ = rho * float(y @ q)
+                q += (a_ - b_) * s
         p = -q
+        if not finite_slope(f, g, p):
+            reason = "non_finite"
+            break
         if float(g @ p) >= 0:
             S.clear(); Y.clear(); RHO.clear()
             p = -g * initial_step(g, energy.mesh.L0)
-        ls = wolfe_line_search(fg, x, f, g, p, 1.0, c1=1e-4, c2=0.9)
+        try:
+            ls = wolfe_line_search(fg, x, f, g, p, 1.0, c1=1e-4, c2=0.9)
+        except NonFiniteEnergy:
+            reason = "non_finite"
+            break
         if ls is None:
             failures += 1
             if failures > 2 or not S:
@@ -160,6 +180,8 @@ def scipy_cg(energy, x0: np.ndarray, gtol: float = DEFAULT_GTOL, max_iterations:
                          options=dict(gtol=gtol, norm=np.inf, maxiter=max_iterations))
     f, g = energy.value_and_gradient(res.x)
     reason = "max_iterations" if res.status == 1 else "line_search_failure"
+    if not finite_slope(f, g, g):
+        reason = "non_finite"
     return finish_result("scipy-cg", fg, res.x, f, g, gtol, reason, int(res.nit), t0, [])
 
 
@@ -178,7 +200,7 @@ def lbfgs_jit(energy, x0: np.ndarray, gtol: float = DEFAULT_GTOL, max_iterations
         res = lbfgs(energy, x0, gtol=gtol, max_iterations=max_iterations, callback=callback, memory=memory)
         res.method = "lbfgs-jit"
         return res
-    from .compiled_minimizers import lbfgs_compiled
+    from .compiled_minimizers import REASONS, lbfgs_compiled
 
     t0 = time.perf_counter()
     x, f, g, it, nev, code = lbfgs_compiled(kernel, x0, gtol, max_iterations, memory=memory)
@@ -187,7 +209,7 @@ def lbfgs_jit(energy, x0: np.ndarray, gtol: float = DEFAULT_GTOL, max_iterations
     class _N:  # finish_result reads the evaluation count from .n
         n = nev
 
-    reason = "line_search_failure" if code == 2 else "max_iterations"
+    reason = REASONS[code]
     return finish_result("lbfgs-jit", _N, x, f, g, gtol, reason, it, t0, [])
 
 
@@ -201,7 +223,7 @@ def cg_jit(energy, x0: np.ndarray, gtol: float = DEFAULT_GTOL, max_iterations: i
         res = conjugate_gradient(energy, x0, gtol=gtol, max_iterations=max_iterations, callback=callback)
         res.method = "cg-jit"
         return res
-    from .compiled_minimizers import cg_compiled
+    from .compiled_minimizers import REASONS, cg_compiled
 
     t0 = time.perf_counter()
     x, f, g, it, nev, code = cg_compiled(kernel, x0, gtol, max_iterations)
@@ -210,7 +232,7 @@ def cg_jit(energy, x0: np.ndarray, gtol: float = DEFAULT_GTOL, max_iterations: i
     class _N:
         n = nev
 
-    reason = "line_search_failure" if code == 2 else "max_iterations"
+    reason = REASONS[code]
     return finish_result("cg-jit", _N, x, f, g, gtol, reason, it, t0, [])
 
 

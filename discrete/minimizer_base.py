@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-STOP_REASONS = ("gtol", "max_iterations", "line_search_failure", "bead_below_wall")
+STOP_REASONS = ("gtol", "max_iterations", "line_search_failure", "bead_below_wall", "non_finite")
 DEFAULT_GTOL = 1e-7
 
 
@@ -64,6 +64,12 @@ class MinimizeResult:
                 f"max|g| = {self.grad_max:.3g} eps/sigma (gtol {self.gtol:g})")
 
 
+class NonFiniteEnergy(ArithmeticError):
+    """A trial point of the line search has a NaN energy or gradient: not the wall (which
+    is +inf and makes the line search back off) but an overflow or invalid arithmetic that
+    no step length repairs. The minimizers stop at once with ``"non_finite"``."""
+
+
 class EvaluationCounter:
     """Wraps ``value_and_gradient`` to count evaluations and flag beads below the wall."""
 
@@ -80,6 +86,11 @@ def wolfe_line_search(fg, x, f0, g0, p, alpha0, c1, c2, max_evals=40):
     """Strong-Wolfe line search robust to energy round-off.
 
     Returns (alpha, f, g) or None when no acceptable step was found.
+
+    Raises
+    ------
+    NonFiniteEnergy
+        At a trial point with a NaN energy, or a finite energy whose slope ``g . p`` is NaN.
     """
     d0 = float(g0 @ p)
     eps_f = 1e-12 * (abs(f0) + 1.0) * max(1.0, np.sqrt(len(x)) / 10)
@@ -89,10 +100,13 @@ def wolfe_line_search(fg, x, f0, g0, p, alpha0, c1, c2, max_evals=40):
     best = None
     for _ in range(max_evals):
         f, g = fg(x + a * p)
-        if not np.isfinite(f):
+        with np.errstate(over="ignore", invalid="ignore"):
+            d = float(g @ p) if np.isfinite(f) else np.nan
+        if np.isnan(f) or (np.isfinite(f) and np.isnan(d)):
+            raise NonFiniteEnergy(f"E = {f} eps, g.p = {d} at step {a:g}")
+        if not np.isfinite(d):  # inside the wall (f = inf) or an overflow: back off
             hi, dhi = a, None
         else:
-            d = float(g @ p)
             energy_ok = f <= f0 + c1 * a * d0 + eps_f
             if energy_ok and abs(d) <= -c2 * d0:
                 return a, f, g
@@ -113,7 +127,7 @@ def wolfe_line_search(fg, x, f0, g0, p, alpha0, c1, c2, max_evals=40):
             a = lo - dlo * width / (dhi - dlo)      # secant on the directional derivative
             a = min(max(a, lo + 0.05 * width), hi - 0.05 * width)
         else:
-            a = lo + 0.25 * width if not np.isfinite(f) else lo + 0.5 * width
+            a = lo + 0.25 * width if not np.isfinite(d) else lo + 0.5 * width
         if width <= 1e-16 * max(1.0, hi):
             break
     if best is not None and best[0] > 0 and best[1] < f0:  # a real decrease, not round-off
@@ -121,16 +135,29 @@ def wolfe_line_search(fg, x, f0, g0, p, alpha0, c1, c2, max_evals=40):
     return None
 
 
+def finite_slope(f: float, g: np.ndarray, p: np.ndarray) -> bool:
+    """True when an iterate's energy ``f`` (eps), gradient ``g`` and slope ``g . p`` along
+    the search direction ``p`` are all finite; otherwise the minimizer stops at once with
+    ``"non_finite"`` (an overflow, e.g. at ``Cs = 1e300``, that no step can repair)."""
+    with np.errstate(over="ignore", invalid="ignore"):
+        return bool(np.isfinite(f) and np.isfinite(float(g @ p)) and np.all(np.isfinite(g)))
+
+
 def finish_result(name, energy_counter, x, f, g, gtol, reason, it, t0, history) -> MinimizeResult:
     """The :class:`MinimizeResult` of a run that stopped at ``x`` (flat) with energy ``f`` and
-    gradient ``g``; ``reason`` is replaced by ``"gtol"`` or ``"bead_below_wall"`` when those apply.
-    ``energy_counter.n`` is the number of evaluations, ``t0`` the ``perf_counter`` start."""
-    gmax = float(np.abs(g).max()) if np.isfinite(f) else float("inf")
+    gradient ``g``; ``reason`` is replaced by ``"gtol"``, ``"bead_below_wall"`` (an infinite
+    energy with a bead at z <= 0) or ``"non_finite"`` (any other non-finite energy or
+    gradient) when those apply. ``energy_counter.n`` is the number of evaluations, ``t0``
+    the ``perf_counter`` start."""
+    with np.errstate(invalid="ignore"):
+        gmax = float(np.abs(g).max()) if np.isfinite(f) else float("inf")
     converged = bool(np.isfinite(f) and gmax <= gtol)
     if converged:
         reason = "gtol"
-    elif np.any(x.reshape(-1, 3)[:, 2] <= 0.0) or not np.isfinite(f):
+    elif f == np.inf and np.any(x.reshape(-1, 3)[:, 2] <= 0.0):
         reason = "bead_below_wall"
+    elif not (np.isfinite(f) and np.isfinite(gmax)):
+        reason = "non_finite"
     return MinimizeResult(x=x.reshape(-1, 3).copy(), energy=float(f), grad_max=gmax, converged=converged,
                           reason=reason, iterations=it, evaluations=energy_counter.n, method=name,
                           gtol=gtol, seconds=time.perf_counter() - t0, history=history)

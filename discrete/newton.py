@@ -18,7 +18,9 @@ gives the inertia of ``H + lam I`` (:func:`discrete.hessian.factor_shifted`):
 
 Near a minimum lam reaches its floor and the iteration converges quadratically.
 
-It stops with the shared criterion max|g| <= gtol of :mod:`discrete.minimize`.
+It stops with the shared criterion max|g| <= gtol of :mod:`discrete.minimize`, and at
+once with ``"non_finite"`` when the energy, gradient or Hessian of an iterate is not
+finite.
 
 Which state it finds: in exact arithmetic Newton keeps the symmetry of the symmetric
 start just as CG and L-BFGS do (the shifted Newton step of a symmetric gradient is
@@ -40,7 +42,8 @@ import time
 import numpy as np
 
 from .hessian import FactorizationError, factor_shifted
-from .minimizer_base import DEFAULT_GTOL, EvaluationCounter, MinimizeResult, finish_result, wolfe_line_search
+from .minimizer_base import (DEFAULT_GTOL, EvaluationCounter, MinimizeResult, NonFiniteEnergy, finish_result,
+                             finite_slope, wolfe_line_search)
 
 
 def newton(energy, x0: np.ndarray, gtol: float = DEFAULT_GTOL, max_iterations: int = 500,
@@ -88,7 +91,13 @@ def newton(energy, x0: np.ndarray, gtol: float = DEFAULT_GTOL, max_iterations: i
         gmax = float(np.abs(g).max())
         if gmax <= gtol:
             break
+        if not finite_slope(f, g, g):
+            reason = "non_finite"
+            break
         H = energy.hessian(x)
+        if not np.all(np.isfinite(H.data)):
+            reason = "non_finite"
+            break
         scale = float(np.abs(H.diagonal()).max())
         lam_floor = 1e-10 * scale
         if lam is None:
@@ -123,7 +132,11 @@ def newton(energy, x0: np.ndarray, gtol: float = DEFAULT_GTOL, max_iterations: i
         # cap the largest bead displacement; the line search starts at the capped step
         disp = float(np.sqrt((p.reshape(-1, 3) ** 2).sum(axis=1)).max())
         alpha0 = min(1.0, max_step / disp) if disp > 0 else 1.0
-        ls = wolfe_line_search(fg, x, f, g, p, alpha0, c1=1e-4, c2=0.9)
+        try:
+            ls = wolfe_line_search(fg, x, f, g, p, alpha0, c1=1e-4, c2=0.9)
+        except NonFiniteEnergy:
+            reason = "non_finite"
+            break
         if ls is None:
             if lam > 1e3 * scale:
                 reason = "line_search_failure"

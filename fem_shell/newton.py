@@ -47,7 +47,12 @@ class NewtonResult:
         The norm it had to fall below (rtol * scale + atol).
     iterations : int
     reason : str
-        Why the iteration stopped.
+        Why the iteration stopped, in words, with the numbers.
+    stop_reason : str
+        The same as a code of the set shared by both models: ``residual_tol`` or
+        ``roundoff_floor`` (converged), ``max_iterations``, ``line_search_failure``,
+        ``non_finite`` (the residual, tangent, scale or energy of an iterate is not
+        finite), ``singular_system`` or ``stagnation``.
     history : list of float
         Residual norm at every iterate (for convergence-order checks).
     J : object
@@ -63,6 +68,16 @@ class NewtonResult:
     reason: str
     history: list = field(default_factory=list)
     J: object = None
+    stop_reason: str = "max_iterations"
+
+
+def _all_finite(a: object) -> bool:
+    """True unless ``a`` (an array, a sparse matrix, or another tangent) holds a NaN or inf."""
+    data = getattr(a, "data", a) if not isinstance(a, np.ndarray) else a
+    try:
+        return bool(np.all(np.isfinite(np.asarray(data, dtype=float))))
+    except (TypeError, ValueError):
+        return True  # an operator without readable entries: its solves are checked instead
 
 
 def newton(problem: Problem, u0: np.ndarray, lam0: float, *, constraint: tuple | None = None,
@@ -137,25 +152,34 @@ def newton(problem: Problem, u0: np.ndarray, lam0: float, *, constraint: tuple |
     phi = merit(nrm, gc, u, lam)
     hist.append(nrm)
     reason = "iteration limit"
+    code = "max_iterations"
     converged = False
     step_norm = np.inf
     n_small = 0
     for it in range(maxiter + 1):
+        # first: an infinite residual would pass "nrm <= tol" against an infinite tolerance
+        if not (np.all(np.isfinite(g)) and math.isfinite(tol) and math.isfinite(gc)):
+            reason = f"non-finite residual (norm {nrm:.3e}) or tolerance ({tol:.3e})"
+            code = "non_finite"
+            break
+        if not _all_finite(J):
+            reason = "non-finite tangent"
+            code = "non_finite"
+            break
         floor = problem.roundoff_floor(J, u) if hasattr(problem, "roundoff_floor") else 0.0
         c_ok = abs(gc) <= ctol_of(u, lam)
         if nrm <= tol and c_ok:
             converged = True
             reason = f"residual norm {nrm:.3e} <= {tol:.3e} (rtol {rtol:g} x scale {scale:.3e})"
+            code = "residual_tol"
             break
         if nrm <= floor and c_ok and step_norm <= 1e-10 * max(1e-300, float(np.linalg.norm(u))):
             converged = True
             reason = (f"residual norm {nrm:.3e} at the round-off floor {floor:.3e} "
                       f"(> rtol x scale = {tol:.3e}) with Newton step {step_norm:.1e}")
+            code = "roundoff_floor"
             break
         if it == maxiter:
-            break
-        if not np.all(np.isfinite(g)):
-            reason = "non-finite residual"
             break
         shifted = False
         if constraint is None:
@@ -182,11 +206,13 @@ def newton(problem: Problem, u0: np.ndarray, lam0: float, *, constraint: tuple |
             denom = cl - cu @ b
             if denom == 0.0:
                 reason = "singular bordered system"
+                code = "singular_system"
                 break
             dlam = (-gc - cu @ a) / denom
             du = a - dlam * b
         if not np.all(np.isfinite(du)):
             reason = "non-finite Newton step (singular tangent)"
+            code = "singular_system"
             break
         step_norm = float(np.linalg.norm(du))
         use_energy = (constraint is None and has_energy and nrm > 1e3 * max(tol, floor)
@@ -194,6 +220,10 @@ def newton(problem: Problem, u0: np.ndarray, lam0: float, *, constraint: tuple |
         if use_energy:
             e0 = problem.energy(u, lam)
             slope = float(g @ du)
+            if not (math.isfinite(e0) and math.isfinite(slope)):
+                reason = f"non-finite energy {e0:.3e} or slope {slope:.3e} at the iterate"
+                code = "non_finite"
+                break
         alpha = min(1.0, problem.max_step(u, du))
         accepted = False
         for _ in range(20):
@@ -220,8 +250,10 @@ def newton(problem: Problem, u0: np.ndarray, lam0: float, *, constraint: tuple |
                 converged = True
                 reason = (f"residual norm {nrm:.3e} within 10x the round-off floor {floor:.3e}; "
                           "no further decrease possible")
+                code = "roundoff_floor"
             else:
                 reason = f"line search failed at residual norm {nrm:.3e}"
+                code = "line_search_failure"
             break
         u, lam = un, ln
         step_norm = alpha * step_norm
@@ -233,6 +265,7 @@ def newton(problem: Problem, u0: np.ndarray, lam0: float, *, constraint: tuple |
             g, J = gn, Jn
             hist.append(float(np.linalg.norm(g)))
             reason = f"stagnation: {n_small} consecutive steps reduced the residual by less than 10 %"
+            code = "stagnation"
             break
         if use_energy:
             g, J = problem.residual_jacobian(u, lam)
@@ -243,7 +276,7 @@ def newton(problem: Problem, u0: np.ndarray, lam0: float, *, constraint: tuple |
         phi = merit(nrm, gc, u, lam)
         hist.append(nrm)
     res = NewtonResult(u=u, lam=lam, converged=converged, residual_norm=hist[-1], tolerance=tol,
-                       iterations=len(hist) - 1, reason=reason, history=hist, J=J)
+                       iterations=len(hist) - 1, reason=reason, history=hist, J=J, stop_reason=code)
     if not converged and raise_on_failure:
         raise ConvergenceError(f"Newton did not converge after {res.iterations} iterations: {reason}; "
                                f"residual norm {res.residual_norm:.3e}, tolerance {tol:.3e}")

@@ -194,7 +194,7 @@ def _values(name: str, v: Any) -> tuple:
 
 def check_run_options(opts: dict) -> dict:
     """Validate the run options (out, executor, workers, scheduler) of a sweep."""
-    if "executor" in opts and opts["executor"] not in EXECUTORS:
+    if opts.get("executor") is not None and opts["executor"] not in EXECUTORS:
         raise ParameterError(f"executor must be one of {', '.join(EXECUTORS)}; got {opts['executor']!r}")
     w = opts.get("workers")
     if w is not None and (isinstance(w, bool) or not isinstance(w, int) or w < 1):

@@ -77,6 +77,16 @@ def test_known_saddle_is_reported_unstable(tmp_path, capsys):
     assert "UNSTABLE (saddle)" in capsys.readouterr().out
 
 
+def test_overflowing_constants_stop_at_once(tmp_path, capsys):
+    """C_s = 1e300 overflows the gradient: no iteration, exit 3, the reason in the record."""
+    code = main(["relax", "--n", "92", "--cs", "1e300", "--cb", "2", "--out", str(tmp_path), "--no-render"])
+    assert code == 3
+    rec = json.loads((tmp_path / "result.json").read_text())
+    assert rec["converged"] is False and rec["stop_reason"] == "non_finite"
+    assert rec["iterations"] == 0 and rec["stable"] is None
+    assert "non_finite" in capsys.readouterr().err
+
+
 def test_not_converged_exits_nonzero(tmp_path, capsys):
     code = main(["relax", "--n", "92", "--cs", "150", "--cb", "2", "--max-iterations", "3",
                  "--out", str(tmp_path), "--no-render"])

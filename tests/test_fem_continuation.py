@@ -95,3 +95,47 @@ def test_shell_continuation_in_adhesion_strength_and_cs():
     Cs, H = br.column("Cs"), br.column("H")
     order = np.argsort(Cs)
     assert np.all(np.diff(H[order]) < 0)
+
+
+# ------------------------------------------------------------------ non-finite stops
+class _Poisoned(CubicProblem):
+    """The cubic problem whose residual (or tangent, or scale) is NaN/inf where asked."""
+
+    def __init__(self, bad_residual=lambda u: False, bad_tangent=lambda u: False, scale=1.0):
+        self.bad_residual, self.bad_tangent, self.scale = bad_residual, bad_tangent, scale
+
+    def residual(self, u, lam):
+        r = super().residual(u, lam)
+        return r * np.nan if self.bad_residual(u) else r
+
+    def jac(self, u, lam):
+        J = super().jac(u, lam)
+        return J * np.inf if self.bad_tangent(u) else J
+
+    def residual_scale(self, u, lam):
+        return self.scale
+
+
+@pytest.mark.parametrize("problem", [
+    _Poisoned(bad_residual=lambda u: True),
+    _Poisoned(bad_tangent=lambda u: True),
+    _Poisoned(scale=np.inf),      # an infinite tolerance must not pass for convergence
+    _Poisoned(scale=np.nan),
+], ids=["residual", "tangent", "inf-scale", "nan-scale"])
+def test_newton_stops_at_once_on_non_finite(problem):
+    from fem_shell.newton import newton
+
+    r = newton(problem, np.array([1.5, 0.6]), 0.3, raise_on_failure=False)
+    assert not r.converged
+    assert r.stop_reason == "non_finite" and "non-finite" in r.reason
+    assert r.iterations == 0
+
+
+def test_newton_stop_reason_codes():
+    from fem_shell.newton import newton
+
+    P = CubicProblem()
+    r = newton(P, np.array([1.5, 0.6]), 1.5 ** 3 - 1.5 + 0.1, raise_on_failure=False)
+    assert r.converged and r.stop_reason in ("residual_tol", "roundoff_floor")
+    r = newton(P, np.array([1.5, 0.6]), 1.0, maxiter=1, raise_on_failure=False)
+    assert not r.converged and r.stop_reason == "max_iterations"

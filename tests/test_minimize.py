@@ -87,3 +87,52 @@ def test_bad_arguments(energy272):
     with pytest.raises(ParameterError, match="gtol"):
         minimize(energy272, x0, gtol=-1)
     assert {"cg", "lbfgs", "scipy-cg"} <= set(METHODS)
+
+
+# ------------------------------------------------------------------ non-finite stops
+ALL_METHODS = ["lbfgs", "lbfgs-jit", "cg", "cg-jit", "newton", "scipy-cg"]
+
+
+@pytest.mark.parametrize("method", ALL_METHODS)
+def test_overflowing_energy_stops_at_once(method):
+    """C_s = 1e300: the energy is finite (~1e271) but the gradient's square overflows, so
+    no line search can work; every method stops before its first step, with the reason."""
+    mesh = geodesic_shell(92)
+    e = ShellEnergy(mesh, ElasticConstants(1e300, 2.0))
+    r = minimize(e, initial_positions(mesh), method=method)
+    assert not r.converged and r.reason == "non_finite"
+    if method != "scipy-cg":  # scipy's own loop tries a few steps before it gives up
+        assert r.iterations == 0 and r.evaluations == 1
+
+
+class _TurnsNaN:
+    """Wraps an energy; from evaluation ``after`` on, the energy or the gradient is NaN."""
+
+    def __init__(self, e, after, what):
+        self.e, self.mesh, self.after, self.what, self.n = e, e.mesh, after, what, 0
+
+    def value_and_gradient(self, xf):
+        self.n += 1
+        E, g = self.e.value_and_gradient(xf)
+        if self.n >= self.after:
+            if self.what == "energy":
+                E = np.nan
+            else:
+                g = g.copy()
+                g[7] = np.nan
+        return E, g
+
+    def hessian(self, xf):
+        return self.e.hessian(xf)
+
+
+@pytest.mark.parametrize("method", ["lbfgs", "cg", "newton"])
+@pytest.mark.parametrize("what", ["energy", "gradient"])
+def test_energy_turning_nan_mid_run_stops_at_once(energy272, method, what):
+    """NaN is not the wall (+inf, where the line search backs off): the run stops at the
+    first NaN evaluation instead of retrying until its limits."""
+    wrapped = _TurnsNaN(energy272, after=6, what=what)
+    r = minimize(wrapped, initial_positions(energy272.mesh), method=method)
+    assert not r.converged and r.reason == "non_finite"
+    assert wrapped.n == 6 and r.evaluations == 6
+    assert np.all(np.isfinite(r.x)) and np.isfinite(r.energy)  # the last good iterate
