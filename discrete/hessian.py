@@ -78,16 +78,92 @@ class ShiftedFactor:
     min_abs_pivot: float
     order: np.ndarray
     prepermuted: bool
+    #: the symmetric permutation applied before SuperLU (None: SuperLU ordered A itself)
+    solve_order: np.ndarray | None = None
 
     def solve(self, b: np.ndarray) -> np.ndarray:
         """A^{-1} b for a vector (3N,) or a block (3N, m)."""
         b = np.asarray(b, dtype=float)
-        if not self.prepermuted:
+        if self.solve_order is None:
             return self.lu.solve(b)
-        y = self.lu.solve(b[self.order])
+        y = self.lu.solve(b[self.solve_order])
         out = np.empty_like(y)
-        out[self.order] = y
+        out[self.solve_order] = y
         return out
+
+
+class _PermutedPattern:
+    """A fill-reducing symmetric ordering of one sparsity pattern, with the gather that
+    writes ``A[order][:, order]`` (CSC) straight from the CSR data of A.
+
+    The Hessians of one mesh share their pattern (:meth:`ShellKernel.hessian`), so the
+    ordering (SuperLU's minimum degree on A + A^T, about a third of a factorization) and
+    the permuted structure are computed once; a factorization then only gathers numbers.
+    """
+
+    def __init__(self, H: sp.csr_matrix, order: np.ndarray) -> None:
+        n = H.shape[0]
+        self.indptr_src, self.indices_src = H.indptr, H.indices
+        self.order = np.asarray(order)
+        tag = sp.csr_matrix((np.arange(1, H.nnz + 1, dtype=float), H.indices, H.indptr), shape=H.shape)
+        B = sp.csc_matrix(tag[self.order][:, self.order])
+        B.sort_indices()
+        self.indptr, self.indices = B.indptr, B.indices
+        self.gather = B.data.astype(np.int64) - 1
+        # position of every diagonal entry in the permuted data (the pattern holds them all)
+        cols = np.repeat(np.arange(n), np.diff(B.indptr))
+        diag = np.flatnonzero(B.indices == cols)
+        self.has_diagonal = diag.size == n
+        self.diag = diag
+        self.n = n
+
+    def matches(self, H) -> bool:
+        # scipy may copy the index arrays when it builds a matrix, so compare contents
+        # (cheap next to a factorization); the shared indptr usually decides at once
+        if H.shape[0] != self.n or H.nnz != self.indices_src.size:
+            return False
+        if H.indptr is not self.indptr_src and not np.array_equal(H.indptr, self.indptr_src):
+            return False
+        return H.indices is self.indices_src or np.array_equal(H.indices, self.indices_src)
+
+    def permuted(self, H: sp.csr_matrix, shift: float) -> sp.csc_matrix:
+        data = H.data[self.gather]
+        if shift != 0.0:
+            data[self.diag] += shift
+        A = sp.csc_matrix((data, self.indices.copy(), self.indptr.copy()), shape=(self.n, self.n), copy=False)
+        # exact zeros (states with a mirror symmetry have some) slow SuperLU down twofold
+        A.eliminate_zeros()
+        return A
+
+
+_ORDERINGS: list[_PermutedPattern] = []
+
+
+def _known_ordering(H) -> _PermutedPattern | None:
+    if not sp.isspmatrix_csr(H):
+        return None
+    for p in _ORDERINGS:
+        if p.matches(H):
+            return p
+    return None
+
+
+def _remember_ordering(H, order: np.ndarray) -> None:
+    if not sp.isspmatrix_csr(H) or not H.has_sorted_indices:
+        return
+    p = _PermutedPattern(H, order)
+    if p.has_diagonal:
+        if len(_ORDERINGS) >= 8:
+            _ORDERINGS.pop(0)
+        _ORDERINGS.append(p)
+
+
+def _superlu(A: sp.csc_matrix, natural: bool) -> spla.SuperLU:
+    try:
+        return spla.splu(A, permc_spec="NATURAL" if natural else "MMD_AT_PLUS_A",
+                         diag_pivot_thresh=0.0, options=dict(SymmetricMode=True))
+    except RuntimeError as exc:  # "Factor is exactly singular"
+        raise FactorizationError(str(exc)) from exc
 
 
 def factor_shifted(H: sp.spmatrix, shift: float = 0.0, order: np.ndarray | None = None) -> ShiftedFactor:
@@ -100,6 +176,9 @@ def factor_shifted(H: sp.spmatrix, shift: float = 0.0, order: np.ndarray | None 
         Diagonal shift (same units as H).
     order : (n,) int array, optional
         A symmetric ordering from an earlier :class:`ShiftedFactor` of the same pattern.
+        Without it, the ordering of the first factorization of a (CSR, sorted) pattern is
+        remembered and reused for every later matrix of the same pattern, with a
+        precomputed gather instead of sparse fancy indexing.
 
     Raises
     ------
@@ -107,25 +186,33 @@ def factor_shifted(H: sp.spmatrix, shift: float = 0.0, order: np.ndarray | None 
         If SuperLU had to pivot off the diagonal (then the inertia is not available) or
         failed on an exactly singular matrix.
     """
-    A = H if shift == 0.0 else H + shift * sp.identity(H.shape[0], format="csr")
-    if order is not None:
-        A = sp.csr_matrix(A)[order][:, order]
-    A = sp.csc_matrix(A)
-    try:
-        lu = spla.splu(A, permc_spec="NATURAL" if order is not None else "MMD_AT_PLUS_A",
-                       diag_pivot_thresh=0.0, options=dict(SymmetricMode=True))
-    except RuntimeError as exc:  # "Factor is exactly singular"
-        raise FactorizationError(str(exc)) from exc
+    known = _known_ordering(H)
+    if known is not None and (order is None or order is known.order):
+        lu = _superlu(known.permuted(H, float(shift)), natural=True)
+        prepermuted, base = True, known.order
+    else:
+        A = H if shift == 0.0 else H + shift * sp.identity(H.shape[0], format="csr")
+        if order is not None:
+            A = sp.csr_matrix(A)[order][:, order]
+        lu = _superlu(sp.csc_matrix(A), natural=order is not None)
+        prepermuted, base = order is not None, None if order is None else np.asarray(order)
     if not np.array_equal(lu.perm_r, lu.perm_c):
         raise FactorizationError("SuperLU pivoted off the diagonal; inertia unavailable")
     d = lu.U.diagonal()
     # SuperLU factors Pr A Pc = L U with A Pc = A[:, argsort(perm_c)]
     own = np.argsort(lu.perm_c)
+    if not prepermuted:
+        _remember_ordering(H, own)
+        known = _known_ordering(H)
+        out_order = known.order if known is not None else own
+    elif known is not None and base is known.order:
+        out_order = known.order
+    else:
+        out_order = base[own]
     return ShiftedFactor(lu=lu, shift=float(shift), n_negative=int(np.count_nonzero(d < 0)),
                          n_zero_pivots=int(np.count_nonzero(d == 0)),
                          min_abs_pivot=float(np.min(np.abs(d))) if d.size else 0.0,
-                         order=own if order is None else np.asarray(order)[own],
-                         prepermuted=order is not None)
+                         order=out_order, prepermuted=prepermuted, solve_order=base)
 
 
 # ---------------------------------------------------------------- eigenvalues
@@ -212,11 +299,36 @@ def lowest_eigenvalues(H: sp.spmatrix, x: np.ndarray, k: int = 6, tol: float = 1
         sigma *= 10.0
     else:  # pragma: no cover (spectrum below -1e33 scale)
         raise FactorizationError("no shift below the spectrum was found")
+    w, v, _ = _shift_invert(H, U, op, sigma, k, tol, _start_vector(n, U, None, seed))
+    return w, v
+
+
+def _start_vector(n: int, U: np.ndarray, v0: np.ndarray | None, seed: int) -> np.ndarray:
     rng = np.random.default_rng(seed)
-    v0 = rng.standard_normal(n)
-    v0 -= U @ (U.T @ v0)
-    OPinv = spla.LinearOperator((n, n), matvec=op, dtype=float)
-    ncv = min(n - 1, max(2 * k + 1, 20))
+    r = rng.standard_normal(n)
+    if v0 is not None:
+        # a warm start (e.g. the lowest modes of a neighbouring state) plus a little noise, so
+        # that no wanted eigenvector is exactly missing from the Krylov space
+        v0 = np.asarray(v0, dtype=float).reshape(n, -1)
+        r = v0.sum(axis=1) / max(float(np.linalg.norm(v0.sum(axis=1))), 1e-300) + 1e-3 * r / np.linalg.norm(r)
+    return r - U @ (U.T @ r)
+
+
+def _shift_invert(H, U, op, sigma, k, tol, v0) -> tuple[np.ndarray, np.ndarray, int]:
+    """ARPACK on the bordered operator ``op`` = (Q^T (H - sigma I) Q)^{-1}; the k eigenvalues
+    nearest sigma, cleaned by Rayleigh-Ritz on the complement. Also returns the solves."""
+    n = H.shape[0]
+    count = [0]
+
+    def matvec(b):
+        count[0] += 1
+        return op(b)
+
+    OPinv = spla.LinearOperator((n, n), matvec=matvec, dtype=float)
+    # a short Lanczos basis: the wanted eigenvalues of the shift-inverted operator are well
+    # separated, so restarts are few (measured at N = 812: 14-32 solves with 10 vectors,
+    # 21-60 with 20)
+    ncv = min(n - 1, max(2 * k + 2, 10))
     w, v = spla.eigsh(H, k=k, sigma=sigma, which="LM", OPinv=OPinv, v0=v0, tol=tol, ncv=ncv)
     # ARPACK's vectors live in the complement up to round-off; clean and re-orthonormalise
     v -= U @ (U.T @ v)
@@ -225,4 +337,113 @@ def lowest_eigenvalues(H: sp.spmatrix, x: np.ndarray, k: int = 6, tol: float = 1
     Hv = H @ v
     Hv -= U @ (U.T @ Hv)
     w, c = np.linalg.eigh(v.T @ Hv)
-    return w, v @ c
+    return w, v @ c, count[0]
+
+
+@dataclass
+class BottomSpectrum:
+    """The lowest eigenpairs of the Hessian on the complement of the zero modes, and its
+    Morse index.
+
+    Attributes
+    ----------
+    eigenvalues : (k,) array
+        Ascending (eps/sigma^2).
+    eigenvectors : (3N, k) array
+        Orthonormal, orthogonal to the zero modes.
+    n_negative : int or None
+        Eigenvalues below ``-eig_tol`` (inertia, exact up to round-off); None if unknown.
+    factorizations, solves : int
+        Work done: sparse factorizations and triangular solve pairs.
+    path : str
+        ``"one-factorization"`` (the usual case), ``"ladder"`` (a second shift below the
+        spectrum was needed) or ``"lanczos"`` (no factorization without pivoting existed).
+    """
+
+    eigenvalues: np.ndarray
+    eigenvectors: np.ndarray
+    n_negative: int | None
+    factorizations: int
+    solves: int
+    path: str
+
+
+def bottom_spectrum(H: sp.spmatrix, x: np.ndarray, k: int = 4, eig_tol: float = 1e-4,
+                    tol: float = 1e-8, zero_modes: np.ndarray | None = None,
+                    v0: np.ndarray | None = None, seed: int = 12345) -> BottomSpectrum:
+    """Morse index and the lowest ``k`` eigenpairs from ONE factorization of ``H + eig_tol I``.
+
+    The factorization gives the inertia of the complement (Sylvester + Haynsworth): the
+    number m of eigenvalues below ``sigma = -eig_tol``. The same factorization is the
+    shift-invert operator about sigma, so ARPACK returns the k' = max(k, m + 1)
+    eigenvalues nearest sigma. Those are the k' lowest eigenvalues exactly when m of them
+    lie below sigma: the nearest-to-sigma set then contains every eigenvalue below sigma,
+    and the ones above sigma are the nearest, i.e. the lowest. That count is checked; if
+    it fails (a negative eigenvalue further from sigma than the positives found), the
+    shift ladder of :func:`lowest_eigenvalues` is used with a shift below the lowest
+    eigenvalue found. At a stable state (m = 0) sigma lies below the whole spectrum and
+    the check is trivially met.
+
+    Parameters
+    ----------
+    H : sparse (3N, 3N)
+        Hessian (eps/sigma^2).
+    x : (N, 3) or (3N,) array
+        Positions (sigma): define the rotation zero mode.
+    k : int
+        Eigenpairs wanted (at least m + 1 are computed).
+    eig_tol : float
+        Eigenvalues below ``-eig_tol`` count as negative (eps/sigma^2).
+    tol : float
+        ARPACK relative tolerance (the Rayleigh-Ritz step at the end makes the eigenvalue
+        errors quadratic in it).
+    zero_modes : (3N, m) array, optional
+    v0 : (3N,) or (3N, j) array, optional
+        Warm start: e.g. the lowest eigenvectors at a neighbouring state.
+    seed : int
+        Seed of the random start vector.
+    """
+    n = H.shape[0]
+    U = zero_mode_basis(x) if zero_modes is None else np.asarray(zero_modes, dtype=float)
+    k = int(min(k, n - U.shape[1] - 2))
+    sigma = -float(eig_tol)
+    try:
+        fac = factor_shifted(H, eig_tol)
+        m, op = _complement_negatives(fac, U)
+    except FactorizationError:
+        return _lanczos_fallback(H, U, k, seed)
+    kk = int(min(max(k, m + 1), n - U.shape[1] - 2))
+    w, v, solves = _shift_invert(H, U, op, sigma, kk, tol, _start_vector(n, U, v0, seed))
+    solves += U.shape[1]
+    if int(np.count_nonzero(w < sigma)) == m:
+        return BottomSpectrum(w, v, int(m), 1, solves, "one-factorization")
+    # a negative eigenvalue lies further from sigma than the positives found: shift below
+    # the lowest one found and go down by decades until the complement is positive definite
+    shift = min(2.0 * float(w[0]), 10.0 * sigma)
+    nfac = 1
+    for _ in range(40):
+        try:
+            fac = factor_shifted(H, -shift)
+            nfac += 1
+            n_neg, op = _complement_negatives(fac, U)
+        except FactorizationError:
+            n_neg = 1
+        if n_neg == 0:
+            break
+        shift *= 10.0
+    else:  # pragma: no cover (spectrum below -1e33 scale)
+        raise FactorizationError("no shift below the spectrum was found")
+    w, v, s2 = _shift_invert(H, U, op, shift, kk, tol, _start_vector(n, U, v0, seed))
+    return BottomSpectrum(w, v, int(m), nfac, solves + s2 + U.shape[1], "ladder")
+
+
+def _lanczos_fallback(H, U, k, seed) -> BottomSpectrum:
+    """Plain Lanczos on ``H + alpha U U^T`` (alpha above the spectrum) when no shifted
+    factorization without pivoting exists; slow (thousands of products) but always works."""
+    n = H.shape[0]
+    alpha = float(abs(H).sum(axis=1).max()) + 1.0  # above the spectrum (Gershgorin)
+    A = spla.LinearOperator(H.shape, matvec=lambda u: H @ u + alpha * (U @ (U.T @ u)), dtype=float)
+    v0 = np.random.default_rng(seed).standard_normal(n)
+    w, v = spla.eigsh(A, k=k, which="SA", tol=1e-9, v0=v0, maxiter=50 * n)
+    order = np.argsort(w)
+    return BottomSpectrum(w[order], v[:, order], None, 0, 0, "lanczos")

@@ -16,13 +16,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.sparse.linalg as spla
-
 from .hessian import (
     FactorizationError,
     _complement_negatives,
+    bottom_spectrum,
     factor_shifted,
-    lowest_eigenvalues,
     zero_mode_basis,
 )
 
@@ -51,30 +49,22 @@ def morse_index(H, x: np.ndarray, eig_tol: float = EIG_TOL) -> int | None:
     return int(n_neg)
 
 
-def lowest_eigenpairs(H, x: np.ndarray, k: int = 4, eig_tol: float = EIG_TOL
-                      ) -> tuple[np.ndarray, np.ndarray, int | None]:
+def lowest_eigenpairs(H, x: np.ndarray, k: int = 4, eig_tol: float = EIG_TOL,
+                      v0: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, int | None]:
     """The ``k`` lowest eigenvalues (eps/sigma^2) and eigenvectors of the Hessian ``H`` on
     the complement of the zero modes at positions ``x``, and the Morse index (eigenvalues
     below ``-eig_tol``; None if unknown).
 
-    The eigenpairs come from shift-invert Lanczos about a shift below the spectrum
-    (:func:`discrete.hessian.lowest_eigenvalues`): plain Lanczos would need thousands of
-    products, since the spectrum spans 1e-2..1e5 eps/sigma^2. Should the factorization
-    pivot, plain Lanczos on ``H + alpha U U^T`` is the fallback.
+    One sparse factorization of ``H + eig_tol I`` serves both: its inertia is the Morse
+    index, and it is the shift-invert operator of the Lanczos iteration
+    (:func:`discrete.hessian.bottom_spectrum`, which checks with the inertia that the
+    eigenvalues found are the lowest). Plain Lanczos would need thousands of products,
+    since the spectrum spans 1e-2..1e5 eps/sigma^2. ``v0``: optional warm start (the
+    lowest eigenvectors at a neighbouring state).
     """
     n = H.shape[0]
-    k = min(k, n - 5)
-    morse = morse_index(H, x, eig_tol)
-    try:
-        w, v = lowest_eigenvalues(H, x, k=max(k, (morse or 0) + 1))
-    except FactorizationError:
-        U = zero_mode_basis(x)
-        alpha = float(abs(H).sum(axis=1).max()) + 1.0  # above the spectrum (Gershgorin)
-        A = spla.LinearOperator(H.shape, matvec=lambda u: H @ u + alpha * (U @ (U.T @ u)), dtype=float)
-        v0 = np.random.default_rng(12345).standard_normal(n)
-        w, v = spla.eigsh(A, k=k, which="SA", tol=1e-9, v0=v0, maxiter=50 * n)
-    order = np.argsort(w)
-    return w[order], v[:, order], morse
+    b = bottom_spectrum(H, x, k=min(k, n - 5), eig_tol=eig_tol, v0=v0)
+    return b.eigenvalues, b.eigenvectors, b.n_negative
 
 
 @dataclass(frozen=True)
@@ -101,10 +91,12 @@ class StabilityReport:
     eig_tol: float
 
 
-def check_stability(energy, xf: np.ndarray, k: int = 4, eig_tol: float = EIG_TOL) -> tuple[StabilityReport, np.ndarray]:
-    """Stability report at flat positions ``xf`` and the eigenvectors (3N, k)."""
+def check_stability(energy, xf: np.ndarray, k: int = 4, eig_tol: float = EIG_TOL,
+                    v0: np.ndarray | None = None) -> tuple[StabilityReport, np.ndarray]:
+    """Stability report at flat positions ``xf`` and the eigenvectors (3N, k); ``v0`` an
+    optional warm start for the Lanczos iteration (eigenvectors of a neighbouring state)."""
     H = energy.hessian(np.asarray(xf).ravel())
-    w, v, morse = lowest_eigenpairs(H, xf, k=k, eig_tol=eig_tol)
+    w, v, morse = lowest_eigenpairs(H, xf, k=k, eig_tol=eig_tol, v0=v0)
     neg = morse if morse is not None else int(np.sum(w < -eig_tol))
     rep = StabilityReport(eigenvalues=tuple(float(a) for a in w), min_eigenvalue=float(w[0]),
                           stable=bool(w[0] > -eig_tol), n_negative=neg, eig_tol=eig_tol)

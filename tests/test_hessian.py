@@ -160,4 +160,67 @@ def test_factor_shifted_inertia_and_reused_ordering() -> None:
         assert f.n_negative == int(np.sum(w + shift < 0))
         y = f.solve(b)
         assert np.max(np.abs(H @ y + shift * y - b)) <= 1e-8 * np.max(np.abs(b)) * max(1.0, abs(w).max())
-    assert f.prepermuted and not f1.prepermuted
+    # later matrices of the same pattern reuse the first ordering (passed back or remembered)
+    assert f.prepermuted
+    assert factor_shifted(H, 0.3).prepermuted
+
+
+def _complement_spectrum(H, x) -> np.ndarray:
+    import scipy.linalg as sl
+
+    Q = sl.null_space(zero_mode_basis(x).T)
+    return np.linalg.eigvalsh(Q.T @ H.toarray() @ Q)
+
+
+@pytest.mark.parametrize("Cs,Cb", [(150.0, 9.0), (900.0, 3.0), (1000.0, 1000.0)])
+def test_one_factorization_verdict_equals_ladder_and_dense(Cs: float, Cb: float) -> None:
+    """At equilibria (stable and pole-balanced saddles) the verdict from one factorization
+    of H + eig_tol I gives the inertia and the same lowest eigenpairs as the shift ladder
+    (a factorization below the spectrum) and as a dense solver."""
+    from discrete.hessian import bottom_spectrum
+    from discrete.minimize import minimize
+
+    mesh = geodesic_shell(92)
+    e = ShellEnergy(mesh, ElasticConstants(Cs, Cb))
+    res = minimize(e, initial_positions(mesh), method="lbfgs", gtol=1e-9)
+    assert res.converged
+    x = res.x.ravel()
+    H = e.hessian(x)
+    ref = _complement_spectrum(H, x)
+    b = bottom_spectrum(H, x, k=4, eig_tol=1e-4)
+    w_ladder, _ = lowest_eigenvalues(H, x, k=len(b.eigenvalues))
+    assert b.factorizations == 1 and b.path == "one-factorization"
+    assert b.n_negative == int(np.sum(ref < -1e-4))
+    np.testing.assert_allclose(b.eigenvalues, ref[:len(b.eigenvalues)], rtol=1e-6, atol=1e-9)
+    np.testing.assert_allclose(b.eigenvalues, w_ladder, rtol=1e-6, atol=1e-9)
+    # eigenvectors: orthogonal to the zero modes, residual of the complement problem small
+    U = zero_mode_basis(x)
+    v = b.eigenvectors
+    assert np.abs(U.T @ v).max() < 1e-8
+    R = (H @ v) - U @ (U.T @ (H @ v)) - v * b.eigenvalues
+    assert np.abs(R).max() <= 1e-5 * max(1.0, abs(ref).max())
+    # a warm start from these vectors reaches the same eigenvalues
+    b2 = bottom_spectrum(H, x, k=4, eig_tol=1e-4, v0=v)
+    np.testing.assert_allclose(b2.eigenvalues, b.eigenvalues, rtol=1e-8, atol=1e-10)
+
+
+def test_verdict_falls_back_when_negative_eigenvalues_lie_far_below() -> None:
+    """Far from equilibrium the negative eigenvalues spread over decades, so the ones nearest
+    to -eig_tol need not include the lowest; the inertia check notices and the shift ladder
+    gives the true lowest eigenvalues (compared with a dense solver)."""
+    from discrete.hessian import bottom_spectrum
+
+    N = 92
+    mesh = geodesic_shell(N)
+    kern = make_kernel(mesh, ElasticConstants(150.0, 2.0))
+    x = perturbed(N, 0.1, 2)
+    H = kern.hessian(x)
+    P = np.eye(3 * N) - zero_mode_basis(x) @ zero_mode_basis(x).T
+    Qe = np.linalg.eigh(P @ H.toarray() @ P)
+    in_span = np.linalg.norm(zero_mode_basis(x).T @ Qe[1], axis=0) > 0.5
+    ref = np.sort(Qe[0][~in_span])
+    b = bottom_spectrum(H, x, k=2, eig_tol=1e-4)
+    assert b.n_negative == int(np.sum(ref < -1e-4)) and b.n_negative > 2
+    k = len(b.eigenvalues)
+    np.testing.assert_allclose(b.eigenvalues, ref[:k], rtol=1e-6, atol=1e-8 * abs(ref).max())
+    assert b.path == "ladder" and b.factorizations >= 2
