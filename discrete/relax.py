@@ -22,12 +22,16 @@ from adhesion_common.spec import RunSpec
 from .energy import ElasticConstants, ShellEnergy
 from .mesh import ShellMesh, geodesic_shell, initial_positions
 from .sites import check_rest_on, contact_site, rest_site
-from .minimize import MinimizeResult, minimize
+from .minimize import METHODS, MinimizeResult, minimize
 from .stability import EIG_TOL, StabilityReport, check_stability, escape_step
 
 #: the compiled L-BFGS: the same algorithm, memory and line search as "lbfgs", 1.5-2.5x
 #: faster; at N = 812 every method reaches the same states (docs/performance.md)
 DEFAULT_METHOD = "lbfgs-jit"
+#: the minimizer after a negative-curvature escape (true-minimum protocol): L-BFGS with the
+#: factorized Hessian as initial inverse Hessian (discrete.precondition); same minima as
+#: "lbfgs-jit" at the benchmark points, about 200 instead of 40000 iterations at N = 812
+ESCAPE_METHOD = "lbfgs-pre"
 #: keys of result.json that the output contract guarantees (both models)
 RESULT_KEYS = RECORD_KEYS
 #: buckled regimes (the bottom pole has left the contact plane)
@@ -110,7 +114,8 @@ class RelaxResult:
             "wall_seconds": self.wall_seconds,
         })
         extras = {
-            "k": self.mesh.k, "init": self.settings["init"], "rest_on": self.settings["rest_on"], "gtol": m.gtol, "method": m.method,
+            "k": self.mesh.k, "init": self.settings["init"], "rest_on": self.settings["rest_on"], "gtol": m.gtol, "method": self.settings["method"],
+            "escape_method": self.settings.get("escape_method") if self.escapes else None,
             "backend": self.settings["backend"], "protocol": self.settings["protocol"],
             "lowest_eigenvalues": list(st.eigenvalues) if st else None,
             "eig_tol": st.eig_tol if st else None,
@@ -134,7 +139,7 @@ def _start_positions(init: Any, mesh: ShellMesh, rest_on: str) -> tuple[np.ndarr
 
 
 def relax(spec: RunSpec | None = None, *, max_escapes: int = 20, eig_tol: float = EIG_TOL,
-          check: bool = True, **params: Any) -> RelaxResult:
+          check: bool = True, escape_method: str | None = None, **params: Any) -> RelaxResult:
     """Minimize E_tot of the adhering shell and measure the equilibrium.
 
     Parameters
@@ -168,6 +173,11 @@ def relax(spec: RunSpec | None = None, *, max_escapes: int = 20, eig_tol: float 
         Eigenvalues above -eig_tol (eps/sigma^2) count as non-negative.
     check : bool
         Compute the lowest Hessian eigenvalues (always needed for ``true-minimum``).
+    escape_method : str, optional
+        Minimizer after each negative-curvature escape (``true-minimum``). Default
+        :data:`ESCAPE_METHOD` with the compiled backend (``method`` with numpy): off a
+        saddle the shell rolls along a nearly flat direction where plain L-BFGS needs
+        tens of thousands of iterations, the Hessian-preconditioned L-BFGS a few hundred.
 
     Returns
     -------
@@ -194,6 +204,10 @@ def relax(spec: RunSpec | None = None, *, max_escapes: int = 20, eig_tol: float 
     x_start, init_label = _start_positions(x_init if x_init is not None else spec.init, mesh, spec.rest_on)
     energy = ShellEnergy(mesh, constants, backend=spec.backend)
     method, gtol, max_iterations, protocol = spec.method, spec.gtol, spec.max_iterations, spec.protocol
+    if escape_method is None:
+        escape_method = ESCAPE_METHOD if energy.backend == "numba" else method
+    elif escape_method not in METHODS:
+        raise ParameterError(f"escape_method must be one of {', '.join(sorted(METHODS))}; got {escape_method!r}")
 
     res = minimize(energy, x_start, method=method, gtol=gtol, max_iterations=max_iterations)
     iterations, evaluations = res.iterations, res.evaluations
@@ -203,18 +217,18 @@ def relax(spec: RunSpec | None = None, *, max_escapes: int = 20, eig_tol: float 
         report, vecs = check_stability(energy, res.x.ravel(), eig_tol=eig_tol)
         while protocol == "true-minimum" and not report.stable and escapes < max_escapes:
             x_esc = escape_step(energy, res.x.ravel(), vecs[:, 0], mesh.L0)
-            res = minimize(energy, x_esc, method=method, gtol=gtol, max_iterations=max_iterations)
+            res = minimize(energy, x_esc, method=escape_method, gtol=gtol, max_iterations=max_iterations)
             iterations += res.iterations
             evaluations += res.evaluations
             escapes += 1
             if not res.converged:
                 report = None
                 break
-            report, vecs = check_stability(energy, res.x.ravel(), eig_tol=eig_tol)
+            report, vecs = check_stability(energy, res.x.ravel(), eig_tol=eig_tol, v0=vecs)
     obs = site_observables(res.x, mesh, constants.Cs, constants.Cb, spec.rest_on)
     settings = {"init": init_label, "rest_on": spec.rest_on, "protocol": protocol, "method": method, "gtol": gtol,
                 "max_iterations": max_iterations, "backend": energy.backend, "max_escapes": max_escapes,
-                "eig_tol": eig_tol}
+                "eig_tol": eig_tol, "escape_method": escape_method}
     return RelaxResult(mesh=mesh, constants=constants, x_start=x_start, x=res.x, minimization=res,
                        stability=report, observables=obs, settings=settings, iterations=iterations,
                        evaluations=evaluations, escapes=escapes, wall_seconds=time.perf_counter() - t0,

@@ -1,0 +1,192 @@
+"""L-BFGS preconditioned by a factorized Hessian, registered as the minimizer ``"lbfgs-pre"``.
+
+Plain L-BFGS starts every two-loop recursion from a multiple of the identity. On the
+shell that is a poor model of the curvature: the Hessian spans 1e-2 .. 1e5 eps/sigma^2
+(stiff bonds, soft bending and rolling modes), and the soft end gets softer as N grows,
+so the iteration count grows like N^1.2 and more, and near a state with a soft rolling
+pair (the true-minimum protocol) L-BFGS crawls for tens of thousands of iterations.
+
+Here the initial inverse Hessian is ``M^{-1}`` with ``M = H(x_ref) + mu I``, the exact
+sparse Hessian of :mod:`discrete.kernels` at a reference state, shifted just enough to be
+positive definite (the inertia of the factorization says when; the shift also lifts the
+three zero modes, which the gradient never excites), factorized once by
+:func:`discrete.hessian.factor_shifted`. Each iteration costs one pair of triangular solves
+besides the energy. The quasi-Newton pairs correct M for the change of the Hessian along
+the path; when M has gone stale -- max|g| did not fall tenfold over a window of iterations,
+the accepted step is far from the trial step, or the line search fails -- the Hessian is
+refactorized at the current point (one history entry per factorization). This is the preconditioned L-BFGS of e.g. Nocedal and Wright, *Numerical
+Optimization*, 2nd ed., section 7.2 (the initial matrix H_k^0 of eq. 7.19 replaced by M^{-1}).
+
+Stop criterion and line search are those of every method (:mod:`discrete.minimize`):
+max|g| <= gtol, the round-off-robust strong-Wolfe search with c1 = 1e-4, c2 = 0.9.
+"""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from .hessian import FactorizationError, factor_shifted
+from .minimize import DEFAULT_GTOL, _Counter, _finish, _line_search, register_method
+
+
+class HessianPreconditioner:
+    """``M^{-1} b`` with ``M = H(x) + mu I`` positive definite, factorized once.
+
+    Parameters
+    ----------
+    energy : ShellEnergy
+        Must provide ``hessian(xf)`` (sparse, eps/sigma^2).
+    xf : (3N,) array
+        Reference positions (sigma).
+    mu_min : float, optional
+        Smallest shift (eps/sigma^2); default ``1e-6 max|H_ii|``. The shift goes up by
+        decades until the factorization has no negative pivot.
+
+    Attributes
+    ----------
+    mu : float
+        The shift used (eps/sigma^2).
+    mu_floor : float
+        ``1e-6 max|H_ii|``: the default first shift (it lifts the zero modes).
+    factorizations : int
+        Factorizations tried (the inertia test may need more than one).
+    """
+
+    def __init__(self, energy, xf: np.ndarray, mu_min: float | None = None) -> None:
+        H = energy.hessian(np.asarray(xf, dtype=float).ravel())
+        scale = float(np.abs(H.diagonal()).max()) or 1.0
+        self.mu_floor = 1e-6 * scale
+        mu = self.mu_floor if mu_min is None else float(mu_min)
+        self.factorizations = 0
+        for _ in range(30):
+            try:
+                fac = factor_shifted(H, mu)
+                self.factorizations += 1
+                if fac.n_negative == 0:
+                    break
+            except FactorizationError:
+                self.factorizations += 1
+            mu *= 10.0
+        else:  # pragma: no cover (a Hessian below -1e24 scale)
+            raise FactorizationError("no positive-definite shift of the Hessian found")
+        self.mu = mu
+        self._fac = fac
+
+    def solve(self, b: np.ndarray) -> np.ndarray:
+        """M^{-1} b (sigma^2/eps times the units of b)."""
+        return self._fac.solve(b)
+
+
+@register_method("lbfgs-pre")
+def lbfgs_preconditioned(energy, x0: np.ndarray, gtol: float = DEFAULT_GTOL, max_iterations: int = 20_000,
+                         callback=None, memory: int = 10, preconditioner: HessianPreconditioner | None = None,
+                         refresh_after: int = 50, stale_step: float = 0.3) -> "MinimizeResult":  # noqa: F821
+    """L-BFGS with the factorized, shifted Hessian as initial inverse Hessian.
+
+    Parameters
+    ----------
+    energy : ShellEnergy
+        Compiled backend: ``value_and_gradient`` and ``hessian``.
+    x0 : (N, 3) or (3N,) array
+        Start positions (sigma).
+    gtol : float
+        Stop when max |dE/dx| <= gtol (eps/sigma).
+    max_iterations : int
+    callback : callable, optional
+        ``callback(iteration, x_flat, E, g_flat)``.
+    memory : int
+        Stored (s, y) pairs.
+    preconditioner : HessianPreconditioner, optional
+        Reuse a factorization (e.g. made at a saddle before an escape); default: the
+        Hessian at ``x0``.
+    refresh_after : int
+        Window length (iterations). At the end of a window the Hessian is refactorized at
+        the current point unless max|g| fell tenfold during the window and the last
+        accepted step was within [stale_step, 1 / stale_step] of the trial step (signs
+        that M still models the curvature); also whenever the line search fails.
+    stale_step : float
+
+    Returns
+    -------
+    MinimizeResult
+        ``history``: one dict per refactorization (iteration, shift ``mu``, factorizations).
+    """
+    t0 = time.perf_counter()
+    fg = _Counter(energy)
+    x = np.array(x0, dtype=float).ravel()
+    f, g = fg(x)
+    M = preconditioner if preconditioner is not None else HessianPreconditioner(energy, x)
+    history: list[dict] = [dict(iteration=0, mu=M.mu, factorizations=M.factorizations)]
+    S: list[np.ndarray] = []
+    Y: list[np.ndarray] = []
+    RHO: list[float] = []
+    reason = "max_iterations"
+    it = 0
+    since = 0
+    failures = 0
+
+    g_window = float(np.abs(g).max())  # max|g| at the start of the current window
+
+    def refresh() -> None:
+        nonlocal M, since, g_window
+        # start the shift ladder a decade below the last shift that worked (as Levenberg-
+        # Marquardt does): close to a saddle the first shifts are indefinite, further
+        # down the path a smaller shift models the soft modes better
+        M = HessianPreconditioner(energy, x, mu_min=max(M.mu / 10.0, M.mu_floor))
+        S.clear(); Y.clear(); RHO.clear()
+        since = 0
+        g_window = float(np.abs(g).max())
+        history.append(dict(iteration=it, mu=M.mu, factorizations=M.factorizations))
+
+    while it < max_iterations and np.isfinite(f):
+        if np.abs(g).max() <= gtol:
+            break
+        q = g.copy()
+        alphas = []
+        for s, y, rho in zip(reversed(S), reversed(Y), reversed(RHO)):
+            a_ = rho * float(s @ q)
+            alphas.append(a_)
+            q -= a_ * y
+        q = M.solve(q)
+        for (s, y, rho), a_ in zip(zip(S, Y, RHO), reversed(alphas)):
+            b_ = rho * float(y @ q)
+            q += (a_ - b_) * s
+        p = -q
+        if not np.all(np.isfinite(p)) or float(g @ p) >= 0:
+            S.clear(); Y.clear(); RHO.clear()
+            p = -M.solve(g)
+        # never move a bead by more than half a bond in one trial step
+        disp = float(np.sqrt((p.reshape(-1, 3) ** 2).sum(axis=1)).max())
+        alpha0 = min(1.0, 0.5 * energy.mesh.L0 / disp) if disp > 0 else 1.0
+        ls = _line_search(fg, x, f, g, p, alpha0, c1=1e-4, c2=0.9)
+        if ls is None:
+            failures += 1
+            if failures > 2:
+                reason = "line_search_failure"
+                break
+            refresh()
+            continue
+        failures = 0
+        a, f_new, g_new = ls
+        s = a * p
+        y = g_new - g
+        sy = float(s @ y)
+        if sy > 1e-300:
+            S.append(s); Y.append(y); RHO.append(1.0 / sy)
+            if len(S) > memory:
+                S.pop(0); Y.pop(0); RHO.pop(0)
+        x = x + s
+        f, g = f_new, g_new
+        it += 1
+        since += 1
+        if callback is not None:
+            callback(it, x, f, g)
+        if since >= refresh_after:
+            gmax = float(np.abs(g).max())
+            if gmax > 0.1 * g_window or not (stale_step <= a / alpha0 <= 1.0 / stale_step):
+                refresh()
+            else:  # a Newton-like rate: keep the factorization for another window
+                since, g_window = 0, gmax
+    res = _finish("lbfgs-pre", fg, x, f, g, gtol, reason, it, t0, history)
+    return res

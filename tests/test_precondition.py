@@ -1,0 +1,66 @@
+"""Hessian-preconditioned L-BFGS ("lbfgs-pre") reaches gtol and the same states as L-BFGS."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from discrete.energy import ElasticConstants, ShellEnergy
+from discrete.mesh import geodesic_shell, initial_positions
+from discrete.minimize import minimize
+from discrete.precondition import HessianPreconditioner, lbfgs_preconditioned
+from discrete.relax import relax
+
+
+@pytest.mark.parametrize("N,Cs,Cb", [(92, 150.0, 9.0), (272, 900.0, 3.0), (272, 150.0, 2.0)])
+def test_preconditioned_lbfgs_reaches_the_lbfgs_state(N: int, Cs: float, Cb: float) -> None:
+    mesh = geodesic_shell(N)
+    e = ShellEnergy(mesh, ElasticConstants(Cs, Cb))
+    x0 = initial_positions(mesh)
+    ref = minimize(e, x0, method="lbfgs-jit")
+    pre = minimize(e, x0, method="lbfgs-pre")
+    assert ref.converged and pre.converged and pre.reason == "gtol"
+    assert pre.grad_max <= 1e-7
+    assert pre.energy == pytest.approx(ref.energy, rel=1e-9)
+    # the curvature model pays: far fewer iterations than plain L-BFGS
+    assert pre.iterations < ref.iterations / 2
+    # and the gradient at the returned positions is the one reported
+    _, g = e.value_and_gradient(pre.x.ravel())
+    assert np.abs(g).max() == pytest.approx(pre.grad_max, rel=1e-12)
+
+
+def test_preconditioner_is_positive_definite_and_solves() -> None:
+    mesh = geodesic_shell(92)
+    e = ShellEnergy(mesh, ElasticConstants(900.0, 3.0))
+    rng = np.random.default_rng(3)
+    x = (initial_positions(mesh) + 0.05 * mesh.L0 * rng.standard_normal((92, 3))).ravel()
+    M = HessianPreconditioner(e, x)
+    H = e.hessian(x).toarray() + M.mu * np.eye(x.size)
+    assert np.linalg.eigvalsh(H).min() > 0
+    b = rng.standard_normal(x.size)
+    np.testing.assert_allclose(H @ M.solve(b), b, atol=1e-8 * np.abs(b).max() * np.abs(H).max())
+
+
+def test_stale_preconditioner_is_refreshed() -> None:
+    """Given the factorization of a shell a hundred times too stiff (steps far from the unit
+    step), the minimizer refactorizes its own Hessian and still reaches the L-BFGS state."""
+    mesh = geodesic_shell(272)
+    e = ShellEnergy(mesh, ElasticConstants(900.0, 3.0))
+    x0 = initial_positions(mesh).ravel()
+    stiff = HessianPreconditioner(ShellEnergy(mesh, ElasticConstants(90000.0, 300.0)), x0)
+    res = lbfgs_preconditioned(e, x0, preconditioner=stiff, refresh_after=3)
+    assert res.converged and len(res.history) >= 2
+    assert [h["iteration"] for h in res.history] == sorted(h["iteration"] for h in res.history)
+    ref = minimize(e, x0, method="lbfgs-jit")
+    assert res.energy == pytest.approx(ref.energy, rel=1e-9)
+
+
+def test_true_minimum_escape_method_gives_the_same_minimum() -> None:
+    """N = 92 at (900, 3): the pole-balanced state is a saddle; after the escape the
+    preconditioned minimizer (default) and plain L-BFGS reach the same stable minimum."""
+    a = relax(N=92, Cs=900, Cb=3, protocol="true-minimum")
+    b = relax(N=92, Cs=900, Cb=3, protocol="true-minimum", escape_method="lbfgs-jit")
+    ra, rb = a.as_dict(), b.as_dict()
+    assert ra["escapes"] >= 1 and ra["escape_method"] == "lbfgs-pre" and ra["method"] == "lbfgs-jit"
+    assert rb["escape_method"] == "lbfgs-jit"
+    assert ra["stable"] and rb["stable"] and ra["converged"] and rb["converged"]
+    assert ra["E_tot"] == pytest.approx(rb["E_tot"], rel=1e-9)
