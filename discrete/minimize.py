@@ -28,6 +28,9 @@ Methods (see :data:`METHODS`):
 * ``"lbfgs-jit"``, ``"cg-jit"`` -- the same two algorithms with their whole loop compiled
   (:mod:`discrete.compiled_minimizers`);
 * ``"newton"`` -- shifted Newton on the exact Hessian (:mod:`discrete.newton`);
+* ``"lbfgs-pre"`` -- L-BFGS with the factorized shifted Hessian as initial inverse
+  Hessian, refactorized when stale (:mod:`discrete.precondition`): a few hundred
+  iterations where plain L-BFGS needs tens of thousands (soft rolling modes, large N);
 * further methods can be added with :func:`register_method`.
 """
 from __future__ import annotations
@@ -51,6 +54,7 @@ from .minimizer_base import (
     wolfe_line_search,
 )
 from .newton import newton
+from .precondition import lbfgs_preconditioned
 
 __all__ = ["DEFAULT_GTOL", "METHODS", "STOP_REASONS", "MinimizeResult", "cg_jit", "conjugate_gradient",
            "lbfgs", "lbfgs_jit", "minimize", "newton", "register_method", "scipy_cg"]
@@ -244,6 +248,7 @@ METHODS: dict[str, Minimizer] = {
     "lbfgs-jit": lbfgs_jit,
     "cg-jit": cg_jit,
     "newton": newton,
+    "lbfgs-pre": lbfgs_preconditioned,
 }
 
 

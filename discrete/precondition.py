@@ -1,4 +1,4 @@
-"""L-BFGS preconditioned by a factorized Hessian, registered as the minimizer ``"lbfgs-pre"``.
+"""L-BFGS preconditioned by a factorized Hessian: the minimizer ``"lbfgs-pre"``.
 
 Plain L-BFGS starts every two-loop recursion from a multiple of the identity. On the
 shell that is a poor model of the curvature: the Hessian spans 1e-2 .. 1e5 eps/sigma^2
@@ -17,7 +17,7 @@ the accepted step is far from the trial step, or the line search fails -- the He
 refactorized at the current point (one history entry per factorization). This is the preconditioned L-BFGS of e.g. Nocedal and Wright, *Numerical
 Optimization*, 2nd ed., section 7.2 (the initial matrix H_k^0 of eq. 7.19 replaced by M^{-1}).
 
-Stop criterion and line search are those of every method (:mod:`discrete.minimize`):
+Stop criterion and line search are those of every method (:mod:`discrete.minimizer_base`):
 max|g| <= gtol, the round-off-robust strong-Wolfe search with c1 = 1e-4, c2 = 0.9.
 """
 from __future__ import annotations
@@ -27,7 +27,7 @@ import time
 import numpy as np
 
 from .hessian import FactorizationError, factor_shifted
-from .minimize import DEFAULT_GTOL, _Counter, _finish, _line_search, register_method
+from .minimizer_base import DEFAULT_GTOL, EvaluationCounter, MinimizeResult, finish_result, wolfe_line_search
 
 
 class HessianPreconditioner:
@@ -78,10 +78,9 @@ class HessianPreconditioner:
         return self._fac.solve(b)
 
 
-@register_method("lbfgs-pre")
 def lbfgs_preconditioned(energy, x0: np.ndarray, gtol: float = DEFAULT_GTOL, max_iterations: int = 20_000,
                          callback=None, memory: int = 10, preconditioner: HessianPreconditioner | None = None,
-                         refresh_after: int = 50, stale_step: float = 0.3) -> "MinimizeResult":  # noqa: F821
+                         refresh_after: int = 50, stale_step: float = 0.3) -> MinimizeResult:
     """L-BFGS with the factorized, shifted Hessian as initial inverse Hessian.
 
     Parameters
@@ -113,7 +112,7 @@ def lbfgs_preconditioned(energy, x0: np.ndarray, gtol: float = DEFAULT_GTOL, max
         ``history``: one dict per refactorization (iteration, shift ``mu``, factorizations).
     """
     t0 = time.perf_counter()
-    fg = _Counter(energy)
+    fg = EvaluationCounter(energy)
     x = np.array(x0, dtype=float).ravel()
     f, g = fg(x)
     M = preconditioner if preconditioner is not None else HessianPreconditioner(energy, x)
@@ -159,7 +158,7 @@ def lbfgs_preconditioned(energy, x0: np.ndarray, gtol: float = DEFAULT_GTOL, max
         # never move a bead by more than half a bond in one trial step
         disp = float(np.sqrt((p.reshape(-1, 3) ** 2).sum(axis=1)).max())
         alpha0 = min(1.0, 0.5 * energy.mesh.L0 / disp) if disp > 0 else 1.0
-        ls = _line_search(fg, x, f, g, p, alpha0, c1=1e-4, c2=0.9)
+        ls = wolfe_line_search(fg, x, f, g, p, alpha0, c1=1e-4, c2=0.9)
         if ls is None:
             failures += 1
             if failures > 2:
@@ -188,5 +187,5 @@ def lbfgs_preconditioned(energy, x0: np.ndarray, gtol: float = DEFAULT_GTOL, max
                 refresh()
             else:  # a Newton-like rate: keep the factorization for another window
                 since, g_window = 0, gmax
-    res = _finish("lbfgs-pre", fg, x, f, g, gtol, reason, it, t0, history)
+    res = finish_result("lbfgs-pre", fg, x, f, g, gtol, reason, it, t0, history)
     return res

@@ -121,35 +121,56 @@ def indentation(m: Meridian, u: np.ndarray, L0: float = 0.1, tol: float | None =
     return out
 
 
-def meridian_self_intersects(m: Meridian, u: np.ndarray) -> bool:
-    """Whether the meridian curve (r(s), z(s)) crosses itself (then so does the surface).
+def polyline_self_intersects(P: np.ndarray) -> bool:
+    """Whether the open polyline through the points ``P`` (n, 2) has two non-adjacent
+    segments that cross properly (orientation test).
 
-    The shell is a phantom surface (no self-avoidance, as in the discrete model); this
-    reports the overlap instead of hiding it.  Segments between the nodes (vertices and
-    midpoints) are tested pairwise for proper crossings (non-adjacent pairs only), which
-    also catches the inverted bottom passing through the top (z_pole > z_top).
+    Candidate pairs come from a sweep along the first coordinate: with the segments sorted
+    by their left end, those whose x-ranges overlap segment k are the next ones up to the
+    first that starts right of k's right end (``searchsorted``). A smooth meridian has a
+    handful of such neighbours per segment, so this is O(n log n) instead of the n^2/2
+    pairs of a full test (which cost ~0.1 s per branch point at 400 segments).
     """
-    X = m.nodal(u)
-    P = X[:, :2]
     a, b = P[:-1], P[1:]
     n = len(a)
-    i, j = np.triu_indices(n, k=2)
+    if n < 3:
+        return False
+    lo, hi = np.minimum(a, b), np.maximum(a, b)
+    order = np.argsort(lo[:, 0], kind="stable")
+    end = np.searchsorted(lo[order, 0], hi[order, 0], side="right")
+    start = np.arange(1, n + 1)
+    cnt = np.maximum(end - start, 0)
+    total = int(cnt.sum())
+    if total == 0:
+        return False
+    ks = np.repeat(np.arange(n), cnt)
+    js = np.repeat(start - np.cumsum(cnt) + cnt, cnt) + np.arange(total)
+    i, j = order[ks], order[js]
+    keep = (np.abs(i - j) >= 2) & (lo[i, 1] <= hi[j, 1]) & (lo[j, 1] <= hi[i, 1])
+    i, j = i[keep], j[keep]
+    if len(i) == 0:
+        return False
 
     def orient(p, q, r):
         return (q[..., 0] - p[..., 0]) * (r[..., 1] - p[..., 1]) - (q[..., 1] - p[..., 1]) * (r[..., 0] - p[..., 0])
 
-    # bounding-box prefilter, then the orientation test for proper crossings
-    lo_a, hi_a = np.minimum(a, b), np.maximum(a, b)
-    box = ((lo_a[i, 0] <= hi_a[j, 0]) & (lo_a[j, 0] <= hi_a[i, 0])
-           & (lo_a[i, 1] <= hi_a[j, 1]) & (lo_a[j, 1] <= hi_a[i, 1]))
-    i, j = i[box], j[box]
-    if len(i) == 0:
-        return False
     d1 = orient(a[i], b[i], a[j])
     d2 = orient(a[i], b[i], b[j])
     d3 = orient(a[j], b[j], a[i])
     d4 = orient(a[j], b[j], b[i])
     return bool(np.any((d1 * d2 < 0) & (d3 * d4 < 0)))
+
+
+def meridian_self_intersects(m: Meridian, u: np.ndarray) -> bool:
+    """Whether the meridian curve (r(s), z(s)) crosses itself (then so does the surface).
+
+    The shell is a phantom surface (no self-avoidance, as in the discrete model); this
+    reports the overlap instead of hiding it.  Segments between the nodes (vertices and
+    midpoints) are tested pairwise for proper crossings (non-adjacent pairs only,
+    :func:`polyline_self_intersects`), which also catches the inverted bottom passing
+    through the top (z_pole > z_top).
+    """
+    return polyline_self_intersects(m.nodal(u)[:, :2])
 
 
 def energies(a: Assembly) -> dict:

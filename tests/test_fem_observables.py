@@ -79,3 +79,40 @@ def test_self_intersection_of_the_meridian():
     # a moderate inversion does not
     u = _state(m, lambda z: np.where(z < 0.3, 0.6 - z, z))
     assert not meridian_self_intersects(m, u)
+
+
+def _all_pairs_crossing(P: np.ndarray) -> bool:
+    """Reference: every non-adjacent pair of segments, orientation test."""
+    a, b = P[:-1], P[1:]
+
+    def orient(p, q, r):
+        return (q[0] - p[0]) * (r[1] - p[1]) - (q[1] - p[1]) * (r[0] - p[0])
+
+    for i in range(len(a)):
+        for j in range(i + 2, len(a)):
+            if (orient(a[i], b[i], a[j]) * orient(a[i], b[i], b[j]) < 0
+                    and orient(a[j], b[j], a[i]) * orient(a[j], b[j], b[i]) < 0):
+                return True
+    return False
+
+
+def test_polyline_sweep_equals_all_pairs_test():
+    """The sweep over x-overlapping segments finds a crossing exactly when the full pairwise
+    test does: random walks (many crossings), smooth arcs with a dent pushed through."""
+    from fem_shell.observables import polyline_self_intersects
+
+    rng = np.random.default_rng(7)
+    seen = set()
+    for trial in range(150):
+        n = int(rng.integers(3, 40))
+        if trial % 3 == 0:
+            P = np.cumsum(rng.standard_normal((n, 2)), axis=0)
+        else:
+            t = np.linspace(0.0, np.pi, n)
+            P = np.stack([np.sin(t), -np.cos(t)], axis=1)
+            k = int(rng.integers(0, n))
+            P[k:k + 3, 1] += rng.uniform(-2.5, 0.5)  # a dent, sometimes through the far side
+        ref = _all_pairs_crossing(P)
+        seen.add(ref)
+        assert polyline_self_intersects(P) == ref
+    assert seen == {True, False}
