@@ -4,9 +4,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from .suite import run_suite
-
-SECTIONS = ("eval", "minimize", "memory", "scaling", "sweep")
+from .suite import SECTIONS, run_suite
 
 
 def build_parser(p: argparse.ArgumentParser | None = None) -> argparse.ArgumentParser:

@@ -45,6 +45,9 @@ TARGETS = {
     "sweep_s": 60.0,
 }
 POINTS = ((150.0, 9.0), (150.0, 2.0), (900.0, 3.0))
+#: every section; the round-two product paths come from :mod:`benchmarks.bench_product`
+SECTIONS = ("eval", "minimize", "memory", "scaling", "sweep", "relax", "true_minimum", "fresh", "large",
+            "sweep_cli", "fem_branch")
 REPO = Path(__file__).resolve().parent.parent
 
 
@@ -305,6 +308,15 @@ class SuiteConfig:
         return () if self.quick else (272, 812, 2432)
 
     @property
+    def large_sizes(self) -> tuple[int, ...]:
+        return (812, 2432) if self.quick else (812, 2432, 7292, 21872)
+
+    @property
+    def large_previous_sizes(self) -> tuple[int, ...]:
+        # lbfgs-jit at N = 21872 takes minutes: measured only in the full run
+        return self.large_sizes
+
+    @property
     def memory_N(self) -> int:
         return 2432 if self.quick else 21872
 
@@ -317,12 +329,12 @@ def run_suite(out: str | Path, quick: bool = False, sections: tuple[str, ...] | 
     ----------
     out : directory (created)
     quick : smaller sizes and a 20-point sweep projected to 200 points
-    sections : subset of ("eval", "minimize", "memory", "scaling", "sweep")
+    sections : subset of :data:`SECTIONS`
     """
     cfg = SuiteConfig(quick)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    sections = sections or ("eval", "minimize", "memory", "scaling", "sweep")
+    sections = sections or SECTIONS
     res: dict = {"machine": machine_info(), "quick": quick, "targets": TARGETS,
                  "baseline": "numpy reference energy (discrete.energy, backend='numpy') + scipy.optimize CG"}
     t_all = time.perf_counter()
@@ -355,6 +367,32 @@ def run_suite(out: str | Path, quick: bool = False, sections: tuple[str, ...] | 
     if "scaling" in sections:
         log("== growth of time to solution with N")
         res["scaling"] = bench_scaling(cfg.scaling_sizes, "lbfgs-jit", baseline_sizes=cfg.scaling_baseline_sizes)
+        save()
+    from . import bench_product as bp
+
+    if "relax" in sections:
+        log("== relax() end to end, warm, N = 812")
+        res["relax"] = bp.bench_relax()
+        save()
+    if "true_minimum" in sections:
+        log("== true-minimum protocol, N = 812, (500, 5.5)")
+        res["true_minimum"] = bp.bench_true_minimum()
+        save()
+    if "fresh" in sections:
+        log("== relax in a fresh process")
+        res["fresh"] = bp.bench_fresh()
+        save()
+    if "large" in sections:
+        log("== large N: lbfgs-pre vs lbfgs-jit")
+        res["large"] = bp.bench_large(cfg.large_sizes, previous_sizes=cfg.large_previous_sizes)
+        save()
+    if "sweep_cli" in sections:
+        log("== shell-adhesion sweep, N = 812")
+        res["sweep_cli"] = bp.bench_sweep_cli(n_cb=8 if quick else 40)
+        save()
+    if "fem_branch" in sections:
+        log("== FEM branch C_b 50 -> 1 at C_s = 900")
+        res["fem_branch"] = bp.bench_fem_branch(n_el=100 if quick else 200)
         save()
     if "sweep" in sections:
         log("== 200-point C_b sweep at N = 812")
@@ -429,6 +467,9 @@ def format_table(res: dict) -> str:
                  f"sum of per-point times {sw['point_seconds_sum']:.1f} s)")
         if "projected_200_point_seconds" in sw:
             L.append(f"   projected to 200 points: {sw['projected_200_point_seconds']:.1f} s")
+    from .bench_product import format_product
+
+    L.extend(format_product(res))
     if "suite_seconds" in res:
         L.append("")
         L.append(f"suite wall time {res['suite_seconds']:.0f} s")

@@ -133,3 +133,13 @@ def test_unknown_config_key(tmp_path, capsys):
     assert "cbb" in err and "allowed keys" in err
     code = main(["relax", "--config", str(tmp_path / "missing.toml"), "--out", str(tmp_path / "o")])
     assert code == 2
+
+
+def test_fresh_process_defers_f2py_but_keeps_it_usable():
+    """Importing the package skips numpy.f2py (start-up cost) yet f2py still works on use."""
+    code = ("import sys, discrete.relax, scipy.sparse.linalg; "
+            "print('numpy.f2py.crackfortran' in sys.modules); "
+            "import numpy.f2py; print(callable(numpy.f2py.run_main))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split() == ["False", "True"]

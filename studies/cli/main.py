@@ -9,9 +9,17 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 
-from adhesion_common.errors import ShellAdhesionError
+# One BLAS thread per process, set before numpy loads OpenBLAS: the linear algebra here is
+# small (sparse factorizations, Lanczos on a few vectors), where OpenBLAS's threads cost
+# more than they give -- on a loaded 2-core machine a 20x20 eigen-solve inside ARPACK took
+# 0.1 s with two threads -- and sweeps already use one process per core. A value the
+# user set wins.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+from adhesion_common.errors import ShellAdhesionError  # noqa: E402
 
 #: modules that contribute subcommands, in help order
 SUBCOMMAND_MODULES = (

@@ -1,0 +1,321 @@
+"""The product's paths, timed as ratios to the previous method measured in the same run.
+
+Sections (each a function returning plain data; :func:`benchmarks.suite.run_suite` calls them):
+
+* ``relax`` -- ``relax(N=812, ...)`` end to end in a warm process (minimization, stability
+  verdict, observables) at the three benchmark points, against the previous verdict (a
+  separate inertia factorization plus the shift ladder, :func:`previous_verdict`) on the
+  same state; with the verdict's share of the minimization time and whether both verdicts
+  agree (Morse index, eigenvalues);
+* ``true_minimum`` -- the true-minimum protocol at N = 812, (500, 5.5): the default
+  escape minimizer (``lbfgs-pre``) against the previous one (``lbfgs-jit``), same state?;
+* ``fresh`` -- ``relax(N=812, 150, 9)`` in a fresh interpreter, as the CLI runs it, split
+  into imports and the first call, against the interpreter that only imports numpy and
+  scipy.sparse.linalg;
+* ``large`` -- time to gtol from the sphere at (150, 9) for N = 2432, 7292 (and 21872 in
+  the full run): ``lbfgs-pre`` against ``lbfgs-jit``, same state?, and the growth exponent;
+* ``sweep_cli`` -- the 200-point N = 812 sweep as ``shell-adhesion sweep`` runs it
+  (subprocess, process pool, stability, observables, files);
+* ``fem_branch`` -- the FEM branch C_b 50 -> 1 at C_s = 900 in process, and the meridian
+  self-intersection test against the all-pairs test it replaced.
+
+No timing is asserted anywhere; the load average is recorded by the suite.
+"""
+from __future__ import annotations
+
+import json
+import math
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parent.parent
+POINTS = ((150.0, 9.0), (900.0, 3.0), (150.0, 2.0))
+#: targets of the second performance round (seconds unless stated)
+TARGETS = {
+    "relax_812_s": {"(150, 9)": 0.07, "(900, 3)": 0.12, "(150, 2)": 0.11},
+    "fresh_relax_s": 0.15,
+    "verdict_fraction_of_minimization": 0.30,
+    "true_minimum_s": 1.0,
+    "large_7292_s": 2.0,
+    "large_21872_s": 8.0,
+    "growth_exponent_fixed_L0": 1.5,
+    "eval_812_us": 20.0,
+    "sweep_cli_s": 15.0,
+    "fem_branch_s": 1.0,
+}
+
+
+def _env() -> dict:
+    return dict(os.environ, PYTHONPATH=str(REPO) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+
+
+def previous_verdict(H, x: np.ndarray, k: int = 4, eig_tol: float = 1e-4) -> tuple[np.ndarray, int]:
+    """The verdict as computed before one factorization served both: the Morse index from
+    a factorization of ``H + eig_tol I``, then the shift ladder (a second factorization, and
+    more at a saddle) for shift-invert Lanczos (:func:`discrete.hessian.lowest_eigenvalues`)."""
+    from discrete.stability import morse_index
+    from discrete.hessian import lowest_eigenvalues
+
+    m = morse_index(H, x, eig_tol)
+    w, _ = lowest_eigenvalues(H, x, k=max(k, (m or 0) + 1))
+    return w, m
+
+
+def _best_of(f, repeats: int) -> tuple[float, object]:
+    best, out = math.inf, None
+    for _ in range(repeats):
+        t = time.perf_counter()
+        out = f()
+        best = min(best, time.perf_counter() - t)
+    return best, out
+
+
+# ---------------------------------------------------------------- relax end to end
+def bench_relax(N: int = 812, repeats: int = 3) -> list[dict]:
+    """relax() end to end (warm) vs the previous verdict on the same state."""
+    from discrete.energy import ShellEnergy
+    from discrete.hessian import bottom_spectrum
+    from discrete.relax import relax
+
+    rows = []
+    for Cs, Cb in POINTS:
+        relax(N, Cs, Cb)  # warm: mesh, pattern, ordering, numba
+        t_relax, r = _best_of(lambda: relax(N, Cs, Cb), repeats)
+        e = ShellEnergy(r.mesh, r.constants)
+        x = r.x.ravel()
+        t_hess, H = _best_of(lambda: e.hessian(x), repeats)
+        t_new, b = _best_of(lambda: bottom_spectrum(H, x, k=4, eig_tol=r.stability.eig_tol), repeats)
+        t_old, (w_old, m_old) = _best_of(lambda: previous_verdict(H, x, 4, r.stability.eig_tol), repeats)
+        t_min = r.minimization.seconds
+        k = min(len(w_old), len(b.eigenvalues))
+        same = bool(m_old == b.n_negative and np.allclose(w_old[:k], b.eigenvalues[:k], rtol=1e-6, atol=1e-9))
+        prev_total = t_relax - t_new + t_old  # the same run with the previous verdict
+        rows.append(dict(N=N, Cs=Cs, Cb=Cb, relax_s=t_relax, minimize_s=t_min, hessian_s=t_hess,
+                         verdict_s=t_new, previous_verdict_s=t_old, verdict_speedup=t_old / t_new,
+                         verdict_fraction_of_minimization=(t_new + t_hess) / t_min,
+                         previous_relax_s=prev_total, relax_speedup=prev_total / t_relax,
+                         other_s=t_relax - t_min - t_new - t_hess,
+                         factorizations=b.factorizations, solves=b.solves, path=b.path,
+                         morse_index=b.n_negative, eigenvalues=[float(v) for v in b.eigenvalues],
+                         same_verdict_as_previous=same, E_tot=r.as_dict()["E_tot"], stable=r.stability.stable,
+                         target_s=TARGETS["relax_812_s"].get(f"({Cs:g}, {Cb:g})")))
+    return rows
+
+
+# ---------------------------------------------------------------- true minimum
+def bench_true_minimum(N: int = 812, Cs: float = 500.0, Cb: float = 5.5) -> dict:
+    """The true-minimum protocol with the default escape minimizer and the previous one."""
+    from discrete.relax import relax
+
+    out = {"N": N, "Cs": Cs, "Cb": Cb, "target_s": TARGETS["true_minimum_s"]}
+    for label, em in (("default", None), ("previous", "lbfgs-jit")):
+        t = time.perf_counter()
+        r = relax(N, Cs, Cb, protocol="true-minimum", escape_method=em)
+        d = r.as_dict()
+        out[label] = dict(seconds=time.perf_counter() - t, escape_method=r.settings["escape_method"],
+                          escapes=r.escapes, iterations=r.iterations, E_tot=d["E_tot"], stable=d["stable"],
+                          min_eigenvalue=d["min_eigenvalue"], converged=d["converged"], grad_norm=d["grad_norm"])
+    a, b = out["default"], out["previous"]
+    out["same_state"] = bool(abs(a["E_tot"] - b["E_tot"]) <= 1e-9 * abs(b["E_tot"]))
+    out["speedup"] = b["seconds"] / a["seconds"]
+    return out
+
+
+# ---------------------------------------------------------------- fresh process
+_FRESH = """
+import time, json
+t0 = time.perf_counter()
+{imports}
+t1 = time.perf_counter()
+{call}
+t2 = time.perf_counter()
+print(json.dumps(dict(imports_s=t1 - t0, call_s=t2 - t1)))
+"""
+
+
+def bench_fresh(repeats: int = 3) -> dict:
+    """relax(812, 150, 9) in a fresh interpreter (as the CLI does), best of ``repeats``."""
+    cases = {
+        "relax": ("from discrete.relax import relax", "relax(812, 150.0, 9.0)"),
+        "imports_only_numpy_scipy": ("import numpy, scipy.sparse.linalg", "pass"),
+        "interpreter": ("pass", "pass"),
+    }
+    out: dict = {"target_s": TARGETS["fresh_relax_s"]}
+    for name, (imp, call) in cases.items():
+        best = None
+        for _ in range(repeats):
+            t = time.perf_counter()
+            run = subprocess.run([sys.executable, "-c", _FRESH.format(imports=imp, call=call)], cwd=REPO,
+                                 env=_env(), capture_output=True, text=True, timeout=600)
+            wall = time.perf_counter() - t
+            if run.returncode != 0:
+                out[name] = {"error": run.stderr.strip().splitlines()[-1:]}
+                break
+            d = json.loads(run.stdout.strip().splitlines()[-1])
+            d["process_wall_s"] = wall
+            if best is None or wall < best["process_wall_s"]:
+                best = d
+        if best is not None:
+            out[name] = best
+    return out
+
+
+# ---------------------------------------------------------------- large N
+def bench_large(sizes: tuple[int, ...], point: tuple[float, float] = (150.0, 9.0),
+                previous_sizes: tuple[int, ...] | None = None) -> dict:
+    """Time to gtol from the sphere: lbfgs-pre vs lbfgs-jit, and the fitted growth exponents."""
+    from benchmarks.suite import _minimize_once
+
+    previous_sizes = sizes if previous_sizes is None else previous_sizes
+    rows = []
+    for N in sizes:
+        new = _minimize_once(N, point[0], point[1], "lbfgs-pre", "numba")
+        old = _minimize_once(N, point[0], point[1], "lbfgs-jit", "numba") if N in previous_sizes else None
+        row = dict(N=N, new=new, previous=old)
+        if old is not None and old["converged"] and new["converged"]:
+            row["same_state"] = bool(abs(new["E_tot"] - old["E_tot"]) <= 1e-9 * abs(old["E_tot"]))
+            row["speedup"] = old["seconds"] / new["seconds"]
+        rows.append(row)
+
+    def slope(pairs):
+        if len(pairs) < 2:
+            return None
+        n, t = zip(*pairs)
+        return float(np.polyfit(np.log(n), np.log(t), 1)[0])
+
+    return dict(point=list(point), rows=rows,
+                exponent=slope([(r["N"], r["new"]["seconds"]) for r in rows]),
+                previous_exponent=slope([(r["N"], r["previous"]["seconds"]) for r in rows if r["previous"]]),
+                targets={k: v for k, v in TARGETS.items() if k.startswith(("large", "growth"))})
+
+
+# ---------------------------------------------------------------- sweep command
+def bench_sweep_cli(N: int = 812, n_cb: int = 40, workers: int = 2) -> dict:
+    """The sweep command in a subprocess: C_s in {100, ..., 900} x n_cb values of C_b."""
+    cbs = [f"{v:.6g}" for v in np.geomspace(50.0, 1.0, n_cb)]
+    with tempfile.TemporaryDirectory() as tmp:
+        cmd = [sys.executable, "-m", "studies.cli.main", "sweep", "--n", str(N), "--cs", "100", "300", "500",
+               "700", "900", "--cb", *cbs, "--workers", str(workers), "--out", str(Path(tmp) / "sw"),
+               "--no-progress"]
+        t = time.perf_counter()
+        run = subprocess.run(cmd, cwd=REPO, env=_env(), capture_output=True, text=True, timeout=7200)
+        wall = time.perf_counter() - t
+        recs = []
+        p = Path(tmp) / "sw" / "results.jsonl"
+        if p.exists():
+            recs = [json.loads(line) for line in p.read_text().splitlines() if line.strip()]
+    return dict(N=N, points=5 * n_cb, workers=workers, wall_seconds=wall, returncode=run.returncode,
+                converged=sum(bool(r.get("converged")) for r in recs),
+                stable=sum(bool(r.get("stable")) for r in recs),
+                point_seconds_sum=float(sum(r.get("wall_seconds") or 0.0 for r in recs)),
+                projected_200_point_seconds=wall * 200 / (5 * n_cb), target_s=TARGETS["sweep_cli_s"],
+                stderr_tail=run.stderr.strip().splitlines()[-3:] if run.returncode else [])
+
+
+# ---------------------------------------------------------------- FEM branch
+def _all_pairs_self_intersects(P: np.ndarray) -> bool:
+    """The previous meridian self-intersection test (all n^2/2 segment pairs)."""
+    a, b = P[:-1], P[1:]
+    i, j = np.triu_indices(len(a), k=2)
+    lo, hi = np.minimum(a, b), np.maximum(a, b)
+    box = ((lo[i, 0] <= hi[j, 0]) & (lo[j, 0] <= hi[i, 0]) & (lo[i, 1] <= hi[j, 1]) & (lo[j, 1] <= hi[i, 1]))
+    i, j = i[box], j[box]
+
+    def o(p, q, r):
+        return (q[..., 0] - p[..., 0]) * (r[..., 1] - p[..., 1]) - (q[..., 1] - p[..., 1]) * (r[..., 0] - p[..., 0])
+
+    return bool(np.any((o(a[i], b[i], a[j]) * o(a[i], b[i], b[j]) < 0) & (o(a[j], b[j], a[i]) * o(a[j], b[j], b[i]) < 0)))
+
+
+def bench_fem_branch(n_el: int = 200, repeats: int = 2) -> dict:
+    """The FEM branch C_b 50 -> 1 at C_s = 900 in process (warm), both folds."""
+    from fem_shell import api
+    from fem_shell.observables import polyline_self_intersects
+    from fem_shell.shell_setup import ShellSetup
+
+    S = ShellSetup(N=812, Cs=900.0, Cb=50.0, n_el=n_el)
+
+    def branch():
+        return api.solve_branch(S, param="Cb", stop=(1.0, 50.0), method="arclength")
+
+    branch()
+    t, br = _best_of(branch, repeats)
+    m = S.meridian()
+    u = m.reference_state(1.0)
+    P = m.nodal(u)[:, :2]
+    t_new, _ = _best_of(lambda: polyline_self_intersects(P), 20)
+    t_old, _ = _best_of(lambda: _all_pairs_self_intersects(P), 20)
+    return dict(n_el=n_el, seconds=t, points=len(br.rows), folds_Cb=[br.rows[i]["Cb"] for i in br.folds],
+                stop_reason=br.reason, target_s=TARGETS["fem_branch_s"],
+                self_intersection_ms=t_new * 1e3, previous_self_intersection_ms=t_old * 1e3,
+                self_intersection_speedup=t_old / t_new)
+
+
+# ---------------------------------------------------------------- table
+def format_product(res: dict) -> list[str]:
+    """Lines of the human-readable table for the sections above present in ``res``."""
+    L: list[str] = []
+    if "relax" in res:
+        L += ["", "6. relax() end to end, warm, N = 812 (s); verdict = Hessian eigenpairs + Morse index",
+              f"{'point':>10} {'relax':>7} {'target':>6} {'prev':>7} {'x prev':>6} {'minim.':>7} {'verdict':>8} "
+              f"{'prev v.':>8} {'x':>5} {'v/min':>6} {'fac':>4} {'solves':>6} {'morse':>5} {'same':>5}"]
+        for r in res["relax"]:
+            label = f"({r['Cs']:g}, {r['Cb']:g})"
+            L.append(f"{label:>10} {r['relax_s']:>7.3f} "
+                     f"{(r['target_s'] or 0):>6.2f} {r['previous_relax_s']:>7.3f} {r['relax_speedup']:>6.2f} "
+                     f"{r['minimize_s']:>7.3f} {r['verdict_s']:>8.3f} {r['previous_verdict_s']:>8.3f} "
+                     f"{r['verdict_speedup']:>5.2f} {r['verdict_fraction_of_minimization']:>6.2f} "
+                     f"{r['factorizations']:>4} {r['solves']:>6} {r['morse_index']:>5} "
+                     f"{'yes' if r['same_verdict_as_previous'] else 'NO':>5}")
+    if "true_minimum" in res:
+        t = res["true_minimum"]
+        L += ["", f"7. true-minimum protocol, N = {t['N']}, ({t['Cs']:g}, {t['Cb']:g}), target {t['target_s']} s"]
+        for k in ("default", "previous"):
+            d = t[k]
+            L.append(f"   {k:>8} ({d['escape_method']}): {d['seconds']:.2f} s, {d['escapes']} escapes, "
+                     f"{d['iterations']} iterations, E_tot {d['E_tot']:.12f}, stable {d['stable']}, "
+                     f"min eig {d['min_eigenvalue']:.4g}")
+        L.append(f"   speedup {t['speedup']:.1f}x, same state: {t['same_state']}")
+    if "fresh" in res:
+        f = res["fresh"]
+        L += ["", f"8. fresh process (s), target {f['target_s']}"]
+        for k in ("relax", "imports_only_numpy_scipy", "interpreter"):
+            d = f.get(k, {})
+            if "error" in d:
+                L.append(f"   {k}: failed {d['error']}")
+            elif d:
+                L.append(f"   {k:<26} process {d['process_wall_s']:.3f}  imports {d['imports_s']:.3f}  "
+                         f"call {d['call_s']:.3f}")
+    if "large" in res:
+        g = res["large"]
+        L += ["", f"9. time to gtol from the sphere at {tuple(g['point'])}: lbfgs-pre vs lbfgs-jit"]
+        for r in g["rows"]:
+            n, o = r["new"], r["previous"]
+            s = (f"   N={r['N']:>6} lbfgs-pre {n['seconds']:>8.2f} s ({n['iterations']} it, conv {n['converged']}, "
+                 f"E {n['E_tot']:.10f})")
+            if o:
+                s += (f"  lbfgs-jit {o['seconds']:>8.2f} s ({o['iterations']} it)  x{r.get('speedup', float('nan')):.1f} "
+                      f"same {r.get('same_state')}")
+            L.append(s)
+        if g.get("exponent") is not None:
+            L.append(f"   growth N^{g['exponent']:.2f} (lbfgs-pre)"
+                     + (f", N^{g['previous_exponent']:.2f} (lbfgs-jit)" if g.get("previous_exponent") else ""))
+    if "sweep_cli" in res:
+        s = res["sweep_cli"]
+        L += ["", f"10. shell-adhesion sweep, N = {s['N']}, {s['points']} points, {s['workers']} workers: "
+              f"{s['wall_seconds']:.1f} s wall (projected 200: {s['projected_200_point_seconds']:.1f} s, target "
+              f"{s['target_s']} s); {s['converged']} converged, {s['stable']} stable; exit {s['returncode']}"]
+    if "fem_branch" in res:
+        b = res["fem_branch"]
+        L += ["", f"11. FEM branch C_b 50 -> 1 at C_s = 900, {b['n_el']} elements: {b['seconds']:.2f} s "
+              f"(target {b['target_s']} s), {b['points']} points, folds at C_b = "
+              f"{', '.join(f'{v:.3f}' for v in b['folds_Cb'])}; meridian self-intersection "
+              f"{b['self_intersection_ms']:.2f} ms vs {b['previous_self_intersection_ms']:.2f} ms all pairs "
+              f"(x{b['self_intersection_speedup']:.0f})"]
+    return L
