@@ -9,7 +9,7 @@ Sections (each a function returning plain data; :func:`benchmarks.suite.run_suit
   agree (Morse index, eigenvalues);
 * ``true_minimum`` -- the true-minimum protocol at N = 812, (500, 5.5): the default
   escape minimizer (``lbfgs-pre``) against the previous one (``lbfgs-jit``), same state?;
-* ``fresh`` -- ``relax(N=812, 150, 9)`` in a fresh interpreter, as the CLI runs it, split
+* ``fresh`` -- ``relax(N=812, Cs=150, Cb=9)`` in a fresh interpreter, as the CLI runs it, split
   into imports and the first call, against the interpreter that only imports numpy and
   scipy.sparse.linalg;
 * ``large`` -- time to gtol from the sphere at (150, 9) for N = 2432, 7292 (and 21872 in
@@ -85,8 +85,8 @@ def bench_relax(N: int = 812, repeats: int = 3) -> list[dict]:
 
     rows = []
     for Cs, Cb in POINTS:
-        relax(N, Cs, Cb)  # warm: mesh, pattern, ordering, numba
-        t_relax, r = _best_of(lambda: relax(N, Cs, Cb), repeats)
+        relax(N=N, Cs=Cs, Cb=Cb)  # warm: mesh, pattern, ordering, numba
+        t_relax, r = _best_of(lambda: relax(N=N, Cs=Cs, Cb=Cb), repeats)
         e = ShellEnergy(r.mesh, r.constants)
         x = r.x.ravel()
         t_hess, H = _best_of(lambda: e.hessian(x), repeats)
@@ -116,7 +116,7 @@ def bench_true_minimum(N: int = 812, Cs: float = 500.0, Cb: float = 5.5) -> dict
     out = {"N": N, "Cs": Cs, "Cb": Cb, "target_s": TARGETS["true_minimum_s"]}
     for label, em in (("default", None), ("previous", "lbfgs-jit")):
         t = time.perf_counter()
-        r = relax(N, Cs, Cb, protocol="true-minimum", escape_method=em)
+        r = relax(N=N, Cs=Cs, Cb=Cb, protocol="true-minimum", escape_method=em)
         d = r.as_dict()
         out[label] = dict(seconds=time.perf_counter() - t, escape_method=r.settings["escape_method"],
                           escapes=r.escapes, iterations=r.iterations, E_tot=d["E_tot"], stable=d["stable"],
@@ -140,9 +140,9 @@ print(json.dumps(dict(imports_s=t1 - t0, call_s=t2 - t1)))
 
 
 def bench_fresh(repeats: int = 3) -> dict:
-    """relax(812, 150, 9) in a fresh interpreter (as the CLI does), best of ``repeats``."""
+    """relax(N=812, Cs=150, Cb=9) in a fresh interpreter (as the CLI does), best of ``repeats``."""
     cases = {
-        "relax": ("from discrete.relax import relax", "relax(812, 150.0, 9.0)"),
+        "relax": ("from discrete.relax import relax", "relax(N=812, Cs=150.0, Cb=9.0)"),
         "imports_only_numpy_scipy": ("import numpy, scipy.sparse.linalg", "pass"),
         "interpreter": ("pass", "pass"),
     }
