@@ -13,13 +13,16 @@ def build_parser(p: argparse.ArgumentParser | None = None) -> argparse.ArgumentP
                    help="small sizes and a 20-point sweep projected to 200 points (about 2 minutes)")
     p.add_argument("--only", nargs="+", choices=SECTIONS, metavar="SECTION",
                    help=f"run only these sections ({', '.join(SECTIONS)})")
+    p.add_argument("--large-sizes", type=int, nargs="+", metavar="N",
+                   help="bead numbers of the 'large' section (default 812 2432 7292 21872)")
     p.add_argument("--out", default="bench-out", help="output directory for bench.json (default bench-out)")
     return p
 
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    run_suite(args.out, quick=args.quick, sections=tuple(args.only) if args.only else None)
+    run_suite(args.out, quick=args.quick, sections=tuple(args.only) if args.only else None,
+              large_sizes=tuple(args.large_sizes) if args.large_sizes else None)
     print(f"wrote {args.out}/bench.json")
     return 0
 

@@ -312,17 +312,12 @@ class SuiteConfig:
         return (812, 2432) if self.quick else (812, 2432, 7292, 21872)
 
     @property
-    def large_previous_sizes(self) -> tuple[int, ...]:
-        # lbfgs-jit at N = 21872 takes minutes: measured only in the full run
-        return self.large_sizes
-
-    @property
     def memory_N(self) -> int:
         return 2432 if self.quick else 21872
 
 
 def run_suite(out: str | Path, quick: bool = False, sections: tuple[str, ...] | None = None,
-              log: Callable[[str], None] = print) -> dict:
+              log: Callable[[str], None] = print, large_sizes: tuple[int, ...] | None = None) -> dict:
     """Run the suite, write ``out/bench.json`` and return the results.
 
     Parameters
@@ -330,6 +325,7 @@ def run_suite(out: str | Path, quick: bool = False, sections: tuple[str, ...] | 
     out : directory (created)
     quick : smaller sizes and a 20-point sweep projected to 200 points
     sections : subset of :data:`SECTIONS`
+    large_sizes : sizes of the ``large`` section (default 812 ... 21872, quick 812, 2432)
     """
     cfg = SuiteConfig(quick)
     out = Path(out)
@@ -384,7 +380,8 @@ def run_suite(out: str | Path, quick: bool = False, sections: tuple[str, ...] | 
         save()
     if "large" in sections:
         log("== large N: lbfgs-pre vs lbfgs-jit")
-        res["large"] = bp.bench_large(cfg.large_sizes, previous_sizes=cfg.large_previous_sizes)
+        sizes = tuple(large_sizes) if large_sizes else cfg.large_sizes
+        res["large"] = bp.bench_large(sizes)
         save()
     if "sweep_cli" in sections:
         log("== shell-adhesion sweep, N = 812")

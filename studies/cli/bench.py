@@ -31,6 +31,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run_bench(args: argparse.Namespace) -> int:
     from benchmarks.suite import run_suite
 
-    run_suite(args.out, quick=args.quick, sections=tuple(args.only) if args.only else None)
+    run_suite(args.out, quick=args.quick, sections=tuple(args.only) if args.only else None,
+              large_sizes=tuple(args.large_sizes) if getattr(args, "large_sizes", None) else None)
     print(f"wrote {args.out}/bench.json")
     return 0
