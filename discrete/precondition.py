@@ -79,7 +79,7 @@ class HessianPreconditioner:
 
 
 def lbfgs_preconditioned(energy, x0: np.ndarray, gtol: float = DEFAULT_GTOL, max_iterations: int = 20_000,
-                         callback=None, memory: int = 10, preconditioner: HessianPreconditioner | None = None,
+                         callback=None, memory: int = 20, preconditioner: HessianPreconditioner | None = None,
                          refresh_after: int = 50, stale_step: float = 0.3) -> MinimizeResult:
     """L-BFGS with the factorized, shifted Hessian as initial inverse Hessian.
 
