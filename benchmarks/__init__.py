@@ -1,3 +1,3 @@
-"""Performance benchmarks of shell-adhesion (issue 4). Run ``python -m benchmarks --out DIR``
+"""Performance benchmarks of shell-adhesion. Run ``python -m benchmarks --out DIR``
 or ``shell-adhesion bench [--quick] --out DIR``; see :mod:`benchmarks.suite` and
 docs/performance.md."""

@@ -1,4 +1,4 @@
-"""Speed of the continuum shell FEM (issue 3 targets), as ratios to a baseline of the same run.
+"""Speed of the continuum shell FEM, as ratios to a baseline of the same run.
 
 ``python -m benchmarks.bench_fem [--quick] [--out DIR]`` measures
 

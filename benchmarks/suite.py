@@ -1,4 +1,4 @@
-"""The performance suite of issue 4: every number as a ratio to a baseline measured in the same run.
+"""The performance suite: every number as a ratio to a baseline measured in the same run.
 
 Baseline: the plain numpy energy of :mod:`discrete.energy` (``backend="numpy"``) with
 scipy's CG (``method="scipy-cg"``), the way a user would script this model without our
@@ -35,7 +35,7 @@ from typing import Callable
 
 import numpy as np
 
-#: targets of issue 4 (seconds)
+#: targets of the first performance round (seconds)
 TARGETS = {
     "eval_812_us": 25.0,
     "eval_2432_us": 75.0,
