@@ -207,7 +207,7 @@ COMMON: tuple[Option, ...] = (
 )
 
 #: minimizers of the discrete model (``discrete.minimize.METHODS`` registers exactly these)
-DISCRETE_METHODS = ("lbfgs-jit", "lbfgs", "cg-jit", "cg", "newton", "scipy-cg")
+DISCRETE_METHODS = ("lbfgs-jit", "lbfgs", "cg-jit", "cg", "newton", "lbfgs-pre", "scipy-cg")
 PROTOCOLS = ("pole-balanced", "true-minimum")
 BACKENDS = ("auto", "numba", "numpy")
 BENDING_MODELS = ("zero-spontaneous", "classical")
@@ -235,7 +235,8 @@ OPTIONS: dict[str, tuple[Option, ...]] = {
         Option("protocol", str, "pole-balanced", "pole-balanced (default) or true-minimum", choices=PROTOCOLS),
         Option("method", str, "lbfgs-jit",
                "minimizer: lbfgs-jit (default; compiled L-BFGS), lbfgs, cg-jit or cg (the publication's "
-               "conjugate gradients), newton, scipy-cg", choices=DISCRETE_METHODS),
+               "conjugate gradients), newton, lbfgs-pre (Hessian-preconditioned L-BFGS), scipy-cg",
+               choices=DISCRETE_METHODS),
         Option("gtol", float, 1e-7, "stop when max|dE/dx| <= gtol (eps/sigma); default 1e-7", positive),
         Option("max_iterations", int, 200_000, "iteration limit per minimization; default 200000", at_least(1)),
         Option("backend", str, "auto", "energy kernels: auto (default), numba or numpy", choices=BACKENDS),
