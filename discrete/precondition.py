@@ -27,7 +27,8 @@ import time
 import numpy as np
 
 from .hessian import FactorizationError, factor_shifted
-from .minimizer_base import DEFAULT_GTOL, EvaluationCounter, MinimizeResult, finish_result, wolfe_line_search
+from .minimizer_base import (DEFAULT_GTOL, EvaluationCounter, MinimizeResult, NonFiniteEnergy, finish_result,
+                             finite_slope, wolfe_line_search)
 
 
 class HessianPreconditioner:
@@ -55,6 +56,8 @@ class HessianPreconditioner:
 
     def __init__(self, energy, xf: np.ndarray, mu_min: float | None = None) -> None:
         H = energy.hessian(np.asarray(xf, dtype=float).ravel())
+        if not np.all(np.isfinite(H.data)):
+            raise NonFiniteEnergy("the Hessian is not finite")
         scale = float(np.abs(H.diagonal()).max()) or 1.0
         self.mu_floor = 1e-6 * scale
         mu = self.mu_floor if mu_min is None else float(mu_min)
@@ -110,13 +113,21 @@ def lbfgs_preconditioned(energy, x0: np.ndarray, gtol: float = DEFAULT_GTOL, max
     -------
     MinimizeResult
         ``history``: one dict per refactorization (iteration, shift ``mu``, factorizations).
+        ``reason`` ``"non_finite"`` when an energy, gradient, slope or Hessian is not finite.
     """
     t0 = time.perf_counter()
     fg = EvaluationCounter(energy)
     x = np.array(x0, dtype=float).ravel()
     f, g = fg(x)
-    M = preconditioner if preconditioner is not None else HessianPreconditioner(energy, x)
-    history: list[dict] = [dict(iteration=0, mu=M.mu, factorizations=M.factorizations)]
+    history: list[dict] = []
+    if np.isfinite(f) and np.abs(g).max() > gtol:
+        if not finite_slope(f, g, g):
+            return finish_result("lbfgs-pre", fg, x, f, g, gtol, "non_finite", 0, t0, history)
+        try:
+            M = preconditioner if preconditioner is not None else HessianPreconditioner(energy, x)
+        except NonFiniteEnergy:
+            return finish_result("lbfgs-pre", fg, x, f, g, gtol, "non_finite", 0, t0, history)
+        history.append(dict(iteration=0, mu=M.mu, factorizations=M.factorizations))
     S: list[np.ndarray] = []
     Y: list[np.ndarray] = []
     RHO: list[float] = []
@@ -141,31 +152,42 @@ def lbfgs_preconditioned(energy, x0: np.ndarray, gtol: float = DEFAULT_GTOL, max
     while it < max_iterations and np.isfinite(f):
         if np.abs(g).max() <= gtol:
             break
+        if not finite_slope(f, g, g):
+            reason = "non_finite"
+            break
         q = g.copy()
         alphas = []
-        for s, y, rho in zip(reversed(S), reversed(Y), reversed(RHO)):
-            a_ = rho * float(s @ q)
-            alphas.append(a_)
-            q -= a_ * y
-        q = M.solve(q)
-        for (s, y, rho), a_ in zip(zip(S, Y, RHO), reversed(alphas)):
-            b_ = rho * float(y @ q)
-            q += (a_ - b_) * s
+        with np.errstate(over="ignore", invalid="ignore"):  # an overflow is caught just below
+            for s, y, rho in zip(reversed(S), reversed(Y), reversed(RHO)):
+                a_ = rho * float(s @ q)
+                alphas.append(a_)
+                q -= a_ * y
+            q = M.solve(q)
+            for (s, y, rho), a_ in zip(zip(S, Y, RHO), reversed(alphas)):
+                b_ = rho * float(y @ q)
+                q += (a_ - b_) * s
         p = -q
-        if not np.all(np.isfinite(p)) or float(g @ p) >= 0:
+        if not finite_slope(f, g, p) or float(g @ p) >= 0:
             S.clear(); Y.clear(); RHO.clear()
             p = -M.solve(g)
+            if not finite_slope(f, g, p):
+                reason = "non_finite"
+                break
         # never move a bead by more than half a bond in one trial step
         disp = float(np.sqrt((p.reshape(-1, 3) ** 2).sum(axis=1)).max())
         alpha0 = min(1.0, 0.5 * energy.mesh.L0 / disp) if disp > 0 else 1.0
-        ls = wolfe_line_search(fg, x, f, g, p, alpha0, c1=1e-4, c2=0.9)
-        if ls is None:
-            failures += 1
-            if failures > 2:
-                reason = "line_search_failure"
-                break
-            refresh()
-            continue
+        try:
+            ls = wolfe_line_search(fg, x, f, g, p, alpha0, c1=1e-4, c2=0.9)
+            if ls is None:
+                failures += 1
+                if failures > 2:
+                    reason = "line_search_failure"
+                    break
+                refresh()
+                continue
+        except NonFiniteEnergy:
+            reason = "non_finite"
+            break
         failures = 0
         a, f_new, g_new = ls
         s = a * p
@@ -184,7 +206,11 @@ def lbfgs_preconditioned(energy, x0: np.ndarray, gtol: float = DEFAULT_GTOL, max
         if since >= refresh_after:
             gmax = float(np.abs(g).max())
             if gmax > 0.1 * g_window or not (stale_step <= a / alpha0 <= 1.0 / stale_step):
-                refresh()
+                try:
+                    refresh()
+                except NonFiniteEnergy:
+                    reason = "non_finite"
+                    break
             else:  # a Newton-like rate: keep the factorization for another window
                 since, g_window = 0, gmax
     res = finish_result("lbfgs-pre", fg, x, f, g, gtol, reason, it, t0, history)

@@ -90,7 +90,7 @@ def test_bad_arguments(energy272):
 
 
 # ------------------------------------------------------------------ non-finite stops
-ALL_METHODS = ["lbfgs", "lbfgs-jit", "cg", "cg-jit", "newton", "scipy-cg"]
+ALL_METHODS = ["lbfgs", "lbfgs-jit", "cg", "cg-jit", "newton", "lbfgs-pre", "scipy-cg"]
 
 
 @pytest.mark.parametrize("method", ALL_METHODS)
@@ -126,7 +126,7 @@ class _TurnsNaN:
         return self.e.hessian(xf)
 
 
-@pytest.mark.parametrize("method", ["lbfgs", "cg", "newton"])
+@pytest.mark.parametrize("method", ["lbfgs", "cg", "newton", "lbfgs-pre"])
 @pytest.mark.parametrize("what", ["energy", "gradient"])
 def test_energy_turning_nan_mid_run_stops_at_once(energy272, method, what):
     """NaN is not the wall (+inf, where the line search backs off): the run stops at the
