@@ -27,6 +27,7 @@ SUBCOMMAND_MODULES = (
     "studies.cli.sweep",
     "studies.cli.fem",
     "studies.cli.bench",
+    "studies.cli.reproduce",
 )
 
 

@@ -1,0 +1,35 @@
+"""``shell-adhesion reproduce``: every study of the publication with the discrete model."""
+from __future__ import annotations
+
+import argparse
+
+from adhesion_common.errors import ParameterError
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    from studies.reproduce import STUDIES
+
+    p = sub.add_parser("reproduce", help="reproduce the publication's figures and tables (resumable)",
+                       description="Run the studies of the publication with the discrete model and write "
+                                   "OUT/report.md, OUT/figures (PNG and PDF), OUT/transitions.csv, "
+                                   "OUT/critical_points.csv and the sweep directories behind them (OUT/lines). "
+                                   "A rerun with the same OUT reuses every finished point.")
+    p.add_argument("studies", nargs="*", metavar="STUDY",
+                   help=f"run only these studies ({', '.join(STUDIES)}); default all")
+    p.add_argument("--quick", action="store_true",
+                   help="reduced set: N = 812 and 272, C_s = 100, 500, 900 (scaled with N), coarse grids")
+    p.add_argument("--out", required=True, help="output directory")
+    p.add_argument("--workers", type=int, default=2, help="processes running lines in parallel (default 2)")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from studies.reproduce import STUDIES, reproduce
+
+    for s in args.studies:
+        if s not in STUDIES:
+            raise ParameterError(f"study must be one of {', '.join(STUDIES)}; got {s!r}")
+    report, results, wall = reproduce(args.out, quick=args.quick, studies=tuple(args.studies) or STUDIES,
+                                      workers=args.workers)
+    print(f"reproduce: {len(results)} studies in {wall:.0f} s; wrote {report}")
+    return 0

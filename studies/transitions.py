@@ -1,0 +1,522 @@
+"""The buckling transition along one line (N, C_s) and the critical point where it ends.
+
+Every state is a :func:`discrete.relax.relax` run stored by the sweep engine's
+resumable ``results.jsonl`` (:class:`PointStore`): a point is identified by a hash of
+everything that determines it (including the state it started from), so a rerun of the
+same study reuses every finished point and recomputes nothing.
+
+Per line, three views of the transition from the flattened (unbuckled) shell to the
+buckled one (SPEC 1.5), each located by bisection in C_b to a relative precision
+``rel_tol`` (default 1 %):
+
+* from the sphere (the publication's protocol): every point starts from the undeformed
+  sphere; ``Cb_jump_from_sphere`` and the jump ``dH_over_R`` there;
+* the hysteresis loop: chained continuation down the unbuckled branch (each point from
+  its neighbour's state) to where it snaps into the buckled state, the lower spinodal
+  ``Cb_spinodal_low``; and up the buckled branch from the strongly buckled state at the
+  smallest C_b to where it snaps back, ``Cb_spinodal_high``;
+* the equal-energy point ``Cb_equal_energy``: the root (scipy brentq) of the difference
+  of E_tot of the two branches, each interpolated (PCHIP in ln C_b) over the loop.
+
+In each of the three sequences the change of regime (unbuckled to buckled,
+:func:`is_buckled`) is bisected; a midpoint joins the side of its regime. A step *persists* when it does
+not shrink under two further halvings of its bracket (a finite jump keeps its size, a
+continuous rise shrinks with the bracket). A line is ``discontinuous`` when the loop is
+open beyond the bisection precision (``Cb_spinodal_high / Cb_spinodal_low - 1 >
+2 rel_tol``) and a branch ends in a persistent jump; otherwise the two branches cross the
+steep part at the same C_b and it is ``continuous``.
+
+:func:`critical_point` extrapolates to the end of the discontinuous transitions along
+C_s: the mean-field forms (jump)^2 linear in C_s and (loop width)^(2/3) linear in C_s,
+each extrapolated to zero; their spread is part of the stated error.
+"""
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from adhesion_common.errors import ParameterError
+
+from .sweep import SweepSpec, _append, point_params, read_results, run_point, write_table
+
+#: regime labels of a buckled (inverted) bottom
+BUCKLED = ("isotropic", "anisotropic", "multi")
+#: a jump persists when, after two further halvings of the bracket, it keeps at least
+#: this fraction of its size at the ``rel_tol`` bracket (a continuous rise keeps ~1/4,
+#: a finite jump ~1; at the critical point itself H ~ |dCb|^(1/3) keeps 0.63)
+PERSISTENCE = 0.7
+#: extra halvings of the sphere bracket for the persistence test
+PERSISTENCE_HALVINGS = 2
+
+
+def is_buckled(rec: dict) -> bool:
+    """The bottom has inverted (the regime label is isotropic, anisotropic or multi)."""
+    return rec.get("regime") in BUCKLED
+
+
+class PointStore:
+    """Resumable store of relaxed states in one sweep directory.
+
+    ``results.jsonl`` holds one record per finished point (the sweep engine's format,
+    :func:`studies.sweep.read_results`), ``points/<id>/final.vtu`` its state; a point
+    started from another stored state names that state's path (relative to the
+    directory) in its id, so chained sequences are reproduced exactly on a rerun.
+    """
+
+    def __init__(self, out: str | Path, L0: float = 0.1, method: str = "lbfgs-jit", gtol: float = 1e-7):
+        self.out = Path(out)
+        self.out.mkdir(parents=True, exist_ok=True)
+        self.L0, self.method, self.gtol = L0, method, gtol
+        self.done = read_results(self.out)
+        self.computed = 0
+
+    def relax(self, N: int, Cs: float, Cb: float, rest_on: str, protocol: str, start: dict | None = None) -> dict:
+        """The record of the state at (N, Cs, Cb) from the sphere (``start`` None) or from
+        the stored state of record ``start``; computed only if not stored yet."""
+        spec = SweepSpec(N=(N,), Cs=(Cs,), Cb=(Cb,), L0=self.L0, init="sphere" if start is None else "chain",
+                         chain_start="sphere" if start is None else start["state"], rest_on=rest_on,
+                         protocol=protocol, method=self.method, gtol=self.gtol, save_states=True)
+        p = point_params(spec, N, Cs, Cb)
+        if p["id"] in self.done:
+            return self.done[p["id"]]
+        rec = run_point(p, str(self.out), start=None if start is None else str(self.out / start["state"]),
+                        save_state=True)
+        _append(self.out / "results.jsonl", rec)
+        self.done[p["id"]] = rec
+        self.computed += 1
+        return rec
+
+    def records(self) -> list[dict]:
+        return list(self.done.values())
+
+
+def cb_grid(cb_max: float, cb_min: float, num: int) -> list[float]:
+    """``num`` values of C_b from ``cb_max`` down to ``cb_min``, geometrically spaced."""
+    if not (cb_max > cb_min > 0) or num < 2:
+        raise ParameterError(f"need cb_max > cb_min > 0 and num >= 2; got {cb_max}, {cb_min}, {num}")
+    return [float(v) for v in np.geomspace(cb_max, cb_min, num)]
+
+
+def _H(rec: dict) -> float:
+    return rec["H"] / rec["R"]
+
+
+def _bisect(store: PointStore, a: dict, b: dict, rel_tol: float, chain: str, line: dict,
+            halvings: int = PERSISTENCE_HALVINGS) -> tuple[dict, dict, list[dict], list[float]]:
+    """Shrink the bracket (a unbuckled at the larger C_b, b buckled at the smaller) until
+    ``a.Cb / b.Cb - 1 <= rel_tol``, then ``halvings`` times more.
+
+    A midpoint joins the side of its regime (buckled or not, :func:`is_buckled`). At a jump
+    the bracket closes on it and |H_b - H_a| keeps its size; on a continuous rise through
+    the regime boundary it shrinks with the bracket. ``chain``: "sphere" (every midpoint
+    from the sphere), "down" (from a's state: continuing the branch coming from large
+    C_b) or "up" (from b's state: the branch coming from small C_b). Midpoints are
+    geometric. Returns the final bracket, the visited records and |H_b - H_a|/R after
+    each step once the bracket is within ``rel_tol``.
+    """
+    visited, jumps = [], []
+    extra = 0
+    while True:
+        if a["Cb"] / b["Cb"] - 1.0 <= rel_tol:
+            jumps.append(abs(_H(b) - _H(a)))
+            if extra >= halvings:
+                return a, b, visited, jumps
+            extra += 1
+        m = math.sqrt(a["Cb"] * b["Cb"])
+        start = None if chain == "sphere" else (a if chain == "down" else b)
+        rec = store.relax(line["N"], line["Cs"], m, line["rest_on"], line["protocol"], start=start)
+        visited.append(rec)
+        if is_buckled(rec):
+            b = rec
+        else:
+            a = rec
+
+
+def _regime_flip(recs: list[dict], first: bool) -> int | None:
+    """Index i (in a C_b-descending sequence) where the state is buckled and its neighbour
+    at larger C_b is not: the first such (largest C_b) or the last (smallest C_b). None if
+    the regime never changes that way."""
+    flips = [i for i in range(1, len(recs)) if is_buckled(recs[i]) and not is_buckled(recs[i - 1])]
+    if not flips:
+        return None
+    return flips[0] if first else flips[-1]
+
+
+@dataclass
+class Step:
+    """A located change of regime along one sequence: the final bracket and its jump."""
+
+    a: dict
+    b: dict
+    visited: list
+    jumps: list
+
+    @property
+    def Cb(self) -> float:
+        return math.sqrt(self.a["Cb"] * self.b["Cb"])
+
+    @property
+    def dH(self) -> float:
+        return self.jumps[0]
+
+    @property
+    def persists(self) -> bool:
+        return bool(self.jumps[0] > 0 and self.jumps[-1] >= PERSISTENCE * self.jumps[0])
+
+    @property
+    def H_mid(self) -> float:
+        return 0.5 * (_H(self.a) + _H(self.b))
+
+
+def locate_step(store: PointStore, seq: list[dict], chain: str, line: dict, rel_tol: float,
+                first: bool = True) -> Step | None:
+    """Bisect the change from unbuckled to buckled in the C_b-descending sequence ``seq``:
+    the first one met coming from large C_b (``first``, the sphere and the down branch)
+    or from small C_b (the up branch)."""
+    i = _regime_flip(seq, first)
+    if i is None:
+        return None
+    a, b, vis, jumps = _bisect(store, seq[i - 1], seq[i], rel_tol, chain, line)
+    return Step(a, b, vis, jumps)
+
+
+def _chain(store: PointStore, line: dict, cbs: list[float], start: dict | None, stop_when_buckled: bool | None
+           ) -> list[dict]:
+    """Chained continuation over ``cbs`` (each point from the previous state); stops after the
+    first point whose buckled state equals ``stop_when_buckled`` (None: never stops)."""
+    out = []
+    prev = start
+    for cb in cbs:
+        rec = store.relax(line["N"], line["Cs"], cb, line["rest_on"], line["protocol"], start=prev)
+        out.append(rec)
+        prev = rec
+        if stop_when_buckled is not None and is_buckled(rec) == stop_when_buckled:
+            break
+    return out
+
+
+def _interp(recs: list[dict], key: str):
+    """PCHIP interpolant of ``key`` against ln C_b through the records (sorted, unique C_b)."""
+    from scipy.interpolate import PchipInterpolator
+
+    pts = sorted({r["Cb"]: r for r in recs}.items())
+    x = np.log([p[0] for p in pts])
+    y = np.array([p[1][key] for p in pts], dtype=float)
+    if len(x) == 1:
+        return lambda t: np.full_like(np.asarray(t, dtype=float), y[0])
+    return PchipInterpolator(x, y, extrapolate=False)
+
+
+def equal_energy(unbuckled: list[dict], buckled: list[dict]) -> dict | None:
+    """C_b where the two branches have equal E_tot, with H/R of both branches there.
+
+    Both branches are interpolated (PCHIP in ln C_b, E_tot per state) over the C_b range
+    where both exist; the root of the difference is found by scipy.optimize.brentq.
+    None if the ranges do not overlap or the difference does not change sign there.
+    """
+    from scipy.optimize import brentq
+
+    if len(unbuckled) < 2 or len(buckled) < 2:
+        return None
+    lo = max(min(r["Cb"] for r in unbuckled), min(r["Cb"] for r in buckled))
+    hi = min(max(r["Cb"] for r in unbuckled), max(r["Cb"] for r in buckled))
+    if not lo < hi:
+        return None
+    Eu, Eb = _interp(unbuckled, "E_tot"), _interp(buckled, "E_tot")
+    f = lambda t: float(Eu(t) - Eb(t))  # noqa: E731
+    a, b = math.log(lo), math.log(hi)
+    if not f(a) * f(b) < 0.0:
+        return None
+    t = brentq(f, a, b, xtol=1e-10)
+    ub = {r["Cb"]: dict(r, H=r["H"] / r["R"]) for r in unbuckled}.values()
+    bb = {r["Cb"]: dict(r, H=r["H"] / r["R"]) for r in buckled}.values()
+    Hu, Hb = float(_interp(list(ub), "H")(t)), float(_interp(list(bb), "H")(t))
+    return {"Cb": math.exp(t), "H_over_R_unbuckled": Hu, "H_over_R_buckled": Hb, "E_tot": float(Eu(t))}
+
+
+@dataclass
+class LineResult:
+    """The transition along one line (N, C_s): one row of ``transitions.csv`` and its branches.
+
+    C_b values in eps, H/R dimensionless. Undefined values are None.
+    """
+
+    N: int
+    Cs: float
+    protocol: str
+    rest_on: str
+    R: float
+    L0: float
+    kind: str                      # "continuous", "discontinuous" or "none" (no transition in range)
+    Cb_jump_from_sphere: float | None = None
+    dH_over_R: float | None = None
+    jump_persists: bool | None = None
+    Cb_spinodal_low: float | None = None
+    Cb_spinodal_high: float | None = None
+    Cb_equal_energy: float | None = None
+    dH_over_R_equal_energy: float | None = None
+    H_over_R_transition: float | None = None
+    rel_tol: float = 0.01
+    sphere_brackets: list = field(default_factory=list)
+    loop_brackets: dict = field(default_factory=dict)
+    sphere_ids: list = field(default_factory=list)
+    unbuckled_ids: list = field(default_factory=list)
+    buckled_ids: list = field(default_factory=list)
+    n_saddles: int = 0
+    n_not_converged: int = 0
+
+    def row(self) -> dict:
+        return {k: getattr(self, k) for k in TRANSITION_COLUMNS}
+
+
+#: columns of transitions.csv
+TRANSITION_COLUMNS = ("N", "Cs", "protocol", "rest_on", "kind", "Cb_jump_from_sphere", "dH_over_R",
+                      "Cb_spinodal_low", "Cb_spinodal_high", "Cb_equal_energy", "dH_over_R_equal_energy",
+                      "H_over_R_transition", "jump_persists", "rel_tol", "n_saddles", "n_not_converged")
+
+
+def analyse_line(out: str | Path, N: int, Cs: float, rest_on: str = "five-fold", protocol: str = "pole-balanced",
+                 cb_max: float = 50.0, cb_min: float = 1.0, num: int = 16, rel_tol: float = 0.01,
+                 loop_points: int = 6, sphere: bool = True) -> LineResult:
+    """Locate the buckling transition along the line (N, Cs) of C_b from ``cb_max`` to ``cb_min``.
+
+    Three sequences over the coarse grid: from the sphere (every point), down (chained
+    from the sphere at ``cb_max``) and up (chained from the sphere-started, strongly
+    buckled state at ``cb_min``). In each, the change between unbuckled and buckled is
+    bisected (:func:`locate_step`). The line is discontinuous when the loop is open and a
+    branch ends in a persistent jump; then both branches are followed into the loop for
+    the equal-energy C_b.
+
+    Parameters
+    ----------
+    out : path
+        The line's sweep directory (resumable; ``line.json`` gets the result).
+    N, Cs : int, float
+    rest_on, protocol : str
+        Start site and protocol of every state (SPEC 1.3).
+    cb_max, cb_min, num : float, float, int
+        The coarse grid of C_b (geometric, descending).
+    rel_tol : float
+        Relative bisection precision in C_b.
+    loop_points : int
+        Extra points on each branch inside the hysteresis loop (for the equal-energy C_b).
+    sphere : bool
+        Also locate the jump seen from the sphere.
+    """
+    store = PointStore(out)
+    line = {"N": int(N), "Cs": float(Cs), "rest_on": rest_on, "protocol": protocol}
+    grid = cb_grid(cb_max, cb_min, num)
+    res = LineResult(N=int(N), Cs=float(Cs), protocol=protocol, rest_on=rest_on, R=float("nan"), L0=store.L0,
+                     kind="none", rel_tol=rel_tol)
+    all_recs: list[dict] = []
+    if sphere:
+        sph = [store.relax(N, Cs, cb, rest_on, protocol) for cb in grid]
+        all_recs += sph
+        res.sphere_ids = [r["id"] for r in sph]
+        st = locate_step(store, sph, "sphere", line, rel_tol)
+        if st is not None:
+            all_recs += st.visited
+            res.Cb_jump_from_sphere, res.dH_over_R, res.jump_persists = st.Cb, st.dH, st.persists
+            res.sphere_brackets = [st.a["Cb"], st.b["Cb"]]
+            res.sphere_ids += [r["id"] for r in st.visited]
+        start_up = sph[-1]
+    else:
+        st = None
+        start_up = store.relax(N, Cs, grid[-1], rest_on, protocol)
+    down = _chain(store, line, grid, None, stop_when_buckled=None)
+    up = [start_up] + _chain(store, line, grid[-2::-1], start_up, stop_when_buckled=None)
+    up = up[::-1]                                   # descending C_b like the others
+    res.R = down[0]["R"]
+    all_recs += down + up
+    lo = locate_step(store, down, "down", line, rel_tol, first=True)
+    hi = locate_step(store, up, "up", line, rel_tol, first=False)
+    unbuckled = [r for r in down if not is_buckled(r)]
+    buckled = [r for r in up if is_buckled(r)]
+    if lo is not None:
+        all_recs += lo.visited
+        res.Cb_spinodal_low = lo.Cb
+        # the unbuckled branch: states reached from large C_b down to the lower spinodal
+        unbuckled = [r for r in down + lo.visited if r["Cb"] >= lo.a["Cb"] and not is_buckled(r)]
+    if hi is not None:
+        all_recs += hi.visited
+        res.Cb_spinodal_high = hi.Cb
+        # the buckled branch: states reached from small C_b up to the upper spinodal
+        buckled = [r for r in up + hi.visited if r["Cb"] <= hi.b["Cb"] and is_buckled(r)]
+    if lo is not None and hi is not None:
+        res.loop_brackets = {"low": [lo.a["Cb"], lo.b["Cb"]], "high": [hi.a["Cb"], hi.b["Cb"]],
+                             "dH_low": lo.dH, "dH_high": hi.dH, "low_persists": lo.persists,
+                             "high_persists": hi.persists}
+    open_loop = (lo is not None and hi is not None and (lo.persists or hi.persists)
+                 and res.Cb_spinodal_high / res.Cb_spinodal_low - 1.0 > 2.0 * rel_tol)
+    # a chained branch that never leaves its regime puts that end of the loop beyond the range
+    beyond = (lo is None) != (hi is None) and ((lo or hi).persists or bool(st and st.persists))
+    if lo is None and hi is None:
+        res.kind = "none"
+    elif open_loop or beyond:
+        res.kind = "discontinuous"
+    else:
+        res.kind = "continuous"
+        res.H_over_R_transition = (lo or hi).H_mid
+    if open_loop and loop_points > 0:
+        lo_cb, hi_cb = lo.a["Cb"], hi.b["Cb"]          # last unbuckled, last buckled state
+        inner = [float(v) for v in np.geomspace(hi_cb, lo_cb, loop_points + 2)[1:-1]]
+        above = min((r for r in unbuckled if r["Cb"] >= hi_cb), key=lambda r: r["Cb"], default=None)
+        below = max((r for r in buckled if r["Cb"] <= lo_cb), key=lambda r: r["Cb"], default=None)
+        if above is not None:
+            u = _chain(store, line, [c for c in inner if c < above["Cb"]], above, stop_when_buckled=True)
+            all_recs += u
+            unbuckled += [r for r in u if not is_buckled(r)]
+        if below is not None:
+            bl = _chain(store, line, [c for c in inner[::-1] if c > below["Cb"]], below, stop_when_buckled=False)
+            all_recs += bl
+            buckled += [r for r in bl if is_buckled(r)]
+        eq = equal_energy(unbuckled, buckled)
+        if eq is not None:
+            res.Cb_equal_energy = eq["Cb"]
+            res.dH_over_R_equal_energy = eq["H_over_R_buckled"] - eq["H_over_R_unbuckled"]
+            res.H_over_R_transition = 0.5 * (eq["H_over_R_buckled"] + eq["H_over_R_unbuckled"])
+    if res.H_over_R_transition is None and (st or lo) is not None:
+        res.H_over_R_transition = (st or lo).H_mid
+    res.unbuckled_ids = sorted({r["id"] for r in unbuckled})
+    res.buckled_ids = sorted({r["id"] for r in buckled})
+    uniq = {r["id"]: r for r in all_recs}.values()
+    res.n_saddles = sum(1 for r in uniq if r.get("stable") is False)
+    res.n_not_converged = sum(1 for r in uniq if not r.get("converged"))
+    write_table(store.out)
+    (store.out / "line.json").write_text(json.dumps(asdict(res), indent=2, default=float) + "\n")
+    return res
+
+
+def line_branches(out: str | Path, res: LineResult) -> dict[str, list[dict]]:
+    """The stored records of a line, split into sphere-started, unbuckled and buckled branch
+    states, each sorted by C_b."""
+    done = read_results(out)
+    pick = lambda ids: sorted((done[i] for i in ids if i in done), key=lambda r: r["Cb"])  # noqa: E731
+    return {"sphere": pick(res.sphere_ids), "unbuckled": pick(res.unbuckled_ids), "buckled": pick(res.buckled_ids)}
+
+
+# ---------------------------------------------------------------- critical point
+def _linear_root(x: np.ndarray, y: np.ndarray) -> tuple[float, float]:
+    """Root of the least-squares line through (x, y) and its standard error (delta method;
+    zero for two points, where the line is exact)."""
+    A = np.column_stack([np.ones_like(x), x])
+    coef, res, *_ = np.linalg.lstsq(A, y, rcond=None)
+    c0, c1 = coef
+    root = -c0 / c1
+    if len(x) <= 2:
+        return float(root), 0.0
+    dof = len(x) - 2
+    s2 = float(np.sum((A @ coef - y) ** 2)) / dof
+    cov = s2 * np.linalg.inv(A.T @ A)
+    g = np.array([-1.0 / c1, c0 / c1**2])
+    return float(root), float(math.sqrt(max(g @ cov @ g, 0.0)))
+
+
+def _line_at(x: np.ndarray, y: np.ndarray, x0: float, dx0: float) -> tuple[float, float]:
+    """Value at x0 of the least-squares line through (x, y) and its error (fit error and
+    the propagated error dx0 of x0)."""
+    if len(x) == 1:
+        return float(y[0]), 0.0
+    A = np.column_stack([np.ones_like(x), x])
+    coef, *_ = np.linalg.lstsq(A, y, rcond=None)
+    v = coef[0] + coef[1] * x0
+    fit = 0.0
+    if len(x) > 2:
+        s2 = float(np.sum((A @ coef - y) ** 2)) / (len(x) - 2)
+        cov = s2 * np.linalg.inv(A.T @ A)
+        g = np.array([1.0, x0])
+        fit = float(g @ cov @ g)
+    return float(v), float(math.sqrt(fit + (coef[1] * dx0) ** 2))
+
+
+#: columns of critical_points.csv
+CRITICAL_COLUMNS = ("N", "L0", "R", "R_over_L0", "Cs_c", "Cs_c_err", "Cb_c", "Cb_c_err", "H_over_R_c",
+                    "H_over_R_c_err", "h_over_R_c", "h_over_R_c_err", "H_over_h_c", "H_over_h_c_err",
+                    "protocol", "rest_on", "n_lines", "estimates")
+
+
+def critical_point(lines: list[LineResult], fit_points: int = 4) -> dict | None:
+    """The end (C_s, C_b, H/R)_c of the discontinuous transitions of one (N, protocol, rest_on).
+
+    Uses the ``fit_points`` discontinuous lines of smallest C_s. Independent estimates of
+    C_s_c, each the zero of a mean-field form extrapolated linearly in C_s:
+
+    * ``jump_sphere``: (dH/R)^2 of the jump from the sphere;
+    * ``jump_equal_energy``: (dH/R)^2 between the branches at equal energy;
+    * ``loop``: (ln(Cb_spinodal_high / Cb_spinodal_low))^(2/3) (the spinodals of a cusp
+      separate as (C_s - C_s_c)^(3/2)).
+
+    C_s_c is their mean; its error combines (in quadrature) half their spread and their
+    mean fit error, and is widened to reach the interval between the largest continuous
+    and the smallest discontinuous C_s computed, should the estimate leave it. C_b_c and
+    (H/R)_c are the lines ln C_b(C_s) and H/R(C_s) at the transition (equal energy where
+    found, else the jump from the sphere), fitted over the same lines and evaluated at
+    C_s_c; their errors add the propagated C_s_c error. h = sqrt(8 C_b L0^2 / C_s) (SPEC 2.2).
+    None when fewer than two discontinuous lines are available.
+    """
+    disc = sorted((l for l in lines if l.kind == "discontinuous"), key=lambda l: l.Cs)[:fit_points]
+    cont = [l.Cs for l in lines if l.kind == "continuous"]
+    if len(disc) < 2:
+        return None
+    ref = disc[0]
+    cs = np.array([l.Cs for l in disc])
+    est: dict[str, tuple[float, float]] = {}
+    for name, vals in (("jump_sphere", [l.dH_over_R if l.jump_persists else None for l in disc]),
+                       ("jump_equal_energy", [l.dH_over_R_equal_energy for l in disc]),
+                       ("loop", [math.log(l.Cb_spinodal_high / l.Cb_spinodal_low) for l in disc])):
+        ok = [(c, v) for c, v in zip(cs, vals) if v is not None and v > 0]
+        if len(ok) < 2:
+            continue
+        x = np.array([c for c, _ in ok])
+        p = 2.0 if name != "loop" else 2.0 / 3.0
+        y = np.array([v for _, v in ok]) ** p
+        est[name] = _linear_root(x, y)
+    if not est:
+        return None
+    roots = np.array([v[0] for v in est.values()])
+    fit_errs = np.array([v[1] for v in est.values()])
+    Cs_c = float(roots.mean())
+    err = math.sqrt((0.5 * (roots.max() - roots.min())) ** 2 + float(np.mean(fit_errs**2)))
+    lo = max([c for c in cont if c < cs.min()], default=None)
+    hi = float(cs.min())
+    if lo is not None and Cs_c < lo:
+        err = max(err, lo - Cs_c)
+    if Cs_c > hi:
+        err = max(err, Cs_c - hi)
+    # the transition line and H/R on it
+    cb_t = np.array([l.Cb_equal_energy or l.Cb_jump_from_sphere or math.sqrt(l.Cb_spinodal_low * l.Cb_spinodal_high)
+                     for l in disc])
+    lncb, lncb_err = _line_at(cs, np.log(cb_t), Cs_c, err)
+    Cb_c = math.exp(lncb)
+    Cb_err = Cb_c * lncb_err
+    ht = [(l.Cs, l.H_over_R_transition) for l in disc if l.H_over_R_transition is not None]
+    HR, HR_err = (_line_at(np.array([a for a, _ in ht]), np.array([b for _, b in ht]), Cs_c, err)
+                  if ht else (float("nan"), float("nan")))
+    from adhesion_common.mapping import effective_thickness
+
+    h = effective_thickness(Cs_c, Cb_c, ref.L0) / ref.R
+    h_err = h * 0.5 * math.hypot(Cb_err / Cb_c, err / Cs_c)
+    Hh = HR / h
+    Hh_err = abs(Hh) * math.hypot(HR_err / HR if HR else 0.0, h_err / h)
+    return {"N": ref.N, "L0": ref.L0, "R": ref.R, "R_over_L0": ref.R / ref.L0, "Cs_c": Cs_c, "Cs_c_err": err,
+            "Cb_c": Cb_c, "Cb_c_err": Cb_err, "H_over_R_c": HR, "H_over_R_c_err": HR_err, "h_over_R_c": h,
+            "h_over_R_c_err": h_err, "H_over_h_c": Hh, "H_over_h_c_err": Hh_err, "protocol": ref.protocol,
+            "rest_on": ref.rest_on, "n_lines": len(disc),
+            "estimates": ";".join(f"{k}={v[0]:.4g}+-{v[1]:.2g}" for k, v in est.items())}
+
+
+def load_line(out: str | Path) -> LineResult | None:
+    """The :class:`LineResult` saved in a line directory (None if not analysed yet)."""
+    p = Path(out) / "line.json"
+    if not p.exists():
+        return None
+    return LineResult(**json.loads(p.read_text()))
+
+
+def as_rows(items: list[Any], columns: tuple) -> list[dict]:
+    return [{c: (it.row() if hasattr(it, "row") else it).get(c) for c in columns} for it in items]

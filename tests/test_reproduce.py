@@ -1,0 +1,210 @@
+"""The reproduction studies: transition analysis, critical-point extrapolation, fits, report.
+
+The default tests check the study functions on synthetic data with known answers and on
+tiny grids at N = 92 (seconds). The physics of the publication is asserted on the quick
+reproduction at N = 812 in the slow test at the end (minutes; ``pytest -m slow``).
+"""
+import json
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from studies.reproduce import Plan, ring_fit, reproduce, undeformed_deltas
+from studies.transitions import (LineResult, PointStore, analyse_line, critical_point, equal_energy,
+                                 is_buckled, line_branches)
+
+
+def _rec(cb, E, H=0.1, R=1.0):
+    return {"Cb": cb, "E_tot": E, "H": H, "R": R}
+
+
+def test_equal_energy_is_the_crossing_of_the_branches():
+    # E linear in t = ln Cb on both branches: PCHIP reproduces lines, the root is exact
+    t = np.linspace(math.log(2.0), math.log(4.0), 7)
+    unb = [_rec(math.exp(x), 1.0 - 2.0 * x, H=0.05) for x in t]
+    buck = [_rec(math.exp(x), 0.2 - 1.0 * x, H=0.4) for x in t[:5]]   # exists only below ~3.3
+    eq = equal_energy(unb, buck)
+    assert eq["Cb"] == pytest.approx(math.exp(0.8), rel=1e-9)      # 1 - 2t = 0.2 - t
+    assert eq["H_over_R_buckled"] - eq["H_over_R_unbuckled"] == pytest.approx(0.35)
+    # no crossing inside the common range: no equal-energy point
+    assert equal_energy(unb, [_rec(r["Cb"], r["E_tot"] - 5.0) for r in unb]) is None
+
+
+def _mean_field_lines(Cs_c=180.0, lncb=(1.0, 0.002), A=0.02, B=3e-4, N=812, R=0.75, L0=0.1):
+    lines = []
+    for cs in (100.0, 150.0, 200.0, 300.0, 500.0, 900.0):
+        cb = math.exp(lncb[0] + lncb[1] * cs)
+        lr = LineResult(N=N, Cs=cs, protocol="pole-balanced", rest_on="five-fold", R=R, L0=L0,
+                        kind="continuous" if cs < Cs_c else "discontinuous")
+        if cs > Cs_c:
+            w = B * (cs - Cs_c) ** 1.5
+            lr.Cb_spinodal_low, lr.Cb_spinodal_high = cb * math.exp(-w / 2), cb * math.exp(w / 2)
+            lr.dH_over_R = lr.dH_over_R_equal_energy = A * math.sqrt(cs - Cs_c)
+            lr.jump_persists = True
+            lr.Cb_jump_from_sphere = lr.Cb_spinodal_low
+            lr.Cb_equal_energy = cb
+            lr.H_over_R_transition = 0.3 - 1e-4 * cs
+        lines.append(lr)
+    return lines
+
+
+def test_critical_point_recovers_mean_field_data():
+    cp = critical_point(_mean_field_lines(), fit_points=3)
+    assert cp["Cs_c"] == pytest.approx(180.0, rel=1e-9) and cp["Cs_c_err"] < 1e-6
+    assert cp["Cb_c"] == pytest.approx(math.exp(1.0 + 0.002 * 180.0), rel=1e-9)
+    assert cp["H_over_R_c"] == pytest.approx(0.3 - 0.018, rel=1e-9)
+    h = math.sqrt(8 * cp["Cb_c"] * 0.01 / cp["Cs_c"]) / 0.75      # SPEC 2.2
+    assert cp["h_over_R_c"] == pytest.approx(h, rel=1e-12)
+    assert cp["H_over_h_c"] == pytest.approx(cp["H_over_R_c"] / h, rel=1e-12)
+
+
+def test_critical_point_error_covers_disagreeing_estimates():
+    lines = _mean_field_lines()
+    for lr in lines:   # the loop closes at 160, the jumps at 180
+        if lr.kind == "discontinuous":
+            w = 3e-4 * (lr.Cs - 160.0) ** 1.5
+            cb = lr.Cb_equal_energy
+            lr.Cb_spinodal_low, lr.Cb_spinodal_high = cb * math.exp(-w / 2), cb * math.exp(w / 2)
+    cp = critical_point(lines, fit_points=3)
+    roots = [float(e.split("=")[1].split("+-")[0]) for e in cp["estimates"].split(";")]
+    assert min(roots) < cp["Cs_c"] < max(roots)
+    assert cp["Cs_c_err"] >= 0.5 * (max(roots) - min(roots)) - 1e-9
+    assert critical_point(lines[:3]) is None        # one discontinuous line is not enough
+
+
+def test_ring_fit_finds_a_known_exponent():
+    rng = np.random.default_rng(0)
+    H = np.geomspace(0.2, 0.9, 25)
+    r = 0.8 * H**0.5 * np.exp(0.02 * rng.standard_normal(H.size))
+    recs = [{"H": h, "r": rr, "R": 1.0, "converged": True, "regime": "isotropic"} for h, rr in zip(H, r)]
+    fit = ring_fit(recs)
+    assert abs(fit["exponent"] - 0.5) < fit["ci95"] < 0.1
+    recs[0]["regime"] = "disk"            # unbuckled states have no ring and are left out
+    assert ring_fit(recs)["n"] == 24
+
+
+def test_point_store_reuses_finished_points(tmp_path):
+    s = PointStore(tmp_path)
+    a = s.relax(32, 100.0, 2.0, "five-fold", "pole-balanced")
+    b = s.relax(32, 100.0, 1.5, "five-fold", "pole-balanced", start=a)
+    assert s.computed == 2 and b["sweep_init"] == "chain" and b["init"].endswith("final.vtu")
+    s2 = PointStore(tmp_path)
+    assert s2.relax(32, 100.0, 1.5, "five-fold", "pole-balanced", start=a) == b and s2.computed == 0
+    c = s2.relax(32, 100.0, 1.5, "six-fold", "pole-balanced", start=a)  # the site is part of the id
+    assert s2.computed == 1 and c["rest_on"] == "six-fold"
+
+
+def test_line_analysis_is_consistent_and_resumable(tmp_path):
+    # N = 32 and four grid points: the mechanics of the analysis, not the physics
+    out = tmp_path
+    res = analyse_line(out, 32, 40.0, cb_max=0.5, cb_min=0.02, num=4, loop_points=1)
+    assert res.kind in ("continuous", "discontinuous")
+    br = line_branches(out, res)
+    assert br["sphere"] and br["unbuckled"] and br["buckled"]
+    assert not any(is_buckled(r) for r in br["unbuckled"]) and all(is_buckled(r) for r in br["buckled"])
+    assert all(r["converged"] for v in br.values() for r in v)
+    assert all(isinstance(r["stable"], bool) for v in br.values() for r in v)
+    # the brackets were closed to the requested precision
+    brackets = [res.sphere_brackets] + list(res.loop_brackets.get(k) for k in ("low", "high"))
+    assert res.sphere_brackets
+    for b in brackets:
+        if b:
+            assert b[0] / b[1] - 1 <= res.rel_tol / 2
+    if res.kind == "discontinuous" and res.Cb_equal_energy is not None:
+        assert res.Cb_spinodal_low < res.Cb_equal_energy < res.Cb_spinodal_high
+    # a rerun computes nothing and gives the same answer
+    store = PointStore(out)
+    n = len(store.done)
+    again = analyse_line(out, 32, 40.0, cb_max=0.5, cb_min=0.02, num=4, loop_points=1)
+    assert len(PointStore(out).done) == n and again.row() == res.row()
+    saved = json.loads((out / "line.json").read_text())
+    assert saved["Cb_spinodal_low"] == res.Cb_spinodal_low
+
+
+def test_undeformed_mesh_is_isotropic():
+    # icosahedral symmetry forces the inertia tensor to be a multiple of the identity: its
+    # eigenvalues agree to round-off, and Delta is zero up to the cancellation in its
+    # numerator (~ machine epsilon)
+    from discrete.mesh import geodesic_shell
+    from discrete.observables import inertia_tensor
+
+    for N, d in undeformed_deltas((32, 92, 272, 812, 2432)).items():
+        w = np.linalg.eigvalsh(inertia_tensor(np.asarray(geodesic_shell(N).positions)))
+        assert (w[-1] - w[0]) / w.mean() < 1e-13, N
+        assert d < 1e-15, N
+
+
+@pytest.mark.slow
+def test_tiny_reproduction_writes_every_output(tmp_path):
+    plan = Plan(n_main=32, groups=(("pole-balanced", "five-fold", 32),), cs_factors=(100.0, 500.0, 900.0),
+                num=4, loop_points=1, multi_cs=(40.0,), multi_cb=(0.5,), workers=1)
+    report, results, wall = reproduce(tmp_path, plan=plan, progress=None,
+                                      studies=("sweeps", "transitions", "critical-points", "ring", "hysteresis",
+                                               "regime-map"))
+    text = report.read_text()
+    assert "| published |" in text and "icosahedral" in text
+    for f in ("transitions.csv", "critical_points.csv"):
+        assert (tmp_path / f).exists()
+    head = (tmp_path / "transitions.csv").read_text().splitlines()[0].split(",")
+    assert head[:10] == ["N", "Cs", "protocol", "rest_on", "kind", "Cb_jump_from_sphere", "dH_over_R",
+                         "Cb_spinodal_low", "Cb_spinodal_high", "Cb_equal_energy"]
+    head = (tmp_path / "critical_points.csv").read_text().splitlines()[0].split(",")
+    for c in ("N", "L0", "R", "R_over_L0", "Cs_c", "Cs_c_err", "Cb_c_err", "H_over_R_c_err", "h_over_R_c_err",
+              "H_over_h_c_err", "protocol", "rest_on"):
+        assert c in head
+    for sr in results:
+        for fig in sr.figures:
+            assert (tmp_path / fig).exists() and (tmp_path / fig).with_suffix(".pdf").exists()
+
+
+def test_cli_rejects_an_unknown_study(tmp_path):
+    p = subprocess.run([sys.executable, "-m", "studies.cli.main", "reproduce", "bogus", "--out", str(tmp_path)],
+                       capture_output=True, text=True)
+    assert p.returncode == 2
+    lines = p.stderr.strip().splitlines()
+    assert len(lines) == 1 and "study" in lines[0] and "Traceback" not in p.stderr
+
+
+# ---------------------------------------------------------------- the physics, on the quick run
+@pytest.fixture(scope="module")
+def quick_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("quick")
+    report, results, wall = reproduce(out, quick=True, progress=None, workers=2)
+    from studies.reproduce import _LINES
+
+    lines = {k: v for (o, k), v in _LINES.items() if o == str(out)}
+    return out, lines
+
+
+@pytest.mark.slow
+def test_quick_reproduction_physics(quick_run):
+    out, lines = quick_run
+    five = {k[1]: v for k, v in lines.items() if k[0] == 812 and k[2] == "five-fold" and k[3] == "pole-balanced"}
+    # the method of study 2 on the quick grid: discontinuous at Cs = 900, continuous at Cs = 100
+    assert five[900.0].kind == "discontinuous"
+    assert five[100.0].kind == "continuous"
+    # the equal-energy Cb lies inside the loop wherever the transition is discontinuous
+    for lr in lines.values():
+        if lr.kind == "discontinuous" and lr.Cb_equal_energy is not None:
+            assert lr.Cb_spinodal_low < lr.Cb_equal_energy < lr.Cb_spinodal_high, lr
+    recs = [r for lr in five.values() for v in line_branches(out / "lines" / "N812" / "five-fold" /
+                                                             "pole-balanced" / f"Cs{lr.Cs:g}", lr).values()
+            for r in v if r["converged"]]
+    # S < 0 (oblate) wherever the shell is flattened or isotropically buckled
+    assert all(r["S"] < 0 for r in recs if r["regime"] in ("disk", "isotropic"))
+    # mirror buckling: H2 close to H1 in isotropic buckling
+    iso = [r for r in recs if r["regime"] == "isotropic"]
+    assert iso and all(abs(r["H1"] - r["H2"]) <= MIRROR_TOLERANCE * r["H1"] for r in iso)
+    # the ring radius grows as the square root of the indentation
+    fit = json.loads((out / "ring_fit.json").read_text())
+    assert abs(fit["exponent"] - 0.5) <= fit["ci95"]
+    assert (out / "critical_points.csv").read_text().count("\n") >= 3    # both starts at N = 812
+
+
+#: |H1 - H2| / H1 in isotropic buckling: the inverted cap meets the ring through a rounded
+#: bending strip of width w ~ (h R)^(1/2), which lowers the inverted pole relative to a
+#: perfect mirror image by a fraction of order w / r
+MIRROR_TOLERANCE = 0.5
