@@ -90,11 +90,13 @@ class Plan:
         Processes running lines in parallel.
     n_main : int
         The publication's size for studies 1, 2, 4-7.
+    compute : bool
+        False: report from the stored points only; lines with a missing point are left out.
     """
 
     quick: bool = False
     groups: tuple = FULL_GROUPS
-    cs_factors: tuple = (100.0, 300.0, 500.0, 700.0, 900.0, 150.0, 200.0, 250.0, 400.0)
+    cs_factors: tuple = (100.0, 300.0, 500.0, 700.0, 900.0, 150.0, 200.0, 250.0)
     cs_factors_large: tuple = (150.0, 200.0, 300.0, 500.0)
     cb_max: float = 50.0
     cb_min: float = 1.0
@@ -105,6 +107,7 @@ class Plan:
     multi_cb: tuple = (1.0, 0.6, 0.35, 0.2)
     workers: int = 2
     n_main: int = N_MAIN
+    compute: bool = True
 
     @classmethod
     def quick_plan(cls, workers: int = 2) -> "Plan":
@@ -144,13 +147,18 @@ def line_dir(out: Path, N: int, Cs: float, rest_on: str, protocol: str) -> Path:
     return Path(out) / "lines" / f"N{N}" / rest_on / protocol / f"Cs{Cs:g}"
 
 
-def _line_task(out: str, N: int, Cs: float, rest_on: str, protocol: str, plan: Plan) -> dict:
-    cb_max, cb_min = plan.cb_range(N)
-    res = analyse_line(line_dir(Path(out), N, Cs, rest_on, protocol), N, Cs, rest_on=rest_on, protocol=protocol,
-                       cb_max=cb_max, cb_min=cb_min, num=plan.num, rel_tol=plan.rel_tol,
-                       loop_points=plan.loop_points)
+def _line_task(out: str, N: int, Cs: float, rest_on: str, protocol: str, plan: Plan) -> dict | None:
     from dataclasses import asdict
 
+    from .transitions import MissingPoint
+
+    cb_max, cb_min = plan.cb_range(N)
+    try:
+        res = analyse_line(line_dir(Path(out), N, Cs, rest_on, protocol), N, Cs, rest_on=rest_on, protocol=protocol,
+                           cb_max=cb_max, cb_min=cb_min, num=plan.num, rel_tol=plan.rel_tol,
+                           loop_points=plan.loop_points, readonly=not plan.compute)
+    except MissingPoint:
+        return None
     return asdict(res)
 
 
@@ -168,7 +176,9 @@ def run_lines(plan: Plan, out: Path, keys: list[tuple], progress: Callable[[str]
             results[k] = _LINES[(str(out), k)]
     tasks = [(_line_task, (str(out), N, Cs, ro, pr, plan)) for (N, Cs, ro, pr) in keys if (N, Cs, ro, pr) not in results]
     t0 = time.perf_counter()
-    for d in _execute(tasks, "process", plan.workers, None):
+    for d in _execute(tasks, "process" if plan.compute else "serial", plan.workers, None):
+        if d is None:
+            continue
         lr = LineResult(**d)
         results[(lr.N, lr.Cs, lr.rest_on, lr.protocol)] = lr
         _LINES[(str(out), (lr.N, lr.Cs, lr.rest_on, lr.protocol))] = lr
@@ -266,10 +276,11 @@ def study_sweeps(plan: Plan, out: Path) -> StudyResult:
     """N = 812 from the sphere, C_s in {100, 300, 500, 700, 900}: shape, energies, indentation."""
     keys = [(plan.n_main, cs, "five-fold", "pole-balanced") for cs in plan.cs_main()]
     lines = run_lines(plan, out, keys)
+    keys = [k for k in keys if k in lines]
     plt = _plt()
     sr = StudyResult("1. N = 812 sweeps from the sphere", "pole-balanced, rest_on five-fold, every point from the "
                      "sphere (bisection points near each jump included)")
-    data = {cs: sorted(_branches(out, lines[k])["sphere"], key=lambda r: r["Cb"]) for k, cs in zip(keys, plan.cs_main())}
+    data = {k[1]: sorted(_branches(out, lines[k])["sphere"], key=lambda r: r["Cb"]) for k in keys}
     fig, ax = plt.subplots(1, 3, figsize=(13, 3.8))
     for i, (cs, recs) in enumerate(data.items()):
         c = f"C{i}"
@@ -293,14 +304,14 @@ def study_sweeps(plan: Plan, out: Path) -> StudyResult:
         sr.numbers.append((f"Gamma1 at Cb=1, Cs={cs:g}", _fmt(min(ok, key=lambda r: r["Cb"])["Gamma1"]), ""))
     # energies at Cs = 900
     fig, ax = plt.subplots(figsize=(6, 4))
-    recs = data[plan.cs_main()[-1]]
+    recs = data.get(plan.cs_main()[-1], [])
     for k, c in (("E_s", "C0"), ("E_b", "C1"), ("W", "C2"), ("E_tot", "k")):
         _mark(ax, recs, _val(k), c, k)
     ax.set_xscale("log"), ax.set_xlabel("C_b (eps)"), ax.set_ylabel("energy (eps)"), ax.legend(fontsize=8)
     ax.set_title("N=812, Cs=900, from the sphere", fontsize=9)
     sr.figures.append(_save(fig, out, "fig1b_energies_cs900"))
-    lr = lines[(plan.n_main, plan.cs_main()[-1], "five-fold", "pole-balanced")]
-    if lr.sphere_brackets:
+    lr = lines.get((plan.n_main, plan.cs_main()[-1], "five-fold", "pole-balanced"))
+    if lr is not None and lr.sphere_brackets:
         a, b = (min(recs, key=lambda r: abs(r["Cb"] - c)) for c in lr.sphere_brackets)
         for k in ("E_s", "E_b", "W", "E_tot"):
             sr.numbers.append((f"{k} jump at the transition, Cs=900", _fmt(b[k] - a[k]),
@@ -347,6 +358,7 @@ def study_transitions(plan: Plan, out: Path) -> StudyResult:
     """Per C_s: continuous or discontinuous, jump from the sphere, spinodals, equal energy."""
     keys = transition_keys(plan)
     lines = run_lines(plan, out, keys)
+    keys = [k for k in keys if k in lines]
     rows = [lines[k].row() for k in keys]
     _write_csv(Path(out) / "transitions.csv", rows, TRANSITION_COLUMNS)
     plt = _plt()
@@ -459,6 +471,8 @@ def study_ring(plan: Plan, out: Path) -> StudyResult:
     css = [c for c in plan.cs_main() if c <= plan.cs_near(500.0)]
     keys = [(plan.n_main, cs, "five-fold", "pole-balanced") for cs in css]
     lines = run_lines(plan, out, keys)
+    keys = [k for k in keys if k in lines]
+    css = [k[1] for k in keys]
     recs = {cs: [r for r in _all_records(out, lines[k]) if r["converged"] and r["regime"] == "isotropic"]
             for k, cs in zip(keys, css)}
     allr = [r for v in recs.values() for r in v]
@@ -493,7 +507,11 @@ def study_ring(plan: Plan, out: Path) -> StudyResult:
 def study_hysteresis(plan: Plan, out: Path) -> StudyResult:
     """C_s = 500 from the sphere and up from the buckled minimum at (500, 1); the loop of study 2."""
     k = (plan.n_main, plan.cs_near(500.0), "five-fold", "pole-balanced")
-    lr = run_lines(plan, out, [k])[k]
+    lr = run_lines(plan, out, [k]).get(k)
+    sr = StudyResult("5. Hysteresis at C_s = 500", "pole-balanced, five-fold, N = 812")
+    if lr is None:
+        sr.text = "Not computed in this run."
+        return sr
     br = _branches(out, lr)
     plt = _plt()
     fig, ax = plt.subplots(figsize=(6, 4.2))
@@ -506,7 +524,6 @@ def study_hysteresis(plan: Plan, out: Path) -> StudyResult:
             ax.axvline(lr.Cb_equal_energy, color="k", lw=0.8, ls="--", label="equal energy")
     ax.set_xscale("log"), ax.set_xlabel("C_b (eps)"), ax.set_ylabel("H / R"), ax.legend(fontsize=7)
     ax.set_title("N=812, Cs=500, pole-balanced, five-fold", fontsize=9)
-    sr = StudyResult("5. Hysteresis at C_s = 500", "pole-balanced, five-fold, N = 812")
     sr.figures.append(_save(fig, out, "fig5_hysteresis_cs500"))
     for name, v in (("jump from the sphere at Cb", lr.Cb_jump_from_sphere), ("lower spinodal Cb", lr.Cb_spinodal_low),
                     ("upper spinodal Cb (buckled branch snaps back)", lr.Cb_spinodal_high),
@@ -516,14 +533,24 @@ def study_hysteresis(plan: Plan, out: Path) -> StudyResult:
 
 
 # ---------------------------------------------------------------- study 6
-def _sphere_points(out: Path, N: int, cs_list, cb_list, rest_on: str, protocol: str, workers: int) -> list[dict]:
-    from .sweep import SweepSpec, read_results, run_sweep
+def _sphere_points(out: Path, N: int, cs_list, cb_list, rest_on: str, protocol: str, compute: bool = True
+                   ) -> list[dict]:
+    """Sphere-started states on a small grid (the multi-buckling corner), resumable; with
+    ``compute`` False only those already stored."""
+    from .sweep import write_table
+    from .transitions import MissingPoint, PointStore
 
-    d = Path(out) / "lines" / f"N{N}" / rest_on / protocol / "multi"
-    spec = SweepSpec(N=(N,), Cs=tuple(cs_list), Cb=tuple(cb_list), rest_on=rest_on, protocol=protocol,
-                     save_states=True)
-    run_sweep(spec, d, executor="process", workers=workers, progress=False)
-    return list(read_results(d).values())
+    store = PointStore(Path(out) / "lines" / f"N{N}" / rest_on / protocol / "multi", readonly=not compute)
+    recs = []
+    for cs in cs_list:
+        for cb in cb_list:
+            try:
+                recs.append(store.relax(N, cs, cb, rest_on, protocol))
+            except MissingPoint:
+                pass
+    if compute:
+        write_table(store.out)
+    return recs
 
 
 def study_regime_map(plan: Plan, out: Path) -> StudyResult:
@@ -535,9 +562,10 @@ def study_regime_map(plan: Plan, out: Path) -> StudyResult:
     for pr in [g[0] for g in plan.groups if g[1] == "five-fold" and g[2] == plan.n_main]:
         keys = [(plan.n_main, cs, "five-fold", pr) for cs in plan.cs_values(plan.n_main)]
         lines = run_lines(plan, out, keys)
+        keys = [k for k in keys if k in lines]
         f = plan.n_main / N_MAIN
         extra = _sphere_points(out, plan.n_main, [c * f for c in plan.multi_cs],
-                               [c * f**1.2 for c in plan.multi_cb], "five-fold", pr, plan.workers)
+                               [c * f**1.2 for c in plan.multi_cb], "five-fold", pr, plan.compute)
         pts = [r for k in keys for r in _branches(out, lines[k])["sphere"]] + extra
         fig, ax = plt.subplots(figsize=(7, 5))
         for reg, c in colors.items():
@@ -602,12 +630,15 @@ def _render(rec: dict, base: Path, png: Path) -> None:
 def study_gallery(plan: Plan, out: Path) -> StudyResult:
     """Rendered states: along C_s = 100 from C_b = 50 to ~1.1, one per regime, a multi-buckled one."""
     k = (plan.n_main, plan.cs_main()[0], "five-fold", "pole-balanced")
-    lr = run_lines(plan, out, [k])[k]
+    lr = run_lines(plan, out, [k]).get(k)
+    sr = StudyResult("7. Gallery", "pole-balanced, five-fold, N = 812, from the sphere")
+    if lr is None:
+        sr.text = "Not computed in this run."
+        return sr
     base = line_dir(out, *k)
     sph = sorted(_branches(out, lr)["sphere"], key=lambda r: -r["Cb"])
     gdir = Path(out) / "gallery"
     gdir.mkdir(parents=True, exist_ok=True)
-    sr = StudyResult("7. Gallery", "pole-balanced, five-fold, N = 812, from the sphere")
     targets = [50.0, 10.0, 3.0, 1.5, 1.1] if not plan.quick else [50.0, 3.0, 1.1]
     chosen = []
     for t in targets:
@@ -717,16 +748,30 @@ def prefetch_keys(plan: Plan, studies: tuple = STUDIES) -> list[tuple]:
         need |= {(plan.n_main, cs, "five-fold", pr) for pr, ro, n in plan.groups
                  if ro == "five-fold" and n == plan.n_main for cs in plan.cs_values(plan.n_main)}
     order = {g: i for i, g in enumerate(plan.groups)}
-    main_cs = set(plan.cs_main())
-    return sorted(need, key=lambda k: (order.get((k[3], k[2], k[0]), len(order)), k[1] not in main_cs, k[1]))
+    main_cs = plan.cs_main()
+    first = (plan.n_main, "pole-balanced")
+    ends = {main_cs[0], main_cs[len(main_cs) // 2], main_cs[-1]}
+
+    def tier(k: tuple) -> tuple:
+        # at n_main, pole-balanced: the publication's C_s from the five-fold start, then C_s =
+        # 100, 500, 900 from the six-fold start, then the critical-point extras; then the rest
+        if (k[0], k[3]) == first:
+            six = k[2] != "five-fold"
+            main = k[1] in main_cs
+            t = (0 if main else 2) if not six else (1 if k[1] in ends else 3)
+            return (t, 0, k[1])
+        return (4, order.get((k[3], k[2], k[0]), len(order)), k[1])
+
+    return sorted(need, key=tier)
 
 
 def reproduce(out: str | Path, quick: bool = False, studies: tuple = STUDIES, workers: int = 2,
-              progress: Callable[[str], None] | None = print, plan: Plan | None = None
-              ) -> tuple[Path, list[StudyResult], float]:
+              progress: Callable[[str], None] | None = print, plan: Plan | None = None,
+              compute: bool = True) -> tuple[Path, list[StudyResult], float]:
     """Run the studies (resumable) into ``out`` and write report.md; returns (report, results, wall s).
 
-    ``plan`` overrides the plan chosen by ``quick`` (tests use a tiny one at N = 92).
+    ``plan`` overrides the plan chosen by ``quick`` (tests use a tiny one). With
+    ``compute`` False no new point is computed: the report covers the lines complete so far.
     """
     for s in studies:
         if s not in STUDY_FUNCS:
@@ -735,6 +780,7 @@ def reproduce(out: str | Path, quick: bool = False, studies: tuple = STUDIES, wo
         raise ParameterError(f"workers must be >= 1, got {workers}")
     if plan is None:
         plan = Plan.quick_plan(workers) if quick else Plan(workers=workers)
+    plan = replace(plan, compute=compute)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()

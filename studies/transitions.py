@@ -18,8 +18,9 @@ buckled one (SPEC 1.5), each located by bisection in C_b to a relative precision
 * the equal-energy point ``Cb_equal_energy``: the root (scipy brentq) of the difference
   of E_tot of the two branches, each interpolated (PCHIP in ln C_b) over the loop.
 
-In each of the three sequences the change of regime (unbuckled to buckled,
-:func:`is_buckled`) is bisected; a midpoint joins the side of its regime. A step *persists* when it does
+In each of the three sequences the grid step where the regime changes (unbuckled to
+buckled, :func:`is_buckled`) is bisected; a midpoint joins the side whose H it is
+nearer. A step *persists* when it does
 not shrink under two further halvings of its bracket (a finite jump keeps its size, a
 continuous rise shrinks with the bracket). A line is ``discontinuous`` when the loop is
 open beyond the bisection precision (``Cb_spinodal_high / Cb_spinodal_low - 1 >
@@ -42,7 +43,7 @@ import numpy as np
 
 from adhesion_common.errors import ParameterError
 
-from .sweep import SweepSpec, _append, point_params, read_results, run_point, write_table
+from .sweep import _append, point_id, read_results, run_point, write_table
 
 #: regime labels of a buckled (inverted) bottom
 BUCKLED = ("isotropic", "anisotropic", "multi")
@@ -59,6 +60,10 @@ def is_buckled(rec: dict) -> bool:
     return rec.get("regime") in BUCKLED
 
 
+class MissingPoint(LookupError):
+    """A read-only store was asked for a point it does not hold."""
+
+
 class PointStore:
     """Resumable store of relaxed states in one sweep directory.
 
@@ -68,9 +73,12 @@ class PointStore:
     directory) in its id, so chained sequences are reproduced exactly on a rerun.
     """
 
-    def __init__(self, out: str | Path, L0: float = 0.1, method: str = "lbfgs-jit", gtol: float = 1e-7):
+    def __init__(self, out: str | Path, L0: float = 0.1, method: str = "lbfgs-jit", gtol: float = 1e-7,
+                 readonly: bool = False):
         self.out = Path(out)
-        self.out.mkdir(parents=True, exist_ok=True)
+        self.readonly = readonly
+        if not readonly:
+            self.out.mkdir(parents=True, exist_ok=True)
         self.L0, self.method, self.gtol = L0, method, gtol
         self.done = read_results(self.out)
         self.computed = 0
@@ -78,12 +86,16 @@ class PointStore:
     def relax(self, N: int, Cs: float, Cb: float, rest_on: str, protocol: str, start: dict | None = None) -> dict:
         """The record of the state at (N, Cs, Cb) from the sphere (``start`` None) or from
         the stored state of record ``start``; computed only if not stored yet."""
-        spec = SweepSpec(N=(N,), Cs=(Cs,), Cb=(Cb,), L0=self.L0, init="sphere" if start is None else "chain",
-                         chain_start="sphere" if start is None else start["state"], rest_on=rest_on,
-                         protocol=protocol, method=self.method, gtol=self.gtol, save_states=True)
-        p = point_params(spec, N, Cs, Cb)
+        # the point's parameters and id, in the sweep engine's form (studies.sweep.point_id)
+        p = {"N": int(N), "Cs": float(Cs), "Cb": float(Cb), "L0": self.L0, "rest_on": rest_on,
+             "protocol": protocol, "method": self.method, "gtol": self.gtol,
+             "init": "sphere" if start is None else "chain",
+             "chain_start": None if start is None else start["state"]}
+        p["id"] = point_id(p)
         if p["id"] in self.done:
             return self.done[p["id"]]
+        if self.readonly:
+            raise MissingPoint(p["id"])
         rec = run_point(p, str(self.out), start=None if start is None else str(self.out / start["state"]),
                         save_state=True)
         _append(self.out / "results.jsonl", rec)
@@ -111,9 +123,11 @@ def _bisect(store: PointStore, a: dict, b: dict, rel_tol: float, chain: str, lin
     """Shrink the bracket (a unbuckled at the larger C_b, b buckled at the smaller) until
     ``a.Cb / b.Cb - 1 <= rel_tol``, then ``halvings`` times more.
 
-    A midpoint joins the side of its regime (buckled or not, :func:`is_buckled`). At a jump
-    the bracket closes on it and |H_b - H_a| keeps its size; on a continuous rise through
-    the regime boundary it shrinks with the bracket. ``chain``: "sphere" (every midpoint
+    A midpoint joins the side whose H it is nearer. At a jump (a branch ending, or the
+    jump from the sphere) the bracket closes on it and |H_b - H_a| keeps its size; on a
+    continuous rise it closes on the steepest point and the step shrinks with the
+    bracket. (The regime label would not do: a shallow buckled state can carry the label
+    of a flattened one just before its branch ends.) ``chain``: "sphere" (every midpoint
     from the sphere), "down" (from a's state: continuing the branch coming from large
     C_b) or "up" (from b's state: the branch coming from small C_b). Midpoints are
     geometric. Returns the final bracket, the visited records and |H_b - H_a|/R after
@@ -131,10 +145,10 @@ def _bisect(store: PointStore, a: dict, b: dict, rel_tol: float, chain: str, lin
         start = None if chain == "sphere" else (a if chain == "down" else b)
         rec = store.relax(line["N"], line["Cs"], m, line["rest_on"], line["protocol"], start=start)
         visited.append(rec)
-        if is_buckled(rec):
-            b = rec
-        else:
+        if abs(_H(rec) - _H(a)) <= abs(_H(rec) - _H(b)):
             a = rec
+        else:
+            b = rec
 
 
 def _regime_flip(recs: list[dict], first: bool) -> int | None:
@@ -282,7 +296,7 @@ TRANSITION_COLUMNS = ("N", "Cs", "protocol", "rest_on", "kind", "Cb_jump_from_sp
 
 def analyse_line(out: str | Path, N: int, Cs: float, rest_on: str = "five-fold", protocol: str = "pole-balanced",
                  cb_max: float = 50.0, cb_min: float = 1.0, num: int = 16, rel_tol: float = 0.01,
-                 loop_points: int = 6, sphere: bool = True) -> LineResult:
+                 loop_points: int = 6, sphere: bool = True, readonly: bool = False) -> LineResult:
     """Locate the buckling transition along the line (N, Cs) of C_b from ``cb_max`` to ``cb_min``.
 
     Three sequences over the coarse grid: from the sphere (every point), down (chained
@@ -307,8 +321,10 @@ def analyse_line(out: str | Path, N: int, Cs: float, rest_on: str = "five-fold",
         Extra points on each branch inside the hysteresis loop (for the equal-energy C_b).
     sphere : bool
         Also locate the jump seen from the sphere.
+    readonly : bool
+        Use stored points only (:class:`MissingPoint` if one is missing).
     """
-    store = PointStore(out)
+    store = PointStore(out, readonly=readonly)
     line = {"N": int(N), "Cs": float(Cs), "rest_on": rest_on, "protocol": protocol}
     grid = cb_grid(cb_max, cb_min, num)
     res = LineResult(N=int(N), Cs=float(Cs), protocol=protocol, rest_on=rest_on, R=float("nan"), L0=store.L0,
@@ -387,6 +403,8 @@ def analyse_line(out: str | Path, N: int, Cs: float, rest_on: str = "five-fold",
     uniq = {r["id"]: r for r in all_recs}.values()
     res.n_saddles = sum(1 for r in uniq if r.get("stable") is False)
     res.n_not_converged = sum(1 for r in uniq if not r.get("converged"))
+    if readonly:
+        return res
     write_table(store.out)
     (store.out / "line.json").write_text(json.dumps(asdict(res), indent=2, default=float) + "\n")
     return res
@@ -499,10 +517,13 @@ def critical_point(lines: list[LineResult], fit_points: int = 4) -> dict | None:
                   if ht else (float("nan"), float("nan")))
     from adhesion_common.mapping import effective_thickness
 
-    h = effective_thickness(Cs_c, Cb_c, ref.L0) / ref.R
-    h_err = h * 0.5 * math.hypot(Cb_err / Cb_c, err / Cs_c)
-    Hh = HR / h
-    Hh_err = abs(Hh) * math.hypot(HR_err / HR if HR else 0.0, h_err / h)
+    if Cs_c > 0 and math.isfinite(Cs_c):
+        h = effective_thickness(Cs_c, Cb_c, ref.L0) / ref.R
+        h_err = h * 0.5 * math.hypot(Cb_err / Cb_c, err / Cs_c)
+        Hh = HR / h
+        Hh_err = abs(Hh) * math.hypot(HR_err / HR if HR else 0.0, h_err / h)
+    else:  # the extrapolation left the physical range: no thickness to compare with
+        h = h_err = Hh = Hh_err = float("nan")
     return {"N": ref.N, "L0": ref.L0, "R": ref.R, "R_over_L0": ref.R / ref.L0, "Cs_c": Cs_c, "Cs_c_err": err,
             "Cb_c": Cb_c, "Cb_c_err": Cb_err, "H_over_R_c": HR, "H_over_R_c_err": HR_err, "h_over_R_c": h,
             "h_over_R_c_err": h_err, "H_over_h_c": Hh, "H_over_h_c_err": Hh_err, "protocol": ref.protocol,

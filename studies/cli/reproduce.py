@@ -20,6 +20,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="reduced set: N = 812 and 272, C_s = 100, 500, 900 (scaled with N), coarse grids")
     p.add_argument("--out", required=True, help="output directory")
     p.add_argument("--workers", type=int, default=2, help="processes running lines in parallel (default 2)")
+    p.add_argument("--report-only", action="store_true",
+                   help="compute nothing new: report the lines whose points are all stored")
     p.set_defaults(func=run)
 
 
@@ -30,6 +32,6 @@ def run(args: argparse.Namespace) -> int:
         if s not in STUDIES:
             raise ParameterError(f"study must be one of {', '.join(STUDIES)}; got {s!r}")
     report, results, wall = reproduce(args.out, quick=args.quick, studies=tuple(args.studies) or STUDIES,
-                                      workers=args.workers)
+                                      workers=args.workers, compute=not args.report_only)
     print(f"reproduce: {len(results)} studies in {wall:.0f} s; wrote {report}")
     return 0
