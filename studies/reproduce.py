@@ -211,7 +211,12 @@ def _plt():
 def _save(fig, out: Path, name: str) -> str:
     fig_dir = Path(out) / "figures"
     fig_dir.mkdir(parents=True, exist_ok=True)
-    fig.tight_layout()
+    try:
+        fig.tight_layout()
+    except ValueError:   # a log axis without positive data (a study with nothing to show yet)
+        for ax in fig.axes:
+            ax.set_xscale("linear"), ax.set_yscale("linear")
+        fig.tight_layout()
     fig.savefig(fig_dir / f"{name}.png", dpi=90)
     fig.savefig(fig_dir / f"{name}.pdf")
     _plt().close(fig)
@@ -450,13 +455,21 @@ def study_critical_points(plan: Plan, out: Path) -> StudyResult:
 
 
 # ---------------------------------------------------------------- study 4
-def ring_fit(recs: list[dict]) -> dict | None:
-    """Least-squares slope of ln(r/R) against ln(H/R) over buckled states with a ring, and its
-    95 % confidence interval (Student t on the slope's standard error)."""
+#: the ring-radius law r ~ (H R)^(1/2) is the shallow-cap limit: a mirror-inverted cap of depth
+#: H1 = H/2 has r^2 = H1 (2R - H1) exactly, whose log-log slope falls below 1/2 as H/R grows
+#: (0.41 at H1 = 0.3 R), so the exponent is fitted for H <= RING_FIT_MAX_H * R
+RING_FIT_MAX_H = 0.5
+
+
+def ring_fit(recs: list[dict], H_max: float | None = RING_FIT_MAX_H) -> dict | None:
+    """Least-squares slope of ln(r/R) against ln(H/R) over buckled states with a ring and
+    H/R <= ``H_max`` (None: all), and its 95 % confidence interval (Student t on the slope's
+    standard error)."""
     from scipy import stats
 
     pts = [(r["H"] / r["R"], r["r"] / r["R"]) for r in recs
-           if r["converged"] and is_buckled(r) and r.get("r") and r.get("H") and r["H"] > 0]
+           if r["converged"] and is_buckled(r) and r.get("r") and r.get("H") and r["H"] > 0
+           and (H_max is None or r["H"] <= H_max * r["R"])]
     if len(pts) < 3:
         return None
     x, y = np.log(np.array(pts)).T
@@ -477,21 +490,27 @@ def study_ring(plan: Plan, out: Path) -> StudyResult:
             for k, cs in zip(keys, css)}
     allr = [r for v in recs.values() for r in v]
     fit = ring_fit(allr)
+    fit_all = ring_fit(allr, H_max=None)
     plt = _plt()
     fig, ax = plt.subplots(figsize=(5.5, 4.2))
     for i, (cs, rr) in enumerate(recs.items()):
         ax.plot([r["H"] / r["R"] for r in rr], [r["r"] / r["R"] for r in rr], "o", color=f"C{i}", ms=3,
                 label=f"Cs={cs:g}")
-    sr = StudyResult("4. Ring radius against indentation", "pole-balanced, five-fold, N = 812, isotropic states")
+    sr = StudyResult("4. Ring radius against indentation", "pole-balanced, five-fold, N = 812, isotropic states "
+                     "(every stored state of the lines: sphere starts and both branches)")
     if fit:
         hh = np.geomspace(min(fit["H_over_R"]), max(fit["H_over_R"]), 20)
         ax.plot(hh, fit["prefactor"] * hh ** fit["exponent"], "k-", lw=1,
-                label=f"fit: exponent {fit['exponent']:.3f} +- {fit['ci95']:.3f}")
+                label=f"fit H/R <= {RING_FIT_MAX_H:g}: exponent {fit['exponent']:.3f} +- {fit['ci95']:.3f}")
         ax.plot(hh, fit["prefactor"] * hh**0.5 * (np.median(fit["H_over_R"]) ** (fit["exponent"] - 0.5)), "k:",
                 lw=1, label="slope 1/2")
         sr.numbers.append(("exponent of r/R against H/R (95 % CI)", f"{fit['exponent']:.3f} +- {fit['ci95']:.3f}",
                            f"{fit['n']} isotropic states, Cs 100-500"))
         sr.numbers.append(("prefactor r/R at H/R = 1", _fmt(fit["prefactor"]), ""))
+    if fit_all:
+        sr.numbers.append(("exponent over all isotropic states (95 % CI)",
+                           f"{fit_all['exponent']:.3f} +- {fit_all['ci95']:.3f}",
+                           f"{fit_all['n']} states, H/R up to {max(fit_all['H_over_R']):.2f} (finite-depth geometry)"))
     if allr:
         ax.set_xscale("log"), ax.set_yscale("log")
         ax.legend(fontsize=7)
@@ -499,7 +518,7 @@ def study_ring(plan: Plan, out: Path) -> StudyResult:
         sr.numbers.append(("isotropic states", "none", ""))
     ax.set_xlabel("H / R"), ax.set_ylabel("r / R")
     sr.figures.append(_save(fig, out, "fig4_ring_radius"))
-    (Path(out) / "ring_fit.json").write_text(json.dumps(fit, indent=1) + "\n")
+    (Path(out) / "ring_fit.json").write_text(json.dumps({**(fit or {}), "all_states": fit_all}, indent=1) + "\n")
     return sr
 
 
@@ -587,7 +606,7 @@ def study_regime_map(plan: Plan, out: Path) -> StudyResult:
         ax.plot([l.Cs for l in disc if l.Cb_equal_energy], [l.Cb_equal_energy for l in disc if l.Cb_equal_energy],
                 "k:", lw=1, label="equal energy")
         cp = critical_point(lrs)
-        if cp:
+        if cp and cp["Cs_c"] > 0 and cp["Cb_c"] > 0:
             ax.errorbar([cp["Cs_c"]], [cp["Cb_c"]], xerr=[cp["Cs_c_err"]], yerr=[cp["Cb_c_err"]], fmt="*", color="m",
                         ms=10, label="critical point")
         ax.set_xscale("log"), ax.set_yscale("log"), ax.set_xlabel("C_s (eps)"), ax.set_ylabel("C_b (eps)")
@@ -680,23 +699,25 @@ SYMMETRY_NOTE = """## The undeformed Delta is zero (icosahedral symmetry)
 
 The publication reports a small nonzero asphericity Delta of the undeformed mesh. Here it is
 zero to round-off for every N (Delta {deltas}; the eigenvalues of the inertia tensor agree to
-~1e-15 relative, and Delta's numerator cancels to ~1e-17). Proof: the geodesic mesh is invariant under the
-rotation group I of the icosahedron (order 60). The icosahedron is; each sqrt(3) step maps
-the vertex set to itself under every symmetry of the current mesh (the centroid of a face
-goes to the centroid of the image face, the edge flips are defined by the topology alone,
-and the projection onto the sphere commutes with rotations), so by induction every level
-keeps the symmetry. The inertia tensor I_ab = (1/N) sum_i (r_i - r_c)_a (r_i - r_c)_b is a
-symmetric rank-2 tensor built from the vertex set, hence Q I Q^T = I for every Q in the
-group. The symmetric rank-2 tensors carry the representation 1 + 5 of SO(3) (trace and
-traceless part); the five-dimensional (l = 2) representation stays irreducible when
-restricted to I (it is I's irreducible representation H of dimension 5), so the only
-invariant is in the trivial part: I = lambda 1. Concretely, a symmetric invariant
-tensor commutes with the five-fold rotation about a vertex axis, so that axis is an
-eigenvector and the plane perpendicular to it an eigenspace; the six five-fold axes are
-not all perpendicular or parallel to each other, so all eigenspaces merge. Hence l1 = l2 =
-l3 and Delta = (l1^2 + l2^2 + l3^2 - l1 l2 - l2 l3 - l3 l1)/(l1 + l2 + l3)^2 = 0, Gamma1 = 1,
-S = 0. A nonzero undeformed Delta can only come from a mesh that breaks the symmetry (e.g.
-random or spring-relaxed points) or from round-off.
+~1e-15 relative, and Delta's numerator cancels to ~1e-17).
+
+Proof. (1) The mesh is invariant under the rotation group I of the icosahedron (order 60).
+The icosahedron is. If a mesh (vertex positions and triangles) is mapped onto itself by a
+rotation Q, so is its sqrt(3) refinement: Q maps each triangle's centroid to the centroid of
+the image triangle, the new triangles and the flip of every old edge are defined by the
+connectivity alone, and the projection onto the sphere commutes with rotations. By induction
+every level N = 10 * 3^k + 2 keeps the symmetry. (2) The inertia tensor
+I = (1/N) sum_i (r_i - r_c)(r_i - r_c)^T depends only on the set of vertex positions, so
+Q I Q^T = I for every Q in the group. (3) Let a be a five-fold axis and Q the rotation by
+72 degrees about it. I commutes with Q, so I maps the axis to itself (a is an eigenvector)
+and maps the plane perpendicular to a to itself, where it commutes with a rotation by 72
+degrees; a symmetric 2x2 matrix commuting with a rotation other than by 0 or 180 degrees is a
+multiple of the identity. Hence I = alpha a a^T + beta (1 - a a^T). (4) Another five-fold axis
+b (there are six, at 63.4 degrees to each other) is an eigenvector as well:
+I b = beta b + (alpha - beta)(a.b) a with 0 < |a.b| < 1, which is parallel to b only if
+alpha = beta. So I = beta 1, l1 = l2 = l3, Delta = (l1^2 + l2^2 + l3^2 - l1 l2 - l2 l3 - l3 l1)/
+(l1 + l2 + l3)^2 = 0, Gamma1 = 1 and S = 0. A nonzero undeformed Delta can only come from a
+mesh that breaks the symmetry (e.g. random points relaxed by repulsion) or from round-off.
 """
 
 

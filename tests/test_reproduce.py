@@ -77,13 +77,17 @@ def test_critical_point_error_covers_disagreeing_estimates():
 
 def test_ring_fit_finds_a_known_exponent():
     rng = np.random.default_rng(0)
-    H = np.geomspace(0.2, 0.9, 25)
+    H = np.geomspace(0.1, 0.5, 25)
     r = 0.8 * H**0.5 * np.exp(0.02 * rng.standard_normal(H.size))
     recs = [{"H": h, "r": rr, "R": 1.0, "converged": True, "regime": "isotropic"} for h, rr in zip(H, r)]
     fit = ring_fit(recs)
     assert abs(fit["exponent"] - 0.5) < fit["ci95"] < 0.1
     recs[0]["regime"] = "disk"            # unbuckled states have no ring and are left out
     assert ring_fit(recs)["n"] == 24
+    # beyond the shallow-cap window the exact cap geometry r^2 = H1 (2R - H1) bends the slope
+    deep = [{"H": h, "r": math.sqrt(h / 2 * (2 - h / 2)), "R": 1.0, "converged": True, "regime": "isotropic"}
+            for h in np.geomspace(0.6, 1.6, 10)]
+    assert ring_fit(deep) is None and ring_fit(deep, H_max=None)["exponent"] < 0.45
 
 
 def test_point_store_reuses_finished_points(tmp_path):
@@ -195,8 +199,8 @@ def test_quick_reproduction_physics(quick_run):
             for r in v if r["converged"]]
     # S < 0 (oblate) wherever the shell is flattened or isotropically buckled
     assert all(r["S"] < 0 for r in recs if r["regime"] in ("disk", "isotropic"))
-    # mirror buckling: H2 close to H1 in isotropic buckling
-    iso = [r for r in recs if r["regime"] == "isotropic"]
+    # mirror buckling: H2 close to H1 in developed isotropic buckling
+    iso = [r for r in recs if r["regime"] == "isotropic" and r["H"] >= MIRROR_DEPTH * r["R"]]
     assert iso and all(abs(r["H1"] - r["H2"]) <= MIRROR_TOLERANCE * r["H1"] for r in iso)
     # the ring radius grows as the square root of the indentation
     fit = json.loads((out / "ring_fit.json").read_text())
@@ -204,7 +208,10 @@ def test_quick_reproduction_physics(quick_run):
     assert (out / "critical_points.csv").read_text().count("\n") >= 3    # both starts at N = 812
 
 
-#: |H1 - H2| / H1 in isotropic buckling: the inverted cap meets the ring through a rounded
-#: bending strip of width w ~ (h R)^(1/2), which lowers the inverted pole relative to a
-#: perfect mirror image by a fraction of order w / r
-MIRROR_TOLERANCE = 0.5
+#: mirror buckling, |H1 - H2| <= MIRROR_TOLERANCE * H1, once H >= MIRROR_DEPTH * R: the inverted
+#: cap meets the ring through a rounded bending strip of width w ~ (h R)^(1/2), which keeps
+#: the inverted pole below the mirror image by a fraction ~ w / r that falls as the cap grows
+#: (at N = 812 it is up to 0.5 just after the transition, where the regime label itself
+#: requires H2 > H1 / 2, and at most 0.22 beyond H = 0.4 R in the full run)
+MIRROR_TOLERANCE = 0.25
+MIRROR_DEPTH = 0.4
