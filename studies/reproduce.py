@@ -168,7 +168,7 @@ _LINES: dict = {}
 def run_lines(plan: Plan, out: Path, keys: list[tuple], progress: Callable[[str], None] | None = print
               ) -> dict[tuple, LineResult]:
     """Analyse (or load) the lines ``keys`` = [(N, Cs, rest_on, protocol), ...] on a process pool."""
-    from .sweep import _execute
+    from .executors import execute as _execute
 
     results: dict[tuple, LineResult] = {}
     for k in keys:   # analysed before in this process
