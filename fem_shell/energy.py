@@ -111,6 +111,14 @@ class ShellModelOptions:
         Transverse shear stiffness in units of Yh (dimensionless, >> 1).
     plate_height : float | None
         Height of the rigid top plate (sigma); None = no plate.
+    floor_height : float | None
+        Height of a rigid frictionless floor (sigma), a penalty on ``z < floor_height``
+        with the same stiffness as the plate (plate compression between two plates);
+        None = no floor.
+    wall_smoothing : float
+        Length (sigma) over which the overlap ramp of the plate and floor penalties is
+        smoothed (softplus); 0 = the exact ramp max(overlap, 0), whose kink can stall
+        Newton when many quadrature points sit at the contact edge.
     fix_bottom_z : bool
         Fix z at the bottom pole (removes the rigid translation when there is no adhesion).
     """
@@ -119,6 +127,8 @@ class ShellModelOptions:
     bending: str = "classical"
     shear_penalty: float = 1.0e2
     plate_height: float | None = None
+    floor_height: float | None = None
+    wall_smoothing: float = 0.0
     fix_bottom_z: bool = False
 
     def __post_init__(self) -> None:
@@ -158,6 +168,15 @@ def _wall(z: np.ndarray, order: int) -> tuple[np.ndarray, np.ndarray | None, np.
     dW = WALL_PREFACTOR * (-12.0 * inv12 + 3.0 * inv3) * inv
     d2W = WALL_PREFACTOR * (156.0 * inv12 - 12.0 * inv3) * inv * inv if order >= 2 else None
     return W, dW, d2W
+
+
+def _ramp(x: np.ndarray, delta: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """max(x, 0) and its first two derivatives, softplus-smoothed over ``delta`` if > 0."""
+    if delta <= 0.0:
+        return np.maximum(x, 0.0), (x > 0.0).astype(float), np.zeros_like(x)
+    t = x / delta
+    sig = 0.5 * (1.0 + np.tanh(0.5 * t))  # logistic function, overflow-free
+    return delta * np.logaddexp(0.0, t), sig, sig * (1.0 - sig) / delta
 
 
 @njit(cache=True)
@@ -252,10 +271,19 @@ class ShellModel:
         e_ext = np.zeros_like(r)
         if c.pressure != 0.0:
             e_ext = e_ext + c.pressure * math.pi * r * r * dz
+        # penalty walls: 1/2 k o^2 with o the overlap, ramp(z - zp) above the plate,
+        # ramp(zf - z) below the floor; (o, o', o'') are d/dz of the overlap
+        walls = []
         zp = self.opt.plate_height
         if c.plate_stiffness != 0.0 and zp is not None:
-            over = np.maximum(z - zp, 0.0)
-            e_ext = e_ext + A * 0.5 * c.plate_stiffness * over * over
+            o, do, d2o = _ramp(z - zp, self.opt.wall_smoothing)
+            walls.append((o, do, d2o))
+        zf = self.opt.floor_height
+        if c.plate_stiffness != 0.0 and zf is not None:
+            o, do, d2o = _ramp(zf - z, self.opt.wall_smoothing)
+            walls.append((o, -do, d2o))
+        for o, do, d2o in walls:
+            e_ext = e_ext + A * 0.5 * c.plate_stiffness * o * o
         dens = {"E_s": e_mem, "E_b": e_bend, "W": e_adh, "E_ext": e_ext}
         if order == 0:
             return dens, None, None
@@ -282,8 +310,8 @@ class ShellModel:
         if c.pressure != 0.0:
             G[0] += c.pressure * TWO_PI * r * dz
             G[3] += c.pressure * math.pi * r * r
-        if c.plate_stiffness != 0.0 and zp is not None:
-            G[2] += A * c.plate_stiffness * over
+        for o, do, d2o in walls:
+            G[2] += A * c.plate_stiffness * o * do
         if order >= 2:
             # material part: eps' D eps', with the strain gradients as vectors in q
             Dm = A * Cm
@@ -316,8 +344,8 @@ class ShellModel:
                 H[0, 0] += c.pressure * TWO_PI * dz
                 H[0, 3] += c.pressure * TWO_PI * r
                 H[3, 0] += c.pressure * TWO_PI * r
-            if c.plate_stiffness != 0.0 and zp is not None:
-                H[2, 2] += A * c.plate_stiffness * (over > 0.0)
+            for o, do, d2o in walls:
+                H[2, 2] += A * c.plate_stiffness * (do * do + o * d2o)
         return dens, G, H
 
     def _shear_point(self, q: np.ndarray, c: Coefficients, order: int):

@@ -121,6 +121,26 @@ def indentation(m: Meridian, u: np.ndarray, L0: float = 0.1, tol: float | None =
     return out
 
 
+def deformation_zone_radius(m: Meridian, u: np.ndarray) -> float:
+    """Size of the deformed zone around the bottom pole (sigma), without a contact rule.
+
+    The deflection from the reference sphere, ``delta = R - |x - c|`` with the sphere's
+    centre c placed a distance R below the top pole (the top stays spherical), is
+    weighted by the reference area over the lower hemisphere; the result is the RMS
+    reference radius ``(int r0^2 |delta| dA / int |delta| dA)^(1/2)``. For a shallow
+    indentation of a thin shell (deflection ``H f(r / (h R)^(1/2))``) it is proportional to
+    ``(h R)^(1/2)``, the case-I size of the scaling theory, and independent of H.
+    """
+    R = m.R
+    s, X = m.sample(u, per_element=8)
+    z_top = float(m.nodal(u)[-1, 1])
+    delta = np.abs(R - np.hypot(X[:, 0], X[:, 1] - (z_top - R)))
+    r0 = R * np.sin(s / R)
+    low = s <= 0.5 * math.pi * R
+    w = delta[low] * r0[low]
+    return float(math.sqrt(np.trapezoid(w * r0[low] ** 2, s[low]) / np.trapezoid(w, s[low])))
+
+
 def polyline_self_intersects(P: np.ndarray) -> bool:
     """Whether the open polyline through the points ``P`` (n, 2) has two non-adjacent
     segments that cross properly (orientation test).
