@@ -26,6 +26,7 @@ SUBCOMMAND_MODULES = (
     "studies.cli.relax",
     "studies.cli.sweep",
     "studies.cli.fem",
+    "studies.cli.compare",
     "studies.cli.bench",
     "studies.cli.reproduce",
 )

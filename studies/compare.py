@@ -1,0 +1,503 @@
+"""The two models side by side, and the discrepancies between them taken apart.
+
+Rows of one schema for both models (:data:`COMPARISON_COLUMNS`): the discrete shell
+(:func:`discrete_row`) and the axisymmetric FEM (:func:`fem_row`) at the same (N, C_s,
+C_b), with the indentation lengths, the energies (the bending energy also as the
+difference from the undeformed sphere's, ``dE_b``: the two models' sphere energies differ
+by a constant, see docs/fem.md) and the convergence measures.
+
+The discrepancy analysis switches one difference between the models off at a time, each
+an independent computation:
+
+* ``fem / smeared``        the FEM as it is (adhesion smeared with the bead density);
+* ``fem / bead-sampled``   the same continuum shell, adhesion summed over the lattice's
+  beads at their reference arclengths from the resting site
+  (:mod:`fem_shell.bead_adhesion`): the discreteness of the adhesion alone;
+* ``discrete / no prestress`` the lattice with the bending force of its reference sphere
+  cancelled (:mod:`discrete.prestress`): the lattice's elasticity with the continuum's
+  stress-free reference;
+* ``discrete``             the lattice as published;
+* ``discrete / free``      the lattice without the wall: the dimple that the reference
+  prestress leaves at a five-fold pole, measured by the same H.
+
+:func:`decompose_indentation` returns the ladder and the share of the gap
+``H(discrete) - H(fem)`` that each step accounts for; :func:`transition_ladder` does the
+same for the flattened -> buckled transition at fixed C_s (discrete jump points from
+chained sweeps, FEM folds and Maxwell point from :func:`fem_shell.api.fold_pair`).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any, Iterable, Sequence
+
+import numpy as np
+
+from adhesion_common.errors import ConvergenceError, ParameterError
+from adhesion_common.mapping import MAPPING_NAME, effective_thickness
+
+#: columns of comparison.csv, one row per model, mapping, rest_on, N, C_s, C_b and branch
+COMPARISON_COLUMNS = (
+    "model", "variant", "mapping", "bending", "adhesion", "rest_on", "protocol", "branch", "N", "R", "Cs", "Cb",
+    "h", "H1", "H2", "H", "H_over_R", "d", "r", "w", "E_s", "E_b", "E_b_sphere", "dE_b", "W", "E_tot",
+    "regime", "converged", "stop_reason", "grad_norm", "stable", "min_eigenvalue", "morse_index",
+)
+#: the variants of the discrepancy ladder, in order from the FEM to the discrete model
+LADDER = ("fem", "fem-bead-sampled", "discrete-no-prestress", "discrete")
+
+
+# ------------------------------------------------------------------ discrete side
+def discrete_sphere_bending(N: int, Cb: float, L0: float = 0.1) -> float:
+    """E_b (eps) of the undeformed geodesic sphere: ``C_b sum (1 - n.n)`` (7.32 C_b at N = 812)."""
+    from discrete.energy import bending_energy
+    from discrete.mesh import geodesic_shell
+
+    m = geodesic_shell(N, L0)
+    return bending_energy(np.asarray(m.positions), m.faces, m.hinges, Cb)
+
+
+def discrete_state(N: int, Cs: float, Cb: float, rest_on: str = "five-fold", *,
+                   init: np.ndarray | None = None, prestress: bool = True, adhesion: bool = True,
+                   protocol: str = "pole-balanced", gtol: float = 1e-7, check: bool = True,
+                   L0: float = 0.1) -> tuple[dict, np.ndarray]:
+    """One minimized state of the lattice and its record (plain data).
+
+    Parameters
+    ----------
+    N, Cs, Cb : int, float, float
+    rest_on : {"five-fold", "six-fold", "face"}
+        The site under the pole of the start sphere (``discrete.sites``).
+    init : (N, 3) array, optional
+        Start positions (default: the sphere resting on ``rest_on``).
+    prestress : bool
+        False cancels the bending force of the reference sphere
+        (:class:`discrete.prestress.ModifiedShellEnergy`, a diagnostic).
+    adhesion : bool
+        False removes the wall (the free shell; the start sphere keeps its height).
+    protocol, gtol, check
+        As :func:`discrete.relax.relax` (only the unmodified model takes ``true-minimum``).
+
+    Returns
+    -------
+    record : dict
+        Observables (SPEC 1.4 with the rest site as the pole), energies and convergence
+        (``converged``, ``stop_reason``, ``grad_norm``; ``stable`` and ``min_eigenvalue``
+        when checked).
+    x : (N, 3) array
+        Final positions (sigma).
+    """
+    from discrete.mesh import geodesic_shell
+    from discrete.relax import relax, site_observables
+    from discrete.sites import resting_positions
+
+    mesh = geodesic_shell(N, L0)
+    x_ref = resting_positions(mesh, rest_on)
+    start = x_ref if init is None else np.asarray(init, dtype=float).reshape(-1, 3)
+    if prestress and adhesion:
+        res = relax(N=N, Cs=Cs, Cb=Cb, L0=L0, init=start, protocol=protocol, gtol=gtol, check=check,
+                    rest_on=rest_on)
+        rec = res.as_dict()
+        rec.update(variant="discrete", rest_on=rest_on)
+        return rec, res.x
+    if protocol != "pole-balanced":
+        raise ParameterError("the modified (diagnostic) energies run only the pole-balanced protocol")
+    from discrete.energy import ElasticConstants, ShellEnergy
+    from discrete.minimize import minimize
+    from discrete.prestress import ModifiedShellEnergy
+    from discrete.stability import check_stability
+
+    base = ShellEnergy(mesh, ElasticConstants(Cs, Cb))
+    energy = ModifiedShellEnergy(base, x_ref, adhesion=adhesion, cancel_prestress=not prestress)
+    res = minimize(energy, start, method="lbfgs", gtol=gtol)
+    x = res.x.copy()
+    if not adhesion:  # the free shell floats: put its lowest bead back where the sphere's was
+        x[:, 2] += float(x_ref[:, 2].min() - x[:, 2].min())
+    rec = site_observables(x, mesh, Cs, Cb, rest_on)
+    stab = None
+    if check and res.converged and adhesion:
+        stab, _ = check_stability(energy, x.ravel())
+    rec.update(N=N, R=mesh.R, L0=L0, Cs=Cs, Cb=Cb, rest_on=rest_on, protocol="pole-balanced",
+               converged=res.converged, stop_reason=res.reason, grad_norm=res.grad_max,
+               stable=None if stab is None else stab.stable,
+               min_eigenvalue=None if stab is None else stab.min_eigenvalue,
+               variant="discrete-no-prestress" if adhesion else "discrete-free")
+    return rec, x
+
+
+def discrete_row(rec: dict, branch: str = "", mapping: str = MAPPING_NAME) -> dict:
+    """A comparison row from a discrete record (adds h, H/R, E_b(sphere), dE_b)."""
+    N, Cs, Cb = int(rec["N"]), float(rec["Cs"]), float(rec["Cb"])
+    R = float(rec.get("R") or _radius(N))
+    Eb0 = discrete_sphere_bending(N, Cb, float(rec.get("L0", 0.1)))
+    row = {k: rec.get(k) for k in COMPARISON_COLUMNS}
+    row.update(model="discrete", variant=rec.get("variant", "discrete"), mapping=mapping, bending="normal-normal",
+               adhesion="beads", rest_on=rec.get("rest_on", "five-fold"), protocol=rec.get("protocol", "pole-balanced"),
+               branch=branch, R=R, h=effective_thickness(Cs, Cb, float(rec.get("L0", 0.1))),
+               H_over_R=None if rec.get("H") is None else rec["H"] / R, E_b_sphere=Eb0,
+               dE_b=None if rec.get("E_b") is None else rec["E_b"] - Eb0,
+               morse_index=rec.get("n_negative_eigenvalues"))
+    return row
+
+
+def _radius(N: int, L0: float = 0.1) -> float:
+    from discrete.mesh import geodesic_radius
+
+    return geodesic_radius(N, L0)
+
+
+# ------------------------------------------------------------------ FEM side
+def fem_setup(N: int, Cs: float, Cb: float, *, adhesion: str = "smeared", rest_on: str = "five-fold",
+              bending: str = "zero-spontaneous", n_el: int = 200, L0: float = 0.1):
+    """The FEM setup of a comparison point.
+
+    ``adhesion="smeared"`` is the reference FEM; ``"bead-sampled"`` sums the wall over the
+    beads of the lattice resting on ``rest_on`` (:class:`fem_shell.bead_adhesion.BeadSampledSetup`).
+    """
+    from fem_shell.setup import ShellSetup
+
+    if adhesion == "smeared":
+        return ShellSetup(N=N, Cs=Cs, Cb=Cb, L0=L0, bending=bending, n_el=n_el)
+    if adhesion != "bead-sampled":
+        raise ParameterError(f"adhesion must be 'smeared' or 'bead-sampled'; got {adhesion!r}")
+    from discrete.mesh import geodesic_shell
+    from discrete.sites import resting_positions
+    from fem_shell.bead_adhesion import BeadSampledSetup, bead_arclengths
+
+    mesh = geodesic_shell(N, L0)
+    s = tuple(float(v) for v in bead_arclengths(resting_positions(mesh, rest_on), mesh.R))
+    return BeadSampledSetup(N=N, Cs=Cs, Cb=Cb, L0=L0, bending=bending, n_el=n_el, bead_s=s, site=rest_on)
+
+
+def fem_sphere_bending(setup) -> float:
+    """E_b (eps) of the FEM's undeformed sphere (8 pi kappa zero-spontaneous, 0 classical)."""
+    from fem_shell.api import sphere_start
+
+    return float(setup.model().assemble(sphere_start(setup), setup.coefficients(), order=0).parts["E_b"])
+
+
+def fem_row(eq, branch: str = "", variant: str | None = None) -> dict:
+    """A comparison row from a FEM :class:`~fem_shell.api.Equilibrium`."""
+    S = eq.setup
+    o = eq.observables
+    Eb0 = fem_sphere_bending(S)
+    sampled = hasattr(S, "bead_s")
+    row = {k: None for k in COMPARISON_COLUMNS}
+    row.update(model="fem", variant=variant or ("fem-bead-sampled" if sampled else "fem"), mapping=MAPPING_NAME,
+               bending=S.bending, adhesion="bead-sampled" if sampled else "smeared",
+               rest_on=S.site if sampled else "", protocol="", branch=branch, N=S.N, R=S.R, Cs=S.Cs, Cb=S.Cb,
+               h=S.continuum().h, E_b_sphere=Eb0, dE_b=o["E_b"] - Eb0, converged=eq.converged,
+               stop_reason=eq.reason, grad_norm=eq.residual_norm, stable=eq.morse_index == 0,
+               min_eigenvalue=float(eq.lowest_eigenvalues[0]) if len(eq.lowest_eigenvalues) else None,
+               morse_index=eq.morse_index)
+    for k in ("H1", "H2", "H", "d", "r", "w", "E_s", "E_b", "W", "E_tot"):
+        v = o.get(k)
+        row[k] = None if v is None or (isinstance(v, float) and math.isnan(v)) else float(v)
+    row["H_over_R"] = row["H"] / S.R
+    row["regime"] = "buckled" if o.get("buckled") else "flattened"
+    return row
+
+
+def fem_state(setup, start: str = "sphere"):
+    """FEM equilibrium from the sphere (``"sphere"``) or on the buckled branch (``"buckled"``)."""
+    from fem_shell import api
+
+    if start == "sphere":
+        return api.solve_equilibrium(setup)
+    if start == "buckled":
+        return api.reach_buckled(setup)
+    raise ParameterError(f"start must be 'sphere' or 'buckled'; got {start!r}")
+
+
+# ------------------------------------------------------------------ indentation ladder
+@dataclass
+class Decomposition:
+    """The gap H(discrete) - H(FEM) at one point split into the contributions of its causes.
+
+    Attributes
+    ----------
+    N, Cs, Cb, rest_on
+    H : dict
+        H (sigma) of every ladder variant (:data:`LADDER`), plus ``discrete-free`` (the
+        free shell's H: the dimple of the reference prestress) and ``fem-classical``.
+    contributions : dict
+        ``adhesion sampling`` = H(fem-bead-sampled) - H(fem);
+        ``reference prestress`` = H(discrete) - H(discrete-no-prestress);
+        ``residual`` = H(discrete-no-prestress) - H(fem-bead-sampled): what neither explains
+        (the lattice's elastic response against the continuum's);
+        ``bending model`` = H(fem-classical) - H(fem), for reference (not a step of the ladder).
+    records : list of dict
+        Comparison rows of all variants.
+    """
+
+    N: int
+    Cs: float
+    Cb: float
+    rest_on: str
+    H: dict
+    contributions: dict
+    records: list = field(default_factory=list)
+    #: variant -> (horizontal distance from the axis, height above the contact plane), sigma
+    profiles: dict = field(default_factory=dict)
+
+    @property
+    def gap(self) -> float:
+        return self.H["discrete"] - self.H["fem"]
+
+    def shares(self) -> dict:
+        """Contributions as fractions of the gap (None when the gap vanishes)."""
+        g = self.gap
+        return {k: (v / g if g != 0 else None) for k, v in self.contributions.items()}
+
+    def as_dict(self) -> dict:
+        return {"N": self.N, "Cs": self.Cs, "Cb": self.Cb, "rest_on": self.rest_on, "H": dict(self.H),
+                "gap": self.gap, "contributions": dict(self.contributions), "shares": self.shares()}
+
+
+def decompose_indentation(N: int, Cs: float, Cb: float, rest_on: str = "five-fold",
+                          n_el: int = 200) -> Decomposition:
+    """The indentation ladder of :data:`LADDER` at one (N, C_s, C_b), from the sphere start.
+
+    Raises
+    ------
+    ConvergenceError
+        If a discrete minimization or a FEM solve does not converge (a ladder of
+        unconverged numbers would mean nothing).
+    """
+    rows, profiles = [], {}
+    S = fem_setup(N, Cs, Cb, n_el=n_el)
+    for variant, setup in (("fem", S), ("fem-bead-sampled", fem_setup(N, Cs, Cb, adhesion="bead-sampled",
+                                                                      rest_on=rest_on, n_el=n_el)),
+                           ("fem-classical", S.with_(bending="classical"))):
+        eq = fem_state(setup)
+        rows.append(fem_row(eq, variant=variant))
+        _, X = setup.meridian().sample(eq.u, per_element=8)
+        profiles[variant] = (X[:, 0], X[:, 1] - X[:, 1].min())
+    for variant, kw in (("discrete-no-prestress", {"prestress": False}), ("discrete", {}),
+                        ("discrete-free", {"adhesion": False})):
+        rec, x = discrete_state(N, Cs, Cb, rest_on, check=(variant == "discrete"), **kw)
+        rec["variant"] = variant
+        rows.append(discrete_row(rec))
+        profiles[variant] = bead_profile(x, rest_on)
+    bad = [r["variant"] for r in rows if not r["converged"]]
+    if bad:
+        raise ConvergenceError(f"not converged at N={N}, Cs={Cs:g}, Cb={Cb:g}, {rest_on}: {', '.join(bad)}")
+    H = {r["variant"]: float(r["H"]) for r in rows}
+    contrib = {
+        "adhesion sampling": H["fem-bead-sampled"] - H["fem"],
+        "reference prestress": H["discrete"] - H["discrete-no-prestress"],
+        "residual": H["discrete-no-prestress"] - H["fem-bead-sampled"],
+        "bending model": H["fem-classical"] - H["fem"],
+    }
+    return Decomposition(N=N, Cs=Cs, Cb=Cb, rest_on=rest_on, H=H, contributions=contrib, records=rows,
+                         profiles=profiles)
+
+
+def bead_profile(x: np.ndarray, rest_on: str = "five-fold", L0: float = 0.1) -> tuple[np.ndarray, np.ndarray]:
+    """Horizontal distance of every bead from the vertical axis through the rest site and
+    its height above the lowest bead (sigma): the discrete counterpart of the meridian."""
+    from discrete.mesh import geodesic_shell
+    from discrete.sites import rest_site
+
+    x = np.asarray(x, dtype=float).reshape(-1, 3)
+    site = rest_site(geodesic_shell(len(x), L0), rest_on)
+    p = site.point(x)
+    return np.hypot(x[:, 0] - p[0], x[:, 1] - p[1]), x[:, 2] - x[:, 2].min()
+
+
+# ------------------------------------------------------------------ transition ladder
+def chained_sweep(N: int, Cs: float, Cb_values: Sequence[float], rest_on: str = "five-fold", *,
+                  prestress: bool = True, init: np.ndarray | None = None, check: bool = False,
+                  on_record=None) -> tuple[list[dict], np.ndarray]:
+    """Quasi-static sweep: each C_b starts from the previous state (pole-balanced).
+
+    Returns the records (in sweep order, with ``Cb``) and the last positions, so that a
+    sweep back can start from there (the hysteresis loop).
+    """
+    recs = []
+    x = init
+    for Cb in Cb_values:
+        rec, x = discrete_state(N, Cs, float(Cb), rest_on, init=x, prestress=prestress, check=check)
+        recs.append(rec)
+        if on_record is not None:
+            on_record(rec)
+    return recs, x
+
+
+def is_buckled(rec: dict) -> bool:
+    """Buckled = the bottom pole has left the contact (the regime label of either model)."""
+    return rec.get("regime") in ("isotropic", "anisotropic", "multi", "buckled")
+
+
+def jump_points(down: list[dict], up: list[dict]) -> dict:
+    """Where a chained sweep leaves each branch.
+
+    ``Cb_low``: midpoint of the last flattened and the first buckled C_b on the way down
+    (the flattened branch ends); ``Cb_high``: midpoint of the last buckled and the first
+    flattened C_b on the way up (the buckled branch ends); ``*_err``: half the step.
+    """
+    def first_change(recs, from_buckled):
+        for a, b in zip(recs[:-1], recs[1:]):
+            if is_buckled(a) == from_buckled and is_buckled(b) != from_buckled:
+                return 0.5 * (a["Cb"] + b["Cb"]), 0.5 * abs(a["Cb"] - b["Cb"])
+        return None, None
+
+    lo, lo_err = first_change(down, False)
+    hi, hi_err = first_change(up, True)
+    return {"Cb_low": lo, "Cb_low_err": lo_err, "Cb_high": hi, "Cb_high_err": hi_err}
+
+
+def fem_folds(setup) -> dict:
+    """Both folds of the hysteresis loop and the Maxwell C_b of a FEM setup at its C_s."""
+    from fem_shell import api
+
+    fp = api.fold_pair(setup)
+    return {"Cb_low": fp.Cb_low, "Cb_high": fp.Cb_high, "H_low": fp.H_low, "H_high": fp.H_high,
+            "maxwell_Cb": api.maxwell_cb(fp) if fp.Cb_low is not None else None,
+            "max_residual_norm": fp.max_residual_norm}
+
+
+def transition_ladder(N: int, Cs: float, Cb_down: Sequence[float], Cb_up: Sequence[float],
+                      rest_sites: Iterable[str] = ("five-fold", "six-fold"), n_el: int = 200,
+                      Cb_start: float = 40.0, on_record=None) -> tuple[list[dict], list[dict]]:
+    """Transition points of every variant at fixed C_s.
+
+    Discrete variants (each rest site, with and without the reference prestress):
+    chained sweeps down ``Cb_down`` from the sphere and back up ``Cb_up`` from the last
+    state, jump points by :func:`jump_points`. FEM variants (smeared, and bead-sampled
+    for each rest site): the folds and the Maxwell point of :func:`fem_folds`.
+
+    Returns
+    -------
+    summary : list of dict
+        One row per variant: model, variant, rest_on, Cb_low, Cb_high (+ errors), maxwell_Cb.
+    sweep_rows : list of dict
+        Comparison rows of every discrete sweep point (branch ``down`` or ``up``).
+    """
+    summary, rows = [], []
+    S = fem_setup(N, Cs, Cb_start, n_el=n_el)
+    f = fem_folds(S)
+    summary.append({"model": "fem", "variant": "fem", "rest_on": "", **f})
+    for site in rest_sites:
+        f = fem_folds(fem_setup(N, Cs, Cb_start, adhesion="bead-sampled", rest_on=site, n_el=n_el))
+        summary.append({"model": "fem", "variant": "fem-bead-sampled", "rest_on": site, **f})
+    for site in rest_sites:
+        for prestress in (True, False):
+            down, x = chained_sweep(N, Cs, Cb_down, site, prestress=prestress, on_record=on_record)
+            up, _ = chained_sweep(N, Cs, Cb_up, site, prestress=prestress, init=x, on_record=on_record)
+            variant = "discrete" if prestress else "discrete-no-prestress"
+            for branch, recs in (("down", down), ("up", up)):
+                for r in recs:
+                    r["variant"] = variant
+                    rows.append(discrete_row(r, branch=branch))
+            jp = jump_points(down, up)
+            summary.append({"model": "discrete", "variant": variant, "rest_on": site, **jp,
+                            "maxwell_Cb": None, "all_converged": all(r["converged"] for r in down + up)})
+    return summary, rows
+
+
+# ------------------------------------------------------------------ C_b sweeps of both models
+def fem_branch_rows(setup, Cb_values: Sequence[float], Cb_start: float = 40.0) -> tuple[list[dict], dict]:
+    """FEM equilibria at the given C_b on every branch (flattened, unstable, buckled).
+
+    The branch is traced by pseudo-arclength from ``Cb_start`` down past the smallest
+    ``Cb_values``; it is cut at its folds into segments, and on every segment that
+    spans a requested C_b the equilibrium there is solved by Newton from the nearest
+    traced state (so every row is a converged equilibrium, not an interpolation).
+
+    Returns
+    -------
+    rows : list of dict
+        Comparison rows; ``branch`` is ``flattened``, ``unstable`` or ``buckled``.
+    folds : dict
+        ``Cb_low``, ``Cb_high`` of the traced branch (None without hysteresis).
+    """
+    from fem_shell import api
+
+    lo = 0.9 * min(Cb_values)
+    br = api.solve_branch(setup.with_(Cb=Cb_start), "Cb", stop=(lo, 1.01 * Cb_start), method="arclength",
+                          max_steps=800)
+    Cb = br.column("Cb")
+    cuts = [0] + list(br.folds) + [len(Cb) - 1]
+    fold_cb = sorted(float(Cb[i]) for i in br.folds)
+    folds = {"Cb_low": fold_cb[0] if len(fold_cb) >= 2 else None,
+             "Cb_high": fold_cb[-1] if len(fold_cb) >= 2 else None, "reason": br.reason}
+    rows = []
+    for k in range(len(cuts) - 1):
+        a, b = cuts[k], cuts[k + 1]
+        seg = np.arange(a, b + 1)
+        cmin, cmax = Cb[seg].min(), Cb[seg].max()
+        for c in Cb_values:
+            if not (cmin <= c <= cmax):
+                continue
+            j = seg[int(np.argmin(np.abs(np.log(Cb[seg]) - math.log(c))))]
+            eq = _solve_at_cb(setup.with_(Cb=float(c)), br.states[j], float(br.rows[j]["lam"]))
+            if eq is None:
+                continue
+            name = ("flattened" if k == 0 else "buckled" if k == len(cuts) - 2 else "unstable")
+            if len(cuts) == 2:
+                name = "buckled" if eq.observables.get("buckled") else "flattened"
+            rows.append(fem_row(eq, branch=name))
+    return rows, folds
+
+
+def _solve_at_cb(setup, u0: np.ndarray, lam0: float):
+    """Equilibrium at ``setup.Cb`` by Newton from a traced state ``u0`` (at ln C_b = lam0).
+
+    The parameter is imposed as the linear constraint ln C_b = const (the continuation
+    corrector's form, with the residual-norm line search): the plain fixed-parameter
+    Newton of :func:`fem_shell.api.solve_equilibrium` can stall at the round-off floor
+    on the buckled branch of stiff shells. None if it does not converge.
+    """
+    from fem_shell import api
+    from fem_shell.newton import newton
+
+    P = setup.problem("Cb", log=True)
+    r = newton(P, u0, lam0, constraint=(np.zeros(len(u0)), 1.0, math.log(setup.Cb)), raise_on_failure=False)
+    if not r.converged:
+        return None
+    return api._equilibrium(setup, setup.problem("Cb", log=False), r.u, setup.Cb, r)
+
+
+def discrete_sweep_rows(N: int, Cs: float, Cb_down: Sequence[float], Cb_up: Sequence[float],
+                        rest_on: str = "five-fold", on_record=None) -> tuple[list[dict], dict]:
+    """The discrete hysteresis loop at fixed C_s: chained sweep down from the sphere and
+    back up; rows (branch ``down``/``up``) and the jump points (:func:`jump_points`)."""
+    down, x = chained_sweep(N, Cs, Cb_down, rest_on, check=True, on_record=on_record)
+    up, _ = chained_sweep(N, Cs, Cb_up, rest_on, init=x, check=True, on_record=on_record)
+    rows = [discrete_row(r, branch="down") for r in down] + [discrete_row(r, branch="up") for r in up]
+    return rows, jump_points(down, up)
+
+
+# ------------------------------------------------------------------ critical points
+CRITICAL_COLUMNS = ("model", "variant", "mapping", "bending", "rest_on", "N", "Cs_c", "Cs_c_err", "Cb_c", "Cb_c_err",
+                    "H_over_R_c", "H_over_R_c_err", "h_over_R_c", "h_over_R_c_err", "H_over_h_c", "H_over_h_c_err",
+                    "converged", "method")
+
+
+def fem_critical_point(N: int, *, adhesion: str = "smeared", rest_on: str = "five-fold",
+                       bending: str = "zero-spontaneous", n_el: int = 200, xtol: float = 1e-5,
+                       n_steps: int = 70) -> dict:
+    """The FEM's cusp (:func:`fem_shell.api.locate_cusp`) as a critical_points.csv row.
+
+    Errors: the cusp is converged in the mesh to ~1e-5 relative at n_el = 200
+    (docs/fem.md); the C_s root tolerance ``xtol`` (in ln C_s) bounds the error in C_s,
+    and we report ``xtol * value`` for every quantity (an upper bound of the
+    discretization and root-finding error, not of the model error).
+    """
+    from fem_shell import api
+
+    R = _radius(N)
+    # the cusp scales like C_s ~ N (the shell's area in bonds); bracket generously
+    Cs_scale = 162.4 * N / 812.0
+    S = fem_setup(N, 900.0, 40.0, adhesion=adhesion, rest_on=rest_on, bending=bending, n_el=n_el)
+    c = api.locate_cusp(S, Cs_bracket=(0.35 * Cs_scale, 3.0 * Cs_scale), xtol=xtol, n_steps=n_steps,
+                        Cb_start=40.0 * N / 812.0)
+    rel = max(xtol, 1e-5)
+    row = {"model": "fem", "variant": "fem-bead-sampled" if adhesion == "bead-sampled" else "fem",
+           "mapping": c.mapping, "bending": bending, "rest_on": rest_on if adhesion == "bead-sampled" else "",
+           "N": N, "Cs_c": c.Cs_c, "Cb_c": c.Cb_c, "H_over_R_c": c.H_over_R_c, "h_over_R_c": c.h_over_R_c,
+           "H_over_h_c": c.H_over_h_c, "converged": c.converged, "method": "cusp (fold merger)"}
+    for k in ("Cs_c", "Cb_c", "H_over_R_c", "h_over_R_c", "H_over_h_c"):
+        row[k + "_err"] = rel * abs(row[k])
+    _ = R
+    return row
