@@ -14,7 +14,7 @@ shell of revolution.  It is the axisymmetric image of the lattice's adhesion: th
 lattice's own elasticity is not involved.  With the points on a uniform fine grid of
 area weights it reduces to the smeared model (test).
 
-:class:`BeadSampledSetup` is a :class:`~fem_shell.setup.ShellSetup` whose model is the
+:class:`BeadSampledSetup` is a :class:`~fem_shell.shell_setup.ShellSetup` whose model is the
 bead-sampled one, so every solver of :mod:`fem_shell.api` (equilibria, branches, folds,
 the cusp) runs on it unchanged.
 """
@@ -28,7 +28,7 @@ from adhesion_common.errors import ParameterError
 
 from .energy import Assembly, Coefficients, ShellModel, ShellModelOptions, _wall
 from .meridian import HALF_BANDWIDTH, Meridian
-from .setup import ShellSetup
+from .shell_setup import ShellSetup
 
 
 def p2_point_basis(m: Meridian, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -153,7 +153,7 @@ def fem_setup(N: int, Cs: float, Cb: float, *, adhesion: str = "smeared", rest_o
     ``adhesion="smeared"`` is the reference FEM; ``"bead-sampled"`` sums the wall over the
     beads of the lattice resting on ``rest_on`` (:class:`fem_shell.bead_adhesion.BeadSampledSetup`).
     """
-    from fem_shell.setup import ShellSetup
+    from fem_shell.shell_setup import ShellSetup
 
     if adhesion == "smeared":
         return ShellSetup(N=N, Cs=Cs, Cb=Cb, L0=L0, bending=bending, n_el=n_el)
@@ -448,14 +448,14 @@ def _solve_at_cb(setup, u0: np.ndarray, lam0: float):
     Newton of :func:`fem_shell.api.solve_equilibrium` can stall at the round-off floor
     on the buckled branch of stiff shells. None if it does not converge.
     """
-    from fem_shell import api
+    from fem_shell.equilibrium import make_equilibrium
     from fem_shell.newton import newton
 
     P = setup.problem("Cb", log=True)
     r = newton(P, u0, lam0, constraint=(np.zeros(len(u0)), 1.0, math.log(setup.Cb)), raise_on_failure=False)
     if not r.converged:
         return None
-    return api._equilibrium(setup, setup.problem("Cb", log=False), r.u, setup.Cb, r)
+    return make_equilibrium(setup, setup.problem("Cb", log=False), r.u, setup.Cb, r)
 
 
 def discrete_sweep_rows(N: int, Cs: float, Cb_down: Sequence[float], Cb_up: Sequence[float],

@@ -16,7 +16,7 @@ from discrete.prestress import ModifiedShellEnergy, reference_bending_force
 from discrete.sites import resting_positions
 from fem_shell.api import sphere_start
 from fem_shell.bead_adhesion import BeadSampledModel, BeadSampledSetup, bead_arclengths
-from fem_shell.setup import ShellSetup
+from fem_shell.shell_setup import ShellSetup
 from studies import compare as C
 
 
