@@ -501,3 +501,69 @@ def fem_critical_point(N: int, *, adhesion: str = "smeared", rest_on: str = "fiv
         row[k + "_err"] = rel * abs(row[k])
     _ = R
     return row
+
+
+def transition_decomposition(summary: list[dict], rest_on: str = "five-fold") -> list[dict]:
+    """Split the gap in each transition point (Cb_low, Cb_high) between the discrete shell
+    resting on ``rest_on`` and the FEM into the ladder's steps (as
+    :func:`decompose_indentation` does for H), from a :func:`transition_ladder` summary.
+
+    Returns one row per quantity with the values of the four variants, the gap and the
+    contributions ``adhesion sampling``, ``reference prestress``, ``residual``, each with
+    its share of the gap and an error (the discrete jump points' half grid steps).
+    """
+    def pick(model, variant, site):
+        for s in summary:
+            if s["model"] == model and s["variant"] == variant and (s.get("rest_on") or "") == site:
+                return s
+        return None
+
+    f, fb = pick("fem", "fem", ""), pick("fem", "fem-bead-sampled", rest_on)
+    dn, d = pick("discrete", "discrete-no-prestress", rest_on), pick("discrete", "discrete", rest_on)
+    out = []
+    if not all((f, fb, dn, d)):
+        return out
+    for q in ("Cb_low", "Cb_high"):
+        v = [f.get(q), fb.get(q), dn.get(q), d.get(q)]
+        if any(x is None for x in v):
+            continue
+        e_dn, e_d = dn.get(q + "_err") or 0.0, d.get(q + "_err") or 0.0
+        gap = v[3] - v[0]
+        contrib = {"adhesion sampling": (v[1] - v[0], 0.0), "reference prestress": (v[3] - v[2], math.hypot(e_d, e_dn)),
+                   "residual": (v[2] - v[1], e_dn)}
+        row = {"quantity": q, "rest_on": rest_on, "Cs": d.get("Cs"), "N": d.get("N"), "fem": v[0],
+               "fem-bead-sampled": v[1], "discrete-no-prestress": v[2], "discrete": v[3], "gap": gap,
+               "gap_err": e_d}
+        for k, (c, e) in contrib.items():
+            row[k] = c
+            row[k + "_err"] = e
+            row[k + " share"] = c / gap if gap else None
+        out.append(row)
+    return out
+
+
+def sphere_adhesion(N: int, rest_on: str = "five-fold", L0: float = 0.1, n_el: int = 200) -> dict:
+    """The wall energy of the undeformed sphere with its lowest point at the potential
+    minimum: summed over the lattice's beads, summed over the same beads on the FEM's
+    meridian (bead-sampled) and smeared (the FEM), with the net wall force of each (eps/sigma,
+    upward positive). The sphere is not deformed, so this isolates the discreteness of the
+    adhesion from any elastic response."""
+    from adhesion_common.potential import wall_energy_per_bead, wall_force_per_bead
+    from discrete.mesh import geodesic_shell
+    from discrete.sites import resting_positions
+    from fem_shell.api import sphere_start
+
+    mesh = geodesic_shell(N, L0)
+    x = resting_positions(mesh, rest_on)
+    z = x[:, 2]
+    out = {"N": N, "rest_on": rest_on, "W_beads": float(np.sum(wall_energy_per_bead(z))),
+           "F_beads": float(-np.sum(wall_force_per_bead(z)))}
+    for label, adh in (("smeared", "smeared"), ("bead_sampled", "bead-sampled")):
+        S = fem_setup(N, 100.0, 1.0, adhesion=adh, rest_on=rest_on, L0=L0, n_el=n_el)
+        model, c = S.model(), S.coefficients()
+        u = sphere_start(S)
+        a = model.assemble(u, c, order=1, apply_bc=False)
+        g = model.assemble(u, type(c)(adhesion=c.adhesion), order=1, apply_bc=False).grad
+        out[f"W_{label}"] = float(a.parts["W"])
+        out[f"F_{label}"] = float(-np.sum(g[1::3]))
+    return out

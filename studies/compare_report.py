@@ -154,6 +154,10 @@ def run_comparison(out: str | Path, plan: ComparisonPlan = QUICK, docs: str | Pa
         sweep_fem[Cs] = frows
         rows += drows + frows
 
+    tdec = [row for site in plan.rest_sites for row in
+            C.transition_decomposition([t for t in transitions if t["Cs"] == plan.ladder_Cs], site)]
+    spheres = [C.sphere_adhesion(N, site, n_el=plan.n_el) for site in plan.rest_sites]
+
     crit = []
     for n in plan.critical_N:
         log(f"FEM critical point N={n}")
@@ -167,6 +171,7 @@ def run_comparison(out: str | Path, plan: ComparisonPlan = QUICK, docs: str | Pa
         "comparison.csv": write_csv(out / "comparison.csv", rows, C.COMPARISON_COLUMNS),
         "decomposition.csv": write_csv(out / "decomposition.csv", [_decomp_row(d) for d in decomps]),
         "transitions.csv": write_csv(out / "transitions.csv", transitions),
+        "transition_decomposition.csv": write_csv(out / "transition_decomposition.csv", tdec),
         "critical_points.csv": write_csv(out / "critical_points.csv", crit, C.CRITICAL_COLUMNS),
     }
     figs = {}
@@ -174,7 +179,8 @@ def run_comparison(out: str | Path, plan: ComparisonPlan = QUICK, docs: str | Pa
         figs[f"hysteresis_Cs{Cs:g}.png"] = plot_hysteresis(out / f"hysteresis_Cs{Cs:g}.png", rows, transitions, Cs, N)
     figs["profiles.png"] = plot_profiles(out / "profiles.png", decomps)
     figs["ladder.png"] = plot_ladder(out / "ladder.png", decomps)
-    result = {"decompositions": decomps, "transitions": transitions, "rows": rows, "critical": crit,
+    result = {"decompositions": decomps, "transitions": transitions, "transition_decomposition": tdec,
+              "spheres": spheres, "rows": rows, "critical": crit,
               "seconds": time.perf_counter() - t0, "plan": plan}
     report = render_report(result)
     paths["comparison.md"] = out / "comparison.md"
@@ -358,6 +364,15 @@ def render_report(res: dict) -> str:
                  f"{cell('residual')} | {cell('bending model')} |")
     L.append("\nAll values H/R; the contributions are differences of H/R between neighbouring variants and "
              "their share of the gap H(discrete) - H(FEM) in brackets (they add up to the gap).\n")
+    L.append("The undeformed spheres (lowest point at the potential minimum, H = 0 in both models by "
+             "construction) differ little in their total wall energy and pull; what differs is how the "
+             "contact force is carried near the pole:\n")
+    L.append("| rest on | W beads | W bead-sampled FEM | W smeared FEM | net wall force beads | smeared |")
+    L.append("|---|---|---|---|---|---|")
+    for sp in res.get("spheres", []):
+        L.append(f"| {sp['rest_on']} | {sp['W_beads']:.3f} | {sp['W_bead_sampled']:.3f} | {sp['W_smeared']:.3f} | "
+                 f"{sp['F_beads']:.2f} | {sp['F_smeared']:.2f} |")
+    L.append("")
     L.append("![ladder](ladder.png)\n\n![profiles](profiles.png)\n")
     L.append("## 2. Bending energies as differences from the sphere\n")
     L.append("| C_s, C_b | rest on | variant | E_s | dE_b = E_b - E_b(sphere) | E_b(sphere) | W |")
@@ -378,6 +393,19 @@ def render_report(res: dict) -> str:
         L.append(f"| {t['Cs']:g} | {t['model']} | {t['variant']} | {t.get('rest_on') or ''} | "
                  f"{_pm(t, 'Cb_low', '.3f')} | {_pm(t, 'Cb_high', '.3f')} | {_n(t.get('maxwell_Cb'))} |")
     L.append("")
+    if res.get("transition_decomposition"):
+        L.append(f"The transition gaps at C_s = {plan.ladder_Cs:g} split like the indentation's "
+                 "(contributions in C_b, share of the gap in brackets):\n")
+        L.append("| quantity | rest on | FEM | FEM bead-sampled | discrete no prestress | discrete | gap | "
+                 "adhesion sampling | reference prestress | residual |")
+        L.append("|---|---|---|---|---|---|---|---|---|---|")
+        for t in res["transition_decomposition"]:
+            def cc(k):
+                return f"{t[k]:+.2f} +- {t[k + '_err']:.2f} ({_pct(t[k + ' share'])})"
+            L.append(f"| {t['quantity']} | {t['rest_on']} | {t['fem']:.3f} | {t['fem-bead-sampled']:.3f} | "
+                     f"{t['discrete-no-prestress']:.2f} | {t['discrete']:.2f} | {t['gap']:+.2f} | "
+                     f"{cc('adhesion sampling')} | {cc('reference prestress')} | {cc('residual')} |")
+        L.append("")
     for Cs in plan.Cs_sweeps:
         L.append(f"![hysteresis at Cs={Cs:g}](hysteresis_Cs{Cs:g}.png)\n")
     L.append("## 4. Critical points\n")
