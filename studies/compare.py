@@ -135,7 +135,7 @@ def discrete_row(rec: dict, branch: str = "", mapping: str = MAPPING_NAME) -> di
                branch=branch, R=R, h=effective_thickness(Cs, Cb, float(rec.get("L0", 0.1))),
                H_over_R=None if rec.get("H") is None else rec["H"] / R, E_b_sphere=Eb0,
                dE_b=None if rec.get("E_b") is None else rec["E_b"] - Eb0,
-               morse_index=rec.get("n_negative_eigenvalues"))
+               morse_index=rec.get("morse_index", rec.get("n_negative_eigenvalues")))
     return row
 
 
