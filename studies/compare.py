@@ -34,7 +34,7 @@ from typing import Any, Iterable, Sequence
 import numpy as np
 
 from adhesion_common.errors import ConvergenceError, ParameterError
-from adhesion_common.mapping import MAPPING_NAME, effective_thickness
+from adhesion_common.mapping import DEFAULT_MAPPING, effective_thickness
 
 #: columns of comparison.csv, one row per model, mapping, rest_on, N, C_s, C_b and branch
 COMPARISON_COLUMNS = (
@@ -124,7 +124,7 @@ def discrete_state(N: int, Cs: float, Cb: float, rest_on: str = "five-fold", *,
     return rec, x
 
 
-def discrete_row(rec: dict, branch: str = "", mapping: str = MAPPING_NAME) -> dict:
+def discrete_row(rec: dict, branch: str = "", mapping: str = DEFAULT_MAPPING) -> dict:
     """A comparison row from a discrete record (adds h, H/R, E_b(sphere), dE_b)."""
     N, Cs, Cb = int(rec["N"]), float(rec["Cs"]), float(rec["Cb"])
     R = float(rec.get("R") or _radius(N))
@@ -147,7 +147,8 @@ def _radius(N: int, L0: float = 0.1) -> float:
 
 # ------------------------------------------------------------------ FEM side
 def fem_setup(N: int, Cs: float, Cb: float, *, adhesion: str = "smeared", rest_on: str = "five-fold",
-              bending: str = "zero-spontaneous", n_el: int = 200, L0: float = 0.1):
+              bending: str = "zero-spontaneous", n_el: int = 200, L0: float = 0.1,
+              mapping: str = DEFAULT_MAPPING):
     """The FEM setup of a comparison point.
 
     ``adhesion="smeared"`` is the reference FEM; ``"bead-sampled"`` sums the wall over the
@@ -156,7 +157,7 @@ def fem_setup(N: int, Cs: float, Cb: float, *, adhesion: str = "smeared", rest_o
     from fem_shell.shell_setup import ShellSetup
 
     if adhesion == "smeared":
-        return ShellSetup(N=N, Cs=Cs, Cb=Cb, L0=L0, bending=bending, n_el=n_el)
+        return ShellSetup(N=N, Cs=Cs, Cb=Cb, L0=L0, bending=bending, n_el=n_el, mapping=mapping)
     if adhesion != "bead-sampled":
         raise ParameterError(f"adhesion must be 'smeared' or 'bead-sampled'; got {adhesion!r}")
     from discrete.mesh import geodesic_shell
@@ -165,7 +166,8 @@ def fem_setup(N: int, Cs: float, Cb: float, *, adhesion: str = "smeared", rest_o
 
     mesh = geodesic_shell(N, L0)
     s = tuple(float(v) for v in bead_arclengths(resting_positions(mesh, rest_on), mesh.R))
-    return BeadSampledSetup(N=N, Cs=Cs, Cb=Cb, L0=L0, bending=bending, n_el=n_el, bead_s=s, site=rest_on)
+    return BeadSampledSetup(N=N, Cs=Cs, Cb=Cb, L0=L0, bending=bending, n_el=n_el, mapping=mapping, bead_s=s,
+                            site=rest_on)
 
 
 def fem_sphere_bending(setup) -> float:
@@ -182,7 +184,7 @@ def fem_row(eq, branch: str = "", variant: str | None = None) -> dict:
     Eb0 = fem_sphere_bending(S)
     sampled = hasattr(S, "bead_s")
     row = {k: None for k in COMPARISON_COLUMNS}
-    row.update(model="fem", variant=variant or ("fem-bead-sampled" if sampled else "fem"), mapping=MAPPING_NAME,
+    row.update(model="fem", variant=variant or ("fem-bead-sampled" if sampled else "fem"), mapping=S.mapping,
                bending=S.bending, adhesion="bead-sampled" if sampled else "smeared",
                rest_on=S.site if sampled else "", protocol="", branch=branch, N=S.N, R=S.R, Cs=S.Cs, Cb=S.Cb,
                h=S.continuum().h, E_b_sphere=Eb0, dE_b=o["E_b"] - Eb0, converged=eq.converged,
@@ -476,7 +478,7 @@ CRITICAL_COLUMNS = ("model", "variant", "mapping", "bending", "rest_on", "N", "C
 
 def fem_critical_point(N: int, *, adhesion: str = "smeared", rest_on: str = "five-fold",
                        bending: str = "zero-spontaneous", n_el: int = 200, xtol: float = 1e-5,
-                       n_steps: int = 70) -> dict:
+                       n_steps: int = 70, mapping: str = DEFAULT_MAPPING) -> dict:
     """The FEM's cusp (:func:`fem_shell.api.locate_cusp`) as a critical_points.csv row.
 
     Errors: the cusp is converged in the mesh to ~1e-5 relative at n_el = 200
@@ -489,12 +491,12 @@ def fem_critical_point(N: int, *, adhesion: str = "smeared", rest_on: str = "fiv
     R = _radius(N)
     # the cusp scales like C_s ~ N (the shell's area in bonds); bracket generously
     Cs_scale = 162.4 * N / 812.0
-    S = fem_setup(N, 900.0, 40.0, adhesion=adhesion, rest_on=rest_on, bending=bending, n_el=n_el)
+    S = fem_setup(N, 900.0, 40.0, adhesion=adhesion, rest_on=rest_on, bending=bending, n_el=n_el, mapping=mapping)
     c = api.locate_cusp(S, Cs_bracket=(0.35 * Cs_scale, 3.0 * Cs_scale), xtol=xtol, n_steps=n_steps,
                         Cb_start=40.0 * N / 812.0)
     rel = max(xtol, 1e-5)
     row = {"model": "fem", "variant": "fem-bead-sampled" if adhesion == "bead-sampled" else "fem",
-           "mapping": c.mapping, "bending": bending, "rest_on": rest_on if adhesion == "bead-sampled" else "",
+           "mapping": S.mapping, "bending": bending, "rest_on": rest_on if adhesion == "bead-sampled" else "",
            "N": N, "Cs_c": c.Cs_c, "Cb_c": c.Cb_c, "H_over_R_c": c.H_over_R_c, "h_over_R_c": c.h_over_R_c,
            "H_over_h_c": c.H_over_h_c, "converged": c.converged, "method": "cusp (fold merger)"}
     for k in ("Cs_c", "Cb_c", "H_over_R_c", "h_over_R_c", "H_over_h_c"):
