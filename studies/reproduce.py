@@ -449,8 +449,9 @@ def study_critical_points(plan: Plan, out: Path) -> StudyResult:
     sr.text = ("Estimates per row (critical_points.csv, column `estimates`): zeros of linear fits in C_s of "
                "(dH/R)^2 of the jump from the sphere, of (dH/R)^2 between the branches at equal energy and of "
                "(ln Cb_high/Cb_low)^(2/3), over the discontinuous lines of smallest C_s. The error combines half "
-               "the spread of the estimates and their fit errors, widened to reach the interval between the "
-               "largest continuous and the smallest discontinuous C_s computed.")
+               "the spread of the estimates and their fit errors; when the result falls outside the interval between "
+               "the largest continuous and the smallest discontinuous C_s computed, that interval is the result "
+               "(midpoint, half width).")
     return sr
 
 

@@ -458,10 +458,11 @@ CRITICAL_COLUMNS = ("N", "L0", "R", "R_over_L0", "Cs_c", "Cs_c_err", "Cb_c", "Cb
                     "protocol", "rest_on", "n_lines", "estimates")
 
 
-def critical_point(lines: list[LineResult], fit_points: int = 4) -> dict | None:
+def critical_point(lines: list[LineResult], fit_points: int = 3) -> dict | None:
     """The end (C_s, C_b, H/R)_c of the discontinuous transitions of one (N, protocol, rest_on).
 
-    Uses the ``fit_points`` discontinuous lines of smallest C_s. Independent estimates of
+    Uses the ``fit_points`` discontinuous lines of smallest C_s (a line whose loop is below
+    the loop resolution but whose jump from the sphere persists counts). Independent estimates of
     C_s_c, each the zero of a mean-field form extrapolated linearly in C_s:
 
     * ``jump_sphere``: (dH/R)^2 of the jump from the sphere;
@@ -470,15 +471,18 @@ def critical_point(lines: list[LineResult], fit_points: int = 4) -> dict | None:
       separate as (C_s - C_s_c)^(3/2)).
 
     C_s_c is their mean; its error combines (in quadrature) half their spread and their
-    mean fit error, and is widened to reach the interval between the largest continuous
-    and the smallest discontinuous C_s computed, should the estimate leave it. C_b_c and
+    mean fit error. Should it leave the interval between the largest continuous and the
+    smallest discontinuous C_s computed, that interval is the result (midpoint, half width). C_b_c and
     (H/R)_c are the lines ln C_b(C_s) and H/R(C_s) at the transition (equal energy where
     found, else the jump from the sphere), fitted over the same lines and evaluated at
     C_s_c; their errors add the propagated C_s_c error. h = sqrt(8 C_b L0^2 / C_s) (SPEC 2.2).
     None when fewer than two discontinuous lines are available.
     """
-    disc = sorted((l for l in lines if l.kind == "discontinuous"), key=lambda l: l.Cs)[:fit_points]
-    cont = [l.Cs for l in lines if l.kind == "continuous"]
+    # a line counts as discontinuous when its loop is open or its jump from the sphere
+    # persists under refinement (a narrow loop near the end can be below the loop resolution)
+    jumps = [l for l in lines if l.kind == "discontinuous" or (l.kind == "continuous" and l.jump_persists)]
+    disc = sorted(jumps, key=lambda l: l.Cs)[:fit_points]
+    cont = [l.Cs for l in lines if l.kind == "continuous" and not l.jump_persists]
     if len(disc) < 2:
         return None
     ref = disc[0]
@@ -486,7 +490,8 @@ def critical_point(lines: list[LineResult], fit_points: int = 4) -> dict | None:
     est: dict[str, tuple[float, float]] = {}
     for name, vals in (("jump_sphere", [l.dH_over_R if l.jump_persists else None for l in disc]),
                        ("jump_equal_energy", [l.dH_over_R_equal_energy for l in disc]),
-                       ("loop", [math.log(l.Cb_spinodal_high / l.Cb_spinodal_low) for l in disc])):
+                       ("loop", [math.log(l.Cb_spinodal_high / l.Cb_spinodal_low)
+                                 if l.Cb_spinodal_high and l.Cb_spinodal_low else None for l in disc])):
         ok = [(c, v) for c, v in zip(cs, vals) if v is not None and v > 0]
         if len(ok) < 2:
             continue
@@ -500,12 +505,15 @@ def critical_point(lines: list[LineResult], fit_points: int = 4) -> dict | None:
     fit_errs = np.array([v[1] for v in est.values()])
     Cs_c = float(roots.mean())
     err = math.sqrt((0.5 * (roots.max() - roots.min())) ** 2 + float(np.mean(fit_errs**2)))
+    # the computed lines bracket the end directly: continuous at lo, discontinuous at hi; an
+    # extrapolation outside the bracket is replaced by the bracket (midpoint, half width)
     lo = max([c for c in cont if c < cs.min()], default=None)
     hi = float(cs.min())
-    if lo is not None and Cs_c < lo:
-        err = max(err, lo - Cs_c)
-    if Cs_c > hi:
-        err = max(err, Cs_c - hi)
+    if Cs_c > hi or (lo is not None and Cs_c < lo):
+        if lo is not None:
+            Cs_c, err = 0.5 * (lo + hi), 0.5 * (hi - lo)
+        else:
+            err = max(err, Cs_c - hi)
     # the transition line and H/R on it
     cb_t = np.array([l.Cb_equal_energy or l.Cb_jump_from_sphere or math.sqrt(l.Cb_spinodal_low * l.Cb_spinodal_high)
                      for l in disc])
