@@ -39,7 +39,7 @@ class ComparisonPlan:
 
     N: int = 812
     Cs_sweeps: tuple = (900.0,)
-    Cb_down: tuple = (6.0, 5.0, 4.5, 4.0, 3.6, 3.3, 3.0, 2.7, 2.4, 2.0, 1.6)
+    Cb_down: tuple = (6.0, 5.0, 4.5, 4.0, 3.6, 3.3, 3.0, 2.7, 2.4, 2.0, 1.6, 1.4, 1.2)
     points: tuple = REFERENCE_POINTS
     rest_sites: tuple = ("five-fold", "six-fold")
     ladder_Cs: float = 900.0
