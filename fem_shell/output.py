@@ -1,4 +1,5 @@
-"""Files written for a branch: branch.csv, meridian profiles, VTU/PVD, plot, run.json."""
+"""Files written for a branch: branch.csv, meridian profiles, VTU/PVD, plots (H against the
+parameter, cross-sections), run.json."""
 from __future__ import annotations
 
 import csv
@@ -7,6 +8,8 @@ import math
 from pathlib import Path
 
 import numpy as np
+
+from adhesion_common.plotting import plain_log_axis
 
 from .branches import BRANCH_COLUMNS, BranchResult
 from .vtk import write_pvd, write_vtu
@@ -56,17 +59,31 @@ def write_profiles(path: Path, br: BranchResult, points: list[int]) -> Path:
 
 
 def write_vtk(outdir: Path, br: BranchResult, points: list[int]) -> Path:
-    """VTU of the revolved surface of the selected points and a PVD along the branch."""
+    """VTU of the revolved surface of the selected points and a PVD along the branch
+    (timestep: the continuation parameter), plus one PVD per monotonic piece
+    (``branch_segment<k>.pvd``) when the branch has folds."""
     vdir = outdir / "vtu"
     vdir.mkdir(parents=True, exist_ok=True)
     m = br.setup.meridian()
-    entries = []
+    entries = {}
     for i in points:
         name = f"point_{i:04d}.vtu"
         write_vtu(vdir / name, m, br.states[i])
-        # the PVD timestep is the point index: the parameter is not monotonic through folds
-        entries.append((float(i), f"vtu/{name}"))
-    return write_pvd(outdir / "branch.pvd", entries)
+        entries[i] = (float(br.rows[i][br.parameter]), f"vtu/{name}")
+    # the timestep is the continuation parameter (what ParaView's time slider shows); it is
+    # not monotonic through folds, so each monotonic piece between folds is also a series
+    segments = branch_segments(len(br.rows), br.folds)
+    if len(segments) > 1:
+        for k, (a, b) in enumerate(segments):
+            write_pvd(outdir / f"branch_segment{k}.pvd", [entries[i] for i in points if a <= i <= b])
+    return write_pvd(outdir / "branch.pvd", [entries[i] for i in points])
+
+
+def branch_segments(n: int, folds: list[int]) -> list[tuple[int, int]]:
+    """Index ranges (first, last) of the pieces of a branch of ``n`` points between its
+    folds; a fold point ends one piece and starts the next."""
+    cuts = [0] + sorted(f for f in folds if 0 < f < n - 1) + [n - 1]
+    return [(a, b) for a, b in zip(cuts[:-1], cuts[1:])]
 
 
 def plot_branch(path: Path, br: BranchResult) -> Path:
@@ -89,10 +106,50 @@ def plot_branch(path: Path, br: BranchResult) -> Path:
     ax.plot([], [], "-", color="C0", label="stable (Morse index 0)")
     ax.plot([], [], "--", color="C3", label="unstable")
     ax.set_xscale("log")
+    plain_log_axis(ax, "x")
     ax.set_xlabel(br.parameter)
     ax.set_ylabel("H / R")
     ax.set_title(f"N={br.setup.N}, {br.setup.bending}, Cs={br.setup.Cs:g}, Cb={br.setup.Cb:g}", fontsize=9)
     ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def plot_sections(path: Path, br: BranchResult, points: list[int]) -> Path:
+    """Cross-sections through the vertical mid-plane (the meridian and its mirror image,
+    x = +-r) of the selected states, with the substrate z = 0 and the wall minimum.
+
+    From outside, a mirror-buckled (inverted) bottom looks merely flattened; in the
+    section it is the dip of the lower contour towards the shell's inside.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from adhesion_common.potential import Z_MIN
+
+    m = br.setup.meridian()
+    fig, ax = plt.subplots(figsize=(7.5, 5))
+    cmap = plt.get_cmap("viridis")
+    for k, i in enumerate(points):
+        _, X = m.sample(br.states[i], per_element=2)
+        r, z = X[:, 0], X[:, 1]
+        c = cmap(k / max(1, len(points) - 1))
+        label = f"{br.parameter} = {br.rows[i][br.parameter]:.4g}" + (" (fold)" if i in br.folds else "")
+        ax.plot(np.concatenate([-r[::-1], r]), np.concatenate([z[::-1], z]), "-", color=c, lw=1.2, label=label)
+    ax.axhline(0.0, color="0.5", lw=3)
+    ax.axhline(Z_MIN, color="#7a9cc6", lw=0.8, ls=":")
+    ax.text(ax.get_xlim()[0], 0.02, " z = 0 (substrate)", fontsize=7, va="bottom")
+    ax.text(ax.get_xlim()[0], Z_MIN, f" wall minimum z = {Z_MIN:.4g}", fontsize=7, va="bottom")
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (sigma), section y = 0")
+    ax.set_ylabel("z (sigma)")
+    ax.set_title(f"N={br.setup.N}, {br.setup.bending}: sections through the vertical mid-plane", fontsize=9)
+    if len(points) <= 12:
+        ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0))
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
@@ -109,6 +166,7 @@ def write_all(outdir: str | Path, br: BranchResult, vtu_every: int = 20, extra: 
         "profiles": write_profiles(outdir / "meridian_profiles.csv", br, pts),
         "pvd": write_vtk(outdir, br, pts),
         "plot": plot_branch(outdir / f"H_vs_{br.parameter}.png", br),
+        "sections": plot_sections(outdir / "sections.png", br, pts),
     }
     run = {
         "setup": br.setup.record(),

@@ -1,6 +1,8 @@
 """Figures of the shell FEM's bifurcation results (matplotlib, Agg backend)."""
 from __future__ import annotations
 
+from adhesion_common.plotting import plain_log_axis
+
 from .bifurcation import CuspResult
 
 
@@ -22,6 +24,7 @@ def plot_fold_curve(path, cusp: CuspResult, curve: list[dict]) -> None:
             ax.plot(*zip(*mx), "--", color="k", lw=1, label="Maxwell (equal E_tot)")
     ax.plot([cusp.Cs_c], [cusp.Cb_c], "r*", ms=12, label="cusp (critical point)")
     ax.set_xscale("log")
+    plain_log_axis(ax, "x")
     ax.set_xlabel("C_s")
     ax.set_ylabel("C_b")
     ax.set_title(f"N={cusp.N}, {cusp.bending}: H/h at the cusp = {cusp.H_over_h_c:.3g}", fontsize=9)

@@ -5,6 +5,8 @@ from pathlib import Path
 
 import numpy as np
 
+from adhesion_common.plotting import plain_log_axis
+
 #: panels of :func:`plot_sweep`: (record key or derived name, axis label)
 SWEEP_PANELS = (
     ("H_over_R", "H / R"),
@@ -58,6 +60,7 @@ def plot_sweep(records: list[dict], path: str | Path, title: str | None = None) 
             ax.set_ylabel(label)
     for ax in axes.flat:
         ax.set_xscale("log")
+        plain_log_axis(ax, "x")
     for ax in axes[1]:
         ax.set_xlabel("C_b (eps)")
     axes[0, 0].legend(fontsize=7)

@@ -67,7 +67,9 @@ class SweepSpec:
     chain_start : str
         "sphere" or a final.vtu to start every chained line from.
     save_states : bool
-        Keep final.vtu of every point (needed for chained sweeps; they always keep it).
+        Keep the state of every point (``points/<id>/``; default true): each line (N, C_s)
+        is then also a ParaView series ordered along C_b (:func:`write_line_pvds`).
+        Chained sweeps always keep them.
     model : {"discrete", "fem"}
     options : tuple of (name, value)
         The model options of every point (discrete: protocol, method, gtol, ...; FEM:
@@ -82,7 +84,7 @@ class SweepSpec:
     eps: float = 1.0
     init: str = "sphere"
     chain_start: str = "sphere"
-    save_states: bool = False
+    save_states: bool = True
     model: str = "discrete"
     options: tuple = ()
 
@@ -409,6 +411,7 @@ def run_sweep(spec: SweepSpec, out: str | Path, executor: str | None = None, wor
     finally:
         bar.close()
         write_table(out)
+        write_line_pvds(out)
     bad = [r["id"] for r in new if not r["converged"]]
     return SweepReport(out=out, total=total, already_done=already, computed=len(new), not_converged=bad)
 
@@ -417,6 +420,24 @@ def _progress(total: int, initial: int, enabled: bool):
     from tqdm import tqdm
 
     return tqdm(total=total, initial=initial, disable=not enabled, unit="pt", desc="sweep")
+
+
+def write_line_pvds(out: str | Path) -> list[Path]:
+    """One ParaView collection per line of a sweep directory, ``<model>_N<N>_Cs<Cs>.pvd``:
+    the kept states of the line's finished points, ordered along C_b, with C_b as the
+    timestep (what ParaView's time slider shows). Lines without kept states get none."""
+    from discrete.vtk import write_pvd
+
+    out = Path(out)
+    lines: dict[tuple, list[dict]] = {}
+    for r in read_results(out).values():
+        if r.get("state") and (out / r["state"]).is_file():
+            lines.setdefault((r.get("model") or "discrete", r["N"], r["Cs"]), []).append(r)
+    paths = []
+    for (model, N, Cs), recs in sorted(lines.items()):
+        recs.sort(key=lambda r: r["Cb"])
+        paths.append(write_pvd(out / f"{model}_N{N}_Cs{Cs:g}.pvd", [(r["Cb"], r["state"]) for r in recs]))
+    return paths
 
 
 def write_table(out: str | Path) -> Path:

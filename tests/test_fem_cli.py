@@ -37,9 +37,20 @@ def test_fem_branch_writes_all_outputs(tmp_path):
     assert run["bending"] == "zero-spontaneous" and run["setup"]["mapping"] == "lattice"
     assert len(run["folds"]) == 2
     assert (out / "H_vs_Cb.png").stat().st_size > 1000
+    assert (out / "sections.png").stat().st_size > 1000  # cross-sections through the mid-plane
     pvd = (out / "branch.pvd").read_text()
     files = [line.split('file="')[1].split('"')[0] for line in pvd.splitlines() if "file=" in line]
     assert len(files) >= 3  # first, last and both folds
+    # the timestep of every state is its C_b, not its index
+    times = [float(line.split('timestep="')[1].split('"')[0]) for line in pvd.splitlines() if "file=" in line]
+    index = [int(f.split("point_")[1].split(".")[0]) for f in files]
+    assert times == pytest.approx([float(rows[i]["Cb"]) for i in index], rel=1e-9)
+    # two folds: three monotonic pieces, each its own series
+    for k in range(3):
+        seg = (out / f"branch_segment{k}.pvd").read_text()
+        ts = [float(line.split('timestep="')[1].split('"')[0]) for line in seg.splitlines() if "file=" in line]
+        assert len(ts) >= 2 and (all(np.diff(ts) > 0) or all(np.diff(ts) < 0))
+    assert not (out / "branch_segment3.pvd").exists()
     mesh = meshio.read(out / files[0])
     assert mesh.points.shape[1] == 3 and "s" in mesh.point_data
     with open(out / "meridian_profiles.csv") as fh:

@@ -112,3 +112,22 @@ def test_sweep_plot_shows_every_line(tmp_path):
     assert a.std() > 0.05
     red = lambda img: np.sum((img[..., 0] > 0.9) & (img[..., 1] < 0.2) & (img[..., 2] < 0.2))
     assert red(b) > red(a)
+
+
+def test_every_line_is_a_paraview_series_along_cb(tmp_path):
+    """States are kept by default; each (N, C_s) line is one .pvd with C_b as timestep,
+    in increasing C_b whatever the sweep order, pointing at files that exist."""
+    import meshio
+
+    spec = SweepSpec(N=(32,), Cs=(150.0, 900.0), Cb=(9.0, 2.0, 5.0))
+    run_sweep(spec, tmp_path, executor="serial", progress=False)
+    for Cs in (150, 900):
+        pvd = (tmp_path / f"discrete_N32_Cs{Cs}.pvd").read_text()
+        rows = [l for l in pvd.splitlines() if "file=" in l]
+        times = [float(l.split('timestep="')[1].split('"')[0]) for l in rows]
+        files = [l.split('file="')[1].split('"')[0] for l in rows]
+        assert times == [2.0, 5.0, 9.0]
+        recs = {r["state"]: r for r in read_results(tmp_path).values() if r["Cs"] == Cs}
+        for t, f in zip(times, files):
+            assert recs[f]["Cb"] == t
+            assert meshio.read(tmp_path / f).points.shape == (32, 3)

@@ -213,3 +213,52 @@ def test_pvd_is_readable_by_vtk(tmp_path, mesh92):
     reader.set_active_time_value(1.0)
     block = reader.read()[0]
     np.testing.assert_allclose(block.points, x + 1)
+
+
+def _signed_volume(points, cells) -> float:
+    """Volume enclosed by a closed surface (triangles and quads), > 0 for outward normals."""
+    tris = []
+    for c in cells:
+        d = np.asarray(c.data)
+        tris += [d] if c.type == "triangle" else [d[:, [0, 1, 2]], d[:, [0, 2, 3]]]
+    t = np.vstack(tris)
+    a, b, c = points[t[:, 0]], points[t[:, 1]], points[t[:, 2]]
+    return float(np.einsum("ij,ij->i", a, np.cross(b, c)).sum() / 6.0)
+
+
+def test_fem_and_discrete_states_open_in_one_scene(tmp_path):
+    """A FEM state, revolved to a 3-D surface and written as VTU, and the discrete state
+    of the same (N, C_s, C_b) share units (sigma), the substrate plane z = 0, the axis
+    (z through x = y = 0) and the orientation (outward normals): opened side by side in
+    ParaView they coincide to within the models' difference."""
+    import meshio
+
+    from discrete.relax import relax, write_outputs
+    from fem_shell import api
+    from fem_shell.shell_setup import ShellSetup
+    from fem_shell.vtk import write_vtu
+
+    S = ShellSetup(N=92, Cs=150.0, Cb=9.0, n_el=40)
+    eq = api.solve_equilibrium(S)
+    assert eq.converged
+    fem_path = write_vtu(tmp_path / "fem.vtu", S.meridian(), eq.u, n_phi=24)
+    res = relax(N=92, Cs=150.0, Cb=9.0)
+    write_outputs(res, tmp_path / "discrete", render=False)
+    fem = meshio.read(fem_path)
+    dis = meshio.read(tmp_path / "discrete" / "final.vtu")
+    # round trip: what was written is what is read
+    again = meshio.read(write_vtu(tmp_path / "fem2.vtu", S.meridian(), eq.u, n_phi=24))
+    assert np.array_equal(again.points, fem.points) and np.allclose(again.point_data["height"], fem.points[:, 2])
+    for m in (fem, dis):
+        P = m.points
+        assert P.shape[1] == 3 and np.all(P[:, 2] > 0)                  # above the substrate
+        assert np.abs(P[:, :2].mean(axis=0)).max() < 1e-6 * S.R         # on the z axis
+        assert _signed_volume(P, m.cells) > 0                            # outward normals
+        assert "height" in m.point_data
+    # the same shell: radius, resting height and top height agree to a few per cent of R
+    zf, zd = fem.points[:, 2], dis.points[:, 2]
+    assert abs(zf.min() - zd.min()) < 0.05 * S.R
+    assert abs(zf.max() - zd.max()) < 0.1 * S.R
+    rf = np.hypot(fem.points[:, 0], fem.points[:, 1]).max()
+    rd = np.hypot(dis.points[:, 0], dis.points[:, 1]).max()
+    assert rf == pytest.approx(rd, rel=0.05) and S.R == pytest.approx(res.mesh.R, rel=1e-12)
