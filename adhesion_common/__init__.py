@@ -1,7 +1,7 @@
 """Conventions shared by the discrete and the continuum model.
 
 Everything both models must agree on lives here exactly once: the 12-3 wall
-potential, the mapping from discrete to continuum constants (SPEC 2.2), the
+potential, the mapping from discrete to continuum constants (docs/mapping.md), the
 contact rule used by the observables, parameter validation and the error types.
 """
 from .startup import defer_numpy_f2py

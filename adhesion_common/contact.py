@@ -1,4 +1,4 @@
-"""The contact rule, shared by the discrete and the continuum observables (SPEC 1.4).
+"""The contact rule, shared by the discrete and the continuum observables (docs/observables.md).
 
 The wall potential's range (sigma) is comparable to the shell radius, so every bead
 feels the attraction and "contact" is soft. We call a material point *in contact*

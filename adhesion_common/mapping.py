@@ -1,4 +1,4 @@
-"""Mappings of the discrete constants to continuum ones, and back (SPEC 2.2).
+"""Mappings of the discrete constants to continuum ones, and back (docs/mapping.md).
 
 A mapping turns the discrete (C_s, C_b, L0) into the continuum constants of a thin shell
 through four dimensionless coefficients (:class:`MappingCoefficients`)::

@@ -1,4 +1,4 @@
-"""The 12-3 wall potential of SPEC 1.2, per bead, shared by both models.
+"""The 12-3 wall potential of docs/model.md, per bead, shared by both models.
 
 ``W(z) = (2**(8/3) / 3) * eps * ((sigma / z)**12 - (sigma / z)**3)`` with eps = sigma = 1.
 The 1/z^3 tail is the integrated van der Waals attraction of a half-space. The

@@ -9,7 +9,7 @@ non-finite float is undefined).
 Keys (units: lengths sigma, energies eps):
 
 * run: ``model`` ("discrete" | "fem"), ``N``, ``R``, ``L0``, ``Cs``, ``Cb``, ``eps``;
-* state: ``E_s``, ``E_b``, ``W``, ``E_tot``, ``Gamma1``, ``Delta``, ``S`` (SPEC 1.4
+* state: ``E_s``, ``E_b``, ``W``, ``E_tot``, ``Gamma1``, ``Delta``, ``S`` (docs/observables.md
   inertia tensor), ``H1``, ``H2``, ``H``, ``r``, ``d``, ``w``, ``regime``,
   ``polygon_order``, ``branch`` ("flattened" | "buckled": whether the bottom pole has
   left the contact plane, the regime's inversion test);

@@ -1,4 +1,4 @@
-"""The regime label of SPEC 1.5, shared by both models.
+"""The regime label of docs/model.md, regimes, shared by both models.
 
 :func:`classify` takes plain numbers measured on a state (indentation lengths, the
 bottom pole's curvature, the rise of a second inversion, the dominant angular mode of the
@@ -8,7 +8,7 @@ justification is in docs/observables.md, "Regime label".
 """
 from __future__ import annotations
 
-#: the regime labels of SPEC 1.5
+#: the regime labels of docs/model.md, regimes
 REGIMES = ("small", "disk", "isotropic", "anisotropic", "multi")
 
 #: the bottom is inverted when the pole is nearer the mirror-inverted position (H2 = H1)

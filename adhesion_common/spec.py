@@ -203,7 +203,7 @@ COMMON: tuple[Option, ...] = (
     Option("Cs", float, _REQUIRED, "spring constant C_s (eps), > 0", positive),
     Option("Cb", float, _REQUIRED, "bending constant C_b (eps), > 0", positive),
     Option("L0", float, 0.1, "mean bond length L0 (sigma), > 0; default 0.1", positive),
-    Option("eps", float, 1.0, "depth scale of the wall potential (1 = SPEC 1.2), > 0; default 1", positive),
+    Option("eps", float, 1.0, "depth scale of the wall potential (1: docs/model.md), > 0; default 1", positive),
 )
 
 #: minimizers of the discrete model (``discrete.minimize.METHODS`` registers exactly these)

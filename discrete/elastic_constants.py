@@ -1,6 +1,6 @@
-"""Elastic constants of the bead-spring lattice, measured from its own energy (SPEC 1.2).
+"""Elastic constants of the bead-spring lattice, measured from its own energy (docs/model.md).
 
-The SPEC 2.2 mapping (Seung and Nelson) is the small-strain, small-curvature limit of a
+The lattice mapping of docs/mapping.md (Seung and Nelson) is the small-strain, small-curvature limit of a
 uniform triangular lattice. These functions measure what the discrete energy of
 :mod:`discrete.energy` actually gives, so that the continuum model can be fed either the
 formula or the measurement (:mod:`adhesion_common.mapping`, mapping ``"measured"``):
@@ -114,7 +114,7 @@ class FlatModuli:
 
 
 def flat_patch_moduli(a: float = DEFAULT_L0, strain: float = 1e-4, n: int = 12) -> FlatModuli:
-    """Measure Yh, nu and B of the flat spring lattice (SPEC 1.2 stretching energy, C_s = 1).
+    """Measure Yh, nu and B of the flat spring lattice (docs/model.md stretching energy, C_s = 1).
 
     The energy density is the stretching energy of the bonds at the interior beads (half
     of every bond to each end) over their barycentric area. Uniform stretch e gives

@@ -1,4 +1,4 @@
-"""Energy of the bead-spring shell (SPEC 1.2) and its analytic gradient.
+"""Energy of the bead-spring shell (docs/model.md) and its analytic gradient.
 
 Plain numpy reference implementation: pure functions of the positions ``x``
 ((N, 3) array, sigma) and the parameters. Energies are in eps, gradients in

@@ -19,7 +19,7 @@ from scipy.spatial import cKDTree
 
 
 def inertia_tensor(x: np.ndarray) -> np.ndarray:
-    """Inertia (gyration) tensor of the beads, SPEC 1.4 (sigma^2).
+    """Inertia (gyration) tensor of the beads, docs/observables.md (sigma^2).
 
     ``I_ab = 1/(2 N^2) sum_i sum_j (r_ia - r_ja)(r_ib - r_jb)``, evaluated in O(N) by
     the identity ``I = 1/N sum_i (r_i - r_mean)(r_i - r_mean)^T`` (the double sum
@@ -40,7 +40,7 @@ def inertia_tensor(x: np.ndarray) -> np.ndarray:
 
 
 def asphericities(x: np.ndarray) -> tuple[float, float, float]:
-    """Shape measures of SPEC 1.4 from the eigenvalues l1 <= l2 <= l3 of the inertia tensor.
+    """Shape measures of docs/observables.md from the eigenvalues l1 <= l2 <= l3 of the inertia tensor.
 
     Returns
     -------

@@ -1,4 +1,4 @@
-"""Geodesic triangulation of the sphere by sqrt(3) subdivision of the icosahedron (SPEC 1.1).
+"""Geodesic triangulation of the sphere by sqrt(3) subdivision of the icosahedron (docs/model.md).
 
 Each refinement step inserts the centroid of every triangle, joins it to the three
 corners, flips every old edge and pushes the new points onto the sphere, so the face

@@ -24,7 +24,7 @@ finite.
 
 Which state it finds: in exact arithmetic Newton keeps the symmetry of the symmetric
 start just as CG and L-BFGS do (the shifted Newton step of a symmetric gradient is
-symmetric), and the symmetric state may be a saddle (the pole-balanced state of SPEC 1.3).
+symmetric), and the symmetric state may be a saddle (the pole-balanced state of docs/model.md).
 Newton does not try to escape it: the protocol of :mod:`discrete.stability` does that
 explicitly. In floating point, however, its long steps near saddles can amplify round-off:
 at N = 812 it reached the CG state at all benchmark points, at N = 2432 it ended in

@@ -1,4 +1,4 @@
-"""Observables of the discrete shell (SPEC 1.4) and its regime label (SPEC 1.5).
+"""Observables of the discrete shell (docs/observables.md) and its regime label (docs/model.md, regimes).
 
 Every function is a pure, vectorized function of the bead positions ``x`` ((N, 3)
 array, sigma) and, where needed, of the mesh connectivity; energies are in eps. The
@@ -258,7 +258,7 @@ def poles(x: np.ndarray, faces: np.ndarray, centre: np.ndarray) -> Poles:
 def indentation_lengths(x: np.ndarray, R: float, faces: np.ndarray, L0: float,
                         band_factor: float = CENTRE_BAND_IN_L0,
                         centre: np.ndarray | None = None) -> tuple[float, float, float]:
-    """Indentation lengths H1, H2, H of SPEC 1.4 (sigma).
+    """Indentation lengths H1, H2, H of docs/observables.md (sigma).
 
     ``H1 = 2R - (z_top - z_c)``, ``H2 = z_pole - z_c``, ``H = H1 + H2``, with ``z_c`` the
     lowest bead height and the poles on the vertical axis through the contact centre
@@ -446,7 +446,7 @@ def second_inversion_rise(x: np.ndarray, sheet: np.ndarray, z_pole: float) -> fl
 # ---------------------------------------------------------------- all observables
 @dataclass(frozen=True)
 class Observables:
-    """SPEC 1.4 observables and the SPEC 1.5 regime of one configuration.
+    """Observables (docs/observables.md) and regime (docs/model.md) of one configuration.
 
     Energies in eps, lengths in sigma. ``r`` and ``w`` are None for unbuckled states,
     ``d`` for buckled ones, ``polygon_order`` except for anisotropic states.

@@ -60,7 +60,7 @@ class RelaxResult:
         None when the minimization did not converge (a Hessian test of a
         non-equilibrium would mean nothing).
     observables : dict
-        SPEC 1.4 observables of the final state.
+        Observables (docs/observables.md) of the final state.
     settings : dict
         The resolved run configuration (init, protocol, method, gtol, ...).
     iterations, evaluations : int
@@ -237,7 +237,8 @@ def relax(spec: RunSpec | None = None, *, max_escapes: int = 20, eig_tol: float 
 
 def site_observables(x: np.ndarray, mesh: ShellMesh, Cs: float, Cb: float,
                      rest_on: str = "five-fold") -> dict[str, Any]:
-    """SPEC 1.4 observables with the rest site as the bottom pole, plus where the state rests.
+    """Observables (docs/observables.md) with the rest site as the bottom pole, and where
+    the state rests.
 
     While the site lies within :data:`ON_SITE_TOLERANCE_IN_L0` bonds of the contact centre
     (horizontally) the vertical axis of the indentation lengths passes through the site's

@@ -1,7 +1,7 @@
 """Lattice sites the shell can rest on, the rigid rotation that puts one at the bottom,
 and the site a (possibly rolled) state actually rests on.
 
-The geodesic sphere has three kinds of distinguished sites (SPEC 1.3): the twelve
+The geodesic sphere has three kinds of distinguished sites (docs/model.md): the twelve
 five-fold vertices (disclinations, the publication's start), the six-fold vertices and
 the triangle centres. A disclination under the contact is a local imperfection, so the
 start site is a study dimension:

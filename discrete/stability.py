@@ -1,4 +1,4 @@
-"""Second-order check of an equilibrium and the two protocols of SPEC 1.3.
+"""Second-order check of an equilibrium and the two protocols of docs/model.md.
 
 A small gradient does not make a minimum: from the perfectly symmetric start, a
 gradient method keeps the shell balanced on its five-fold pole, which at many

@@ -1,6 +1,6 @@
 """VTU/PVD input and output of discrete shells (a thin adapter over meshio).
 
-Contract (issue 2): ``initial.vtu`` and ``final.vtu`` are triangle meshes with the beads
+Output contract: ``initial.vtu`` and ``final.vtu`` are triangle meshes with the beads
 in mesh order and the mesh's own (outward oriented) triangles, so a file can be read
 back as a restart of the same :class:`~discrete.mesh.ShellMesh`. Standard fields
 (:func:`shell_fields`):

@@ -208,7 +208,7 @@ def locate_cusp(setup: ShellSetup, Cs_bracket: tuple[float, float] = (100.0, 900
     Two-parameter fold continuation: along C_s the fold pair is recomputed, and the
     function phi(C_s) = max_H d lnC_b/dH (> 0 with a hysteresis loop, < 0 without) is
     solved for phi = 0 by the Illinois method in ln C_s.  The inflection point gives
-    Cb_c and H_c; h follows from the mapping (SPEC 2.2).
+    Cb_c and H_c; h follows from the mapping (docs/mapping.md).
 
     Raises
     ------

@@ -1,6 +1,6 @@
 """Energy of the axisymmetric Reissner shell with adhesion: value, residual, tangent.
 
-Pointwise model (SPEC 2.1, 2.2, issue 3); all densities are per unit REFERENCE area
+Pointwise model (docs/fem.md; mapping of the constants: docs/mapping.md); all densities are per unit REFERENCE area
 ``dA = 2 pi r0 ds`` unless noted, primes are d/ds on the reference arclength.
 
 Strains (Reissner, measured from the discrete reference, see :mod:`fem_shell.meridian`)::

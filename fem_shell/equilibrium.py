@@ -1,7 +1,7 @@
 """One equilibrium of the shell FEM: the state, its observables, stability and convergence.
 
 * :func:`solve_equilibrium` Newton from the sphere (or from given unknowns);
-* :func:`observe` the observables of SPEC 1.4 and the energies of a state;
+* :func:`observe` the observables of docs/observables.md and the energies of a state;
 * :func:`make_equilibrium` wraps a converged Newton result with its observables, Morse
   index and lowest tangent eigenvalues.
 
@@ -61,7 +61,7 @@ def sphere_start(setup: ShellSetup) -> np.ndarray:
 
 
 def observe(setup: ShellSetup, u: np.ndarray, coefficients: Coefficients) -> dict:
-    """Observables of SPEC 1.4 and the energies of the state ``u``."""
+    """Observables of docs/observables.md and the energies of the state ``u``."""
     model = setup.model()
     obs = indentation(setup.meridian(), u, L0=setup.L0, kappa=coefficients.kappa, bending=setup.bending)
     obs.update(energies(model.assemble(u, coefficients, order=0)))

@@ -1,7 +1,7 @@
-"""Observables of an axisymmetric equilibrium, defined as for the discrete model (SPEC 1.4).
+"""Observables of an axisymmetric equilibrium, defined as for the discrete model (docs/observables.md).
 
 The meridian is sampled densely (P2 interpolant, 8 points per element) and each
-SPEC 1.4 quantity is taken on that sampled meridian, with the bead positions of the
+quantity of docs/observables.md is taken on that sampled meridian, with the bead positions of the
 discrete model replaced by material points of the continuum:
 
 * ``z_c``: contact plane height = lowest height of the shell (min over the samples);

@@ -179,7 +179,7 @@ def write_all(outdir: str | Path, br: BranchResult, vtu_every: int = 20, extra: 
         "max_residual_norm": float(max(r["residual_norm"] for r in br.rows)),
         "folds": [{br.parameter: br.rows[i][br.parameter], "H": br.rows[i]["H"],
                    "morse_index": br.rows[i]["morse_index"]} for i in br.folds],
-        "observables": "SPEC 1.4 on the sampled meridian, see docs/fem.md",
+        "observables": "docs/observables.md on the sampled meridian, see docs/fem.md",
     }
     if extra:
         run.update(extra)

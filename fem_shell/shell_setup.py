@@ -1,4 +1,4 @@
-"""Parameters of an adhering-shell run, from the discrete constants (SPEC 2.2).
+"""Parameters of an adhering-shell run, from the discrete constants (docs/mapping.md).
 
 :class:`ShellSetup` holds the discrete parameters (N, C_s, C_b, L0, well-depth scale),
 the bending model and the discretization, and turns them into continuum coefficients
@@ -54,7 +54,7 @@ class ShellSetup:
     L0 : float
         Mean bond length (sigma).
     eps : float
-        Well-depth scale of the adhesion (1 = the SPEC potential).
+        Well-depth scale of the adhesion (1 = the potential of docs/model.md).
     bending : str
         ``"classical"`` or ``"zero-spontaneous"``.
     n_el : int
@@ -65,7 +65,7 @@ class ShellSetup:
         Transverse shear stiffness in units of Yh.
     mapping : str
         Discrete-to-continuum mapping, one of ``adhesion_common.mapping.MAPPINGS``
-        (``lattice`` = SPEC 2.2, ``measured`` = constants measured on the lattice).
+        (``lattice`` = the formulas of docs/mapping.md, ``measured`` = constants measured on the lattice).
     """
 
     N: int = 812

@@ -1,5 +1,5 @@
 """Discrete-to-continuum mappings for the studies: tables of the measured constants
-against the SPEC 2.2 formula, and how far the FEM's conclusions move between mappings.
+against the lattice formula of docs/mapping.md, and how far the FEM's conclusions move between mappings.
 
 The formulas live in :mod:`adhesion_common.mapping` (shared with the FEM), the
 measurements of the lattice in :mod:`discrete.elastic_constants`; this module only

@@ -1,11 +1,11 @@
-"""Scaling theory of the adhering shell (SPEC 2.3) and fits of its exponents.
+"""Scaling theory of the adhering shell (docs/model.md, scaling theory) and fits of its exponents.
 
 The scaling theory of the publication (S. Komura, K. Tamura, T. Kato, Eur. Phys. J. E 18,
 343 (2005), section on the scaling theory) in the continuum variables, prefactors
 omitted ("~"): Yh the two-dimensional Young's modulus, h the effective thickness
 (``Y h^2 = Yh h``, ``Y h^3 ~ kappa``), R the radius, H the indentation, v the adhesion
 energy per unit contact area. With the ``lattice`` mapping ``Yh ~ C_s / L0^2`` and
-``h ~ (C_b L0^2 / C_s)^(1/2)`` these are the discrete forms of SPEC 2.3.
+``h ~ (C_b L0^2 / C_s)^(1/2)`` these are the discrete forms of the scaling theory of docs/model.md.
 
 Case I, disk formation (shallow flattening of depth H over a region of size d):
 
@@ -37,7 +37,7 @@ from scipy import stats
 
 from adhesion_common.errors import ParameterError
 
-#: exponents of SPEC 2.3, by law name: (observable, variable, exponent)
+#: exponents of the scaling theory (docs/model.md), by law name: (observable, variable, exponent)
 EXPONENTS = {
     "disk_radius": ("d", "h R", 0.5),
     "contact_area_I": ("S_I", "h R", 1.0),

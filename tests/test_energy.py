@@ -1,4 +1,4 @@
-"""Energies and gradients of the discrete model (SPEC 1.2)."""
+"""Energies and gradients of the discrete model (docs/model.md)."""
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
@@ -99,7 +99,7 @@ def test_sphere_bending_energy_converges_to_lattice_limit():
     differences shrink geometrically) to within 1 % of 4 pi / sqrt(3) = 4 pi (2 kappa +
     kappa_G) with kappa = sqrt(3) C_b / 2 and the lattice's kappa_G = -4 kappa / 3; the
     small excess is the non-uniformity of the projected geodesic lattice. The thin-plate
-    Gaussian modulus of SPEC 2.1 (kappa_bar = -2 kappa / 3) would give 8 pi / sqrt(3)."""
+    thin-shell Gaussian modulus (kappa_bar = -2 kappa / 3) would give 8 pi / sqrt(3)."""
     Ns = [272, 812, 2432, 7292, 21872]
     E = []
     for N in Ns:
@@ -118,7 +118,7 @@ def test_sphere_bending_energy_converges_to_lattice_limit():
 @pytest.mark.parametrize("orientation", ["around", "along"])
 def test_cylinder_bending_gives_seung_nelson_rigidity(orientation):
     """A triangular lattice rolled into a cylinder of radius rho stores
-    (kappa / 2) / rho^2 per unit area with kappa = sqrt(3) C_b / 2 (SPEC 2.2), whichever
+    (kappa / 2) / rho^2 per unit area with kappa = sqrt(3) C_b / 2 (docs/mapping.md), whichever
     lattice direction runs around the cylinder."""
     from discrete.elastic_constants import cylinder_rigidity
 

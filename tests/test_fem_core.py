@@ -17,7 +17,7 @@ NU = 1.0 / 3.0
 
 
 def plate_constants(Yh: float, h: float, nu: float = NU) -> tuple[float, float]:
-    """kappa and kappa_bar of a homogeneous plate of thickness h (SPEC 2.1)."""
+    """kappa and kappa_bar of a homogeneous plate of thickness h (docs/fem.md)."""
     kappa = Yh * h * h / (12.0 * (1.0 - nu * nu))
     return kappa, -kappa * (1.0 - nu)
 

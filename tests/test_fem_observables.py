@@ -1,4 +1,4 @@
-"""SPEC 1.4 observables on synthetic meridians with known answers."""
+"""Observables (docs/observables.md) on synthetic meridians with known answers."""
 from __future__ import annotations
 
 import math

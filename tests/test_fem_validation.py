@@ -1,6 +1,6 @@
 """Validation of the shell FEM against classical results and for discretization errors.
 
-Tolerances are those of issue 3 and are justified in docs/fem.md (section Validation).
+Tolerances are the project's validation targets, justified in docs/fem.md (section Validation).
 """
 from __future__ import annotations
 

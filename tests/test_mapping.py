@@ -20,7 +20,7 @@ def test_lattice_mapping_is_spec_formula(Cs, Cb, L0):
     assert c.Yh == pytest.approx(2 * Cs / (math.sqrt(3) * L0**2), rel=1e-13)
     assert c.h == pytest.approx(math.sqrt(8 * Cb * L0**2 / Cs), rel=1e-13) == effective_thickness(Cs, Cb, L0)
     assert c.Y == pytest.approx(Cs**1.5 / (math.sqrt(6) * Cb**0.5 * L0**3), rel=1e-13)
-    # the two defining relations of SPEC 2.2 and the thin-plate moduli of SPEC 2.1
+    # the two defining relations of docs/mapping.md and the thin-plate moduli of docs/fem.md
     assert Cs / L0**2 == pytest.approx(math.sqrt(3) / 2 * c.Y * c.h, rel=1e-13)
     assert Cb == pytest.approx(math.sqrt(3) / 16 * c.Y * c.h**3, rel=1e-13)
     assert c.kappa == pytest.approx(c.Y * c.h**3 / (12 * (1 - c.nu**2)), rel=1e-13)

@@ -99,7 +99,7 @@ def test_kappa_is_the_cylinder_rigidity(axis):
     """Whichever lattice direction runs around the cylinder."""
     kappa = measured_kappa(CB, L0, axis)
     assert discrete_to_continuum(CS, CB, L0).kappa == pytest.approx(kappa, rel=0.01)
-    assert kappa == pytest.approx(np.sqrt(3) / 2 * CB, rel=0.01)  # the SPEC's closed form
+    assert kappa == pytest.approx(np.sqrt(3) / 2 * CB, rel=0.01)  # the closed form of docs/mapping.md
 
 
 def test_plane_constants_of_a_stretched_patch():

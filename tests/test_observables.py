@@ -81,7 +81,7 @@ def disk_radius(R, depth):
 
 # ---------------------------------------------------------------- inertia tensor and asphericities
 def brute_force_inertia(x):
-    """SPEC 1.4 double sum, literally."""
+    """The double sum of docs/observables.md, literally."""
     d = x[:, None, :] - x[None, :, :]
     return np.einsum("ija,ijb->ab", d, d) / (2.0 * len(x) ** 2)
 
@@ -310,7 +310,7 @@ def test_second_inversion_is_multi(depth2):
 
 
 # ---------------------------------------------------------------- real minimized states
-# (the four SPEC 1.5 examples take ~10 s with the compiled kernels and run by default)
+# (the four regime examples of docs/model.md take ~10 s with the compiled kernels and run by default)
 REGIME_EXAMPLES = [((1000.0, 1000.0), "small"), ((150.0, 9.0), "disk"), ((150.0, 2.0), "isotropic"),
                    ((100.0, 1.0), "anisotropic")]
 
@@ -344,7 +344,7 @@ def test_regime_examples_n812(mesh812, regime_states, constants, expected):
         assert obs.H2 < 0.1 * obs.H1 and obs.d is not None and obs.r is None
     else:
         assert obs.H2 > 0.5 * obs.H1 and obs.r is not None and obs.w is not None and obs.d is None
-        # the contact ring of a mirror-inverted cap: r ~ sqrt(2 R H2 - H2^2) (SPEC 2.3: r ~ (H R)^1/2)
+        # the contact ring of a mirror-inverted cap: r ~ sqrt(2 R H2 - H2^2) (scaling theory, docs/model.md: r ~ (H R)^1/2)
         assert obs.r == pytest.approx(disk_radius(mesh812.R, obs.H2), rel=0.2)
     if expected == "anisotropic":
         assert obs.polygon_order is not None and obs.polygon_order >= 2
@@ -396,7 +396,7 @@ def test_rolled_real_states(mesh812, regime_states, constants, expected):
 @pytest.mark.slow
 @pytest.mark.parametrize("constants", [(100.0, 0.5), (70.0, 0.7)])
 def test_real_second_inversion_is_multi(mesh812, constants):
-    """Strong adhesion: the inverted cap folds back down at its centre (SPEC 1.5)."""
+    """Strong adhesion: the inverted cap folds back down at its centre (docs/model.md, regimes)."""
     obs = measure(_minimized(mesh812, *constants), mesh812, *constants)
     assert obs.regime == "multi"
     assert not obs.self_intersecting

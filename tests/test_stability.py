@@ -1,4 +1,4 @@
-"""Hessian eigenvalues, zero modes and the two protocols of SPEC 1.3."""
+"""Hessian eigenvalues, zero modes and the two protocols of docs/model.md."""
 import numpy as np
 import pytest
 

@@ -11,7 +11,7 @@ from adhesion_common.spec import add_arguments, spec_from_args
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("relax", help="minimize one discrete shell and measure it",
-                       description="Minimize the energy of one adhering shell (SPEC 1) and write "
+                       description="Minimize the energy of one adhering shell (model: docs/model.md) and write "
                                    "result.json, config.toml, initial.vtu, final.vtu and views.png.")
     p.add_argument("--config", help="TOML file with any of the options below (flags override it)")
     add_arguments(p, "discrete")
