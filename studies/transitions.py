@@ -6,7 +6,7 @@ everything that determines it (including the state it started from), so a rerun 
 same study reuses every finished point and recomputes nothing.
 
 Per line, three views of the transition from the flattened (unbuckled) shell to the
-buckled one (SPEC 1.5), each located by bisection in C_b to a relative precision
+buckled one (docs/model.md, regimes), each located by bisection in C_b to a relative precision
 ``rel_tol`` (default 1 %):
 
 * from the sphere (the publication's protocol): every point starts from the undeformed
@@ -312,7 +312,7 @@ def analyse_line(out: str | Path, N: int, Cs: float, rest_on: str = "five-fold",
         The line's sweep directory (resumable; ``line.json`` gets the result).
     N, Cs : int, float
     rest_on, protocol : str
-        Start site and protocol of every state (SPEC 1.3).
+        Start site and protocol of every state (docs/model.md).
     cb_max, cb_min, num : float, float, int
         The coarse grid of C_b (geometric, descending).
     rel_tol : float
@@ -475,7 +475,7 @@ def critical_point(lines: list[LineResult], fit_points: int = 3) -> dict | None:
     smallest discontinuous C_s computed, that interval is the result (midpoint, half width). C_b_c and
     (H/R)_c are the lines ln C_b(C_s) and H/R(C_s) at the transition (equal energy where
     found, else the jump from the sphere), fitted over the same lines and evaluated at
-    C_s_c; their errors add the propagated C_s_c error. h = sqrt(8 C_b L0^2 / C_s) (SPEC 2.2).
+    C_s_c; their errors add the propagated C_s_c error. h = sqrt(8 C_b L0^2 / C_s) (docs/mapping.md).
     None when fewer than two discontinuous lines are available.
     """
     # a line counts as discontinuous when its loop is open or its jump from the sphere

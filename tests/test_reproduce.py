@@ -56,7 +56,7 @@ def test_critical_point_recovers_mean_field_data():
     assert cp["Cs_c"] == pytest.approx(180.0, rel=1e-9) and cp["Cs_c_err"] < 1e-6
     assert cp["Cb_c"] == pytest.approx(math.exp(1.0 + 0.002 * 180.0), rel=1e-9)
     assert cp["H_over_R_c"] == pytest.approx(0.3 - 0.018, rel=1e-9)
-    h = math.sqrt(8 * cp["Cb_c"] * 0.01 / cp["Cs_c"]) / 0.75      # SPEC 2.2
+    h = math.sqrt(8 * cp["Cb_c"] * 0.01 / cp["Cs_c"]) / 0.75      # docs/mapping.md
     assert cp["h_over_R_c"] == pytest.approx(h, rel=1e-12)
     assert cp["H_over_h_c"] == pytest.approx(cp["H_over_R_c"] / h, rel=1e-12)
 
