@@ -1,7 +1,7 @@
 """The bending prestress of the reference sphere, and energies that switch terms off.
 
 The springs' natural lengths make the reference sphere free of stretching, but not of
-bending forces: the normal-normal energy of SPEC 1.2 has no reference curvature, and its
+bending forces: the normal-normal energy of docs/model.md has no reference curvature, and its
 gradient at the geodesic sphere does not vanish. By symmetry it is radial at the twelve
 five-fold vertices (``2.52 C_b`` per vertex, inward, at N = 812; ``4.30 C_b`` at N = 272)
 and small at six-fold vertices far from them. Without adhesion the shell therefore

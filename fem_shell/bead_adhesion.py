@@ -1,7 +1,7 @@
 """The shell FEM with the adhesion summed over bead positions instead of smeared.
 
 The reference FEM smears the per-bead wall potential over the reference area with the
-bead density ``rho = N / (4 pi R^2)`` (SPEC 2.2).  To measure what that smearing
+bead density ``rho = N / (4 pi R^2)`` (docs/mapping.md).  To measure what that smearing
 changes, :class:`BeadSampledModel` keeps the continuum elasticity but evaluates the
 adhesion at material points of the meridian placed at the reference arclengths
 ``s_i = R theta_i`` of the discrete model's beads (``theta_i`` the polar angle of bead

@@ -80,7 +80,7 @@ def discrete_state(N: int, Cs: float, Cb: float, rest_on: str = "five-fold", *,
     Returns
     -------
     record : dict
-        Observables (SPEC 1.4 with the rest site as the pole), energies and convergence
+        Observables (docs/observables.md with the rest site as the pole), energies and convergence
         (``converged``, ``stop_reason``, ``grad_norm``; ``stable`` and ``min_eigenvalue``
         when checked).
     x : (N, 3) array

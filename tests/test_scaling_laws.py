@@ -1,4 +1,4 @@
-"""Scaling laws of SPEC 2.3 (studies.scaling) tested on the continuum shell.
+"""Scaling laws of docs/model.md, scaling theory (studies.scaling) tested on the continuum shell.
 
 Each test fits a log-log slope (studies.scaling.fit_power_law: least squares with a
 Student-t 95 % interval) and asserts it within a stated tolerance of the theory's
