@@ -67,3 +67,14 @@ def classify(*, H1: float, H2: float, R: float, h: float, tolerance: float, bott
     if dominant_mode is not None and dominant_amplitude is not None and dominant_amplitude >= ANISOTROPY_THRESHOLD:
         return "anisotropic", int(dominant_mode)
     return "isotropic", None
+
+
+#: regimes whose bottom has inverted (the bottom pole left the contact plane)
+BUCKLED_REGIMES = ("isotropic", "anisotropic", "multi")
+#: the branch labels of a record
+BRANCHES = ("flattened", "buckled")
+
+
+def branch_of(regime: str) -> str:
+    """The branch of a state with this regime: "buckled" (inverted bottom) or "flattened"."""
+    return "buckled" if regime in BUCKLED_REGIMES else "flattened"

@@ -372,20 +372,16 @@ class RunSpec:
 
     @classmethod
     def _build(cls, model: str, values: dict[str, Any], where: str) -> "RunSpec":
-        common, opts = {}, {}
         common_names = {o.name for o in COMMON}
+        # validate the given values in declaration order first, so that a bad value is
+        # named even when another parameter is missing
+        checked = {o.name: o.validate(values[o.name]) for o in options_of(model) if o.name in values}
         for o in options_of(model):
-            if o.name in values:
-                (common if o.name in common_names else opts)[o.name] = values[o.name]
-            elif o.required:
+            if o.required and o.name not in checked:
                 raise ParameterError(f"{o.flag} is required (or give {o.key} in --config)")
-        # validate in declaration order, so the first bad parameter is the one named
-        for o in COMMON:
-            if o.name in common:
-                common[o.name] = o.validate(common[o.name])
-        for o in COMMON:
-            common.setdefault(o.name, o.default)
-        return cls(model=model, options=tuple(opts.items()), **common)
+        common = {o.name: checked.get(o.name, o.default) for o in COMMON}
+        opts = tuple((k, v) for k, v in checked.items() if k not in common_names)
+        return cls(model=model, options=opts, **common)
 
     def replace(self, **kw: Any) -> "RunSpec":
         """A copy with some parameters changed (validated again)."""

@@ -40,7 +40,8 @@ def inertia_tensor(x: np.ndarray) -> np.ndarray:
 
 
 def asphericities(x: np.ndarray) -> tuple[float, float, float]:
-    """Shape measures of docs/observables.md from the eigenvalues l1 <= l2 <= l3 of the inertia tensor.
+    """Shape measures of docs/observables.md from the eigenvalues l1 <= l2 <= l3 of the inertia
+    tensor (:func:`adhesion_common.shape.shape_measures`).
 
     Returns
     -------
@@ -51,13 +52,9 @@ def asphericities(x: np.ndarray) -> tuple[float, float, float]:
     S : float
         ``(l1 - lm)(l2 - lm)(l3 - lm) / (2 lm^3)`` (-1/8..1; negative = oblate).
     """
-    l1, l2, l3 = np.linalg.eigvalsh(inertia_tensor(x))
-    s = l1 + l2 + l3
-    lm = s / 3.0
-    gamma1 = l1 / l3
-    delta = (l1 * l1 + l2 * l2 + l3 * l3 - (l1 * l2 + l2 * l3 + l3 * l1)) / (s * s)
-    S = (l1 - lm) * (l2 - lm) * (l3 - lm) / (2.0 * lm**3)
-    return float(gamma1), float(delta), float(S)
+    from adhesion_common.shape import shape_measures
+
+    return shape_measures(np.linalg.eigvalsh(inertia_tensor(x)))
 
 
 def _tri_moments(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

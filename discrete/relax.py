@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from adhesion_common.errors import ParameterError
+from adhesion_common.regime import branch_of
 from adhesion_common.record import RECORD_KEYS, make_record, write_result_json
 from adhesion_common.spec import RunSpec
 
@@ -34,8 +35,6 @@ DEFAULT_METHOD = "lbfgs-jit"
 ESCAPE_METHOD = "lbfgs-pre"
 #: keys of result.json that the output contract guarantees (both models)
 RESULT_KEYS = RECORD_KEYS
-#: buckled regimes (the bottom pole has left the contact plane)
-BUCKLED_REGIMES = ("isotropic", "anisotropic", "multi")
 #: a state rests on its start site when the site lies within this distance (in L0) of the
 #: contact centre horizontally; a pole-balanced state has it there to round-off, a rolled
 #: one (tilted by tens of degrees) several bonds away
@@ -104,7 +103,7 @@ class RelaxResult:
         }
         values.update(obs)
         values.update({
-            "branch": "buckled" if obs["regime"] in BUCKLED_REGIMES else "flattened",
+            "branch": branch_of(obs["regime"]),
             "converged": m.converged,
             "stop_reason": m.reason,
             "grad_norm": m.grad_max,

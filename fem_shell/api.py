@@ -2,6 +2,9 @@
 
 A facade: the code lives in
 
+* :mod:`fem_shell.solve` -- :func:`solve` one equilibrium from a run specification, on
+  the requested branch, with fallbacks (continuation, height control) where Newton from
+  the sphere fails; its record is the one both models write;
 * :mod:`fem_shell.equilibrium` -- :func:`solve_equilibrium` one equilibrium (sphere start
   by default), :class:`Equilibrium`;
 * :mod:`fem_shell.branches` -- :func:`solve_branch` a branch in C_b, C_s or eps
@@ -27,7 +30,8 @@ from .equilibrium import Equilibrium, observe, solve_equilibrium, sphere_start
 from .height_control import PoleSweep, force_problem, pole_distance_sweep, reach_buckled
 from .plots import plot_fold_curve
 from .shell_setup import ShellSetup
+from .solve import FemResult, solve
 
-__all__ = ["BRANCH_COLUMNS", "BranchResult", "CuspResult", "Equilibrium", "FoldPair", "PoleSweep", "ShellSetup",
+__all__ = ["BRANCH_COLUMNS", "BranchResult", "CuspResult", "Equilibrium", "FemResult", "FoldPair", "PoleSweep", "ShellSetup",
            "fold_curve", "fold_pair", "force_problem", "locate_cusp", "maxwell_cb", "observe", "plot_fold_curve",
-           "pole_distance_sweep", "reach_buckled", "solve_branch", "solve_equilibrium", "sphere_start"]
+           "pole_distance_sweep", "reach_buckled", "solve", "solve_branch", "solve_equilibrium", "sphere_start"]

@@ -11,6 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from adhesion_common.errors import ParameterError
+from adhesion_common.record import RECORD_KEYS
 
 from .continuation import Branch, continuation
 from .equilibrium import observe, sphere_start
@@ -19,9 +20,11 @@ from .newton import newton
 from .problem import ShellProblem
 from .shell_setup import ShellSetup
 
-#: columns of branch.csv after the parameter column
-BRANCH_COLUMNS = ("H1", "H2", "H", "d", "r", "w", "E_s", "E_b", "W", "E_tot", "morse_index", "fold",
-                  "newton_iterations", "residual_norm", "converged", "self_intersecting", "min_height")
+#: columns of branch.csv after the parameter column: the names of the shared record
+#: (adhesion_common.record.RECORD_KEYS) for the state and its convergence, then the
+#: continuation's own (fold marker, corrector iterations)
+BRANCH_COLUMNS = tuple(k for k in RECORD_KEYS if k not in ("model", "N", "R", "L0", "wall_seconds")) + (
+    "fold", "newton_iterations", "contact_ring_width")
 
 
 @dataclass
@@ -48,13 +51,18 @@ def _rows_from_branch(setup: ShellSetup, P: ShellProblem, br: Branch) -> tuple[l
     rows, states, folds = [], [], []
     for i, p in enumerate(br.points):
         value = P.to_param(p.lam)
-        obs = observe(setup, p.u, P.coefficients(p.lam))
-        row = {P.name: value, "lam": p.lam}
-        row.update({k: obs[k] for k in ("H1", "H2", "H", "d", "r", "w", "E_s", "E_b", "W", "E_tot")})
-        row.update(morse_index=p.morse_index, fold="fold" if p.fold else "",
-                   newton_iterations=p.iterations, residual_norm=p.residual_norm,
-                   converged=p.converged, tangent_lam=p.tangent_lam,
-                   self_intersecting=obs["self_intersecting"], min_height=obs["min_height"])
+        const = {"Cs": setup.Cs, "Cb": setup.Cb, "eps": setup.eps}
+        const[P.name] = value
+        obs = observe(setup, p.u, P.coefficients(p.lam), Cs=const["Cs"], Cb=const["Cb"])
+        row = dict(const)
+        row["lam"] = p.lam
+        row.update({k: obs[k] for k in ("E_s", "E_b", "W", "E_tot", "Gamma1", "Delta", "S", "H1", "H2", "H", "r",
+                                        "d", "w", "regime", "polygon_order", "branch", "self_intersecting",
+                                        "min_height", "contact_ring_width")})
+        row.update(converged=p.converged, stop_reason=p.stop_reason,
+                   grad_norm=p.residual_norm, residual_norm=p.residual_norm, stable=p.morse_index == 0,
+                   min_eigenvalue=p.min_eigenvalue, morse_index=p.morse_index, fold="fold" if p.fold else "",
+                   newton_iterations=p.iterations, tangent_lam=p.tangent_lam)
         if p.fold:
             folds.append(i)
         rows.append(row)

@@ -50,6 +50,10 @@ class BranchPoint:
         True for a located fold point.
     reason : str
         The corrector's stopping reason.
+    stop_reason : str
+        The same as one of :data:`adhesion_common.record.STOP_REASONS`.
+    min_eigenvalue : float
+        Lowest eigenvalue of the tangent (NaN when the problem does not provide it).
     """
 
     u: np.ndarray
@@ -62,6 +66,13 @@ class BranchPoint:
     fold: bool = False
     reason: str = ""
     extra: dict = field(default_factory=dict)
+    stop_reason: str = "residual_tol"
+    min_eigenvalue: float = float("nan")
+
+
+def _lowest(problem: Problem, J) -> float:
+    f = getattr(problem, "lowest_eigenvalue", None)
+    return f(J) if (f is not None and J is not None) else float("nan")
 
 
 @dataclass
@@ -167,7 +178,8 @@ def continuation(problem: Problem, u0: np.ndarray, lam0: float, *, lam_stop: tup
               else tangent(problem, u, lam, res.J, sc, prev=prev_tangent))
     p = BranchPoint(u=u, lam=lam, residual_norm=res.residual_norm, converged=res.converged,
                     iterations=res.iterations, morse_index=problem.morse(res.J), tangent_lam=tl,
-                    reason=res.reason)
+                    reason=res.reason, stop_reason=res.stop_reason,
+                    min_eigenvalue=_lowest(problem, res.J))
     points = [p]
     folds: list[BranchPoint] = []
     if callback:
@@ -222,7 +234,7 @@ def continuation(problem: Problem, u0: np.ndarray, lam0: float, *, lam_stop: tup
             break
         q = BranchPoint(u=r.u, lam=r.lam, residual_norm=r.residual_norm, converged=r.converged,
                         iterations=r.iterations, morse_index=mi, tangent_lam=tl_n,
-                        reason=r.reason)
+                        reason=r.reason, stop_reason=r.stop_reason, min_eigenvalue=_lowest(problem, r.J))
         if not consistent:
             q.extra["morse_jump"] = int(dm)
         if method == "arclength" and tl * tl_n < 0 and locate_folds:
@@ -315,4 +327,5 @@ def locate_fold(problem: Problem, a: BranchPoint, b: BranchPoint, t: tuple, sc: 
         raise ConvergenceError("fold location did not converge")
     return BranchPoint(u=r.u, lam=r.lam, residual_norm=r.residual_norm, converged=r.converged,
                        iterations=r.iterations, morse_index=problem.morse(r.J), tangent_lam=0.0,
-                       fold=True, reason=r.reason, extra={"dlam_deta": f})
+                       fold=True, reason=r.reason, extra={"dlam_deta": f}, stop_reason=r.stop_reason,
+                       min_eigenvalue=_lowest(problem, r.J))

@@ -15,12 +15,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from adhesion_common.errors import ConvergenceError
+from adhesion_common.mapping import effective_thickness
 from adhesion_common.potential import Z_MIN
+from adhesion_common.regime import branch_of, classify
 
 from .banded import lowest_eigenvalues
 from .energy import Coefficients
 from .newton import newton
-from .observables import energies, indentation, meridian_self_intersects
+from .observables import energies, indentation, meridian_self_intersects, shape
 from .problem import ShellProblem
 from .shell_setup import ShellSetup
 
@@ -41,6 +43,10 @@ class Equilibrium:
     residual_norm, tolerance : float
     converged : bool
     reason : str
+        Newton's stopping reason, with numbers.
+    iterations : int
+    stop_reason : str
+        One of :data:`adhesion_common.record.STOP_REASONS`.
     """
 
     u: np.ndarray
@@ -53,6 +59,7 @@ class Equilibrium:
     converged: bool
     reason: str
     iterations: int = 0
+    stop_reason: str = "residual_tol"
 
 
 def sphere_start(setup: ShellSetup) -> np.ndarray:
@@ -60,13 +67,25 @@ def sphere_start(setup: ShellSetup) -> np.ndarray:
     return setup.meridian().reference_state(Z_MIN)
 
 
-def observe(setup: ShellSetup, u: np.ndarray, coefficients: Coefficients) -> dict:
-    """Observables of docs/observables.md and the energies of the state ``u``."""
+def observe(setup: ShellSetup, u: np.ndarray, coefficients: Coefficients, Cs: float | None = None,
+            Cb: float | None = None) -> dict:
+    """Observables of docs/observables.md, the energies and the regime of the state ``u``.
+
+    ``Cs``, ``Cb`` (default: the setup's) are the constants of the state, for the
+    effective thickness used by the regime classifier.
+    """
     model = setup.model()
-    obs = indentation(setup.meridian(), u, L0=setup.L0, kappa=coefficients.kappa, bending=setup.bending)
+    m = setup.meridian()
+    obs = indentation(m, u, L0=setup.L0, kappa=coefficients.kappa, bending=setup.bending)
+    obs.update(shape(m, u))
     obs.update(energies(model.assemble(u, coefficients, order=0)))
-    obs["self_intersecting"] = meridian_self_intersects(setup.meridian(), u)
+    obs["self_intersecting"] = meridian_self_intersects(m, u)
     obs["min_height"] = model.min_height(u)
+    h = effective_thickness(setup.Cs if Cs is None else Cs, setup.Cb if Cb is None else Cb, setup.L0)
+    # axisymmetric: no second inversion measured and no angular modes (rise 0, no polygon)
+    regime, order = classify(H1=obs["H1"], H2=obs["H2"], R=setup.R, h=h, tolerance=obs["contact_tol"],
+                             bottom_curvature=obs["bottom_curvature"])
+    obs.update(regime=regime, polygon_order=order, branch=branch_of(regime), h=h)
     return obs
 
 
@@ -102,4 +121,5 @@ def make_equilibrium(setup: ShellSetup, P: ShellProblem, u: np.ndarray, lam: flo
     return Equilibrium(u=u, setup=setup, observables=observe(setup, u, P.coefficients(lam)),
                        morse_index=P.morse(J), lowest_eigenvalues=lowest_eigenvalues(J, 3),
                        residual_norm=r.residual_norm, tolerance=r.tolerance, converged=r.converged,
-                       reason=r.reason, iterations=r.iterations)
+                       reason=r.reason, iterations=r.iterations,
+                       stop_reason=getattr(r, "stop_reason", "residual_tol"))

@@ -50,7 +50,7 @@ def force_problem(setup: ShellSetup) -> ShellProblem:
 
 
 def reach_buckled(setup: ShellSetup, H_max_over_R: float = 0.6, n_steps: int = 120,
-                  rtol: float = 1e-10) -> Equilibrium:
+                  rtol: float = 1e-10, flat: Equilibrium | None = None) -> Equilibrium:
     """Reach the buckled (inverted-cap) branch by pole-distance control.
 
     At fixed constants, the pole distance is prescribed and lowered step by step from
@@ -58,12 +58,15 @@ def reach_buckled(setup: ShellSetup, H_max_over_R: float = 0.6, n_steps: int = 1
     multiplier of the constraint); the released (F = 0) equilibria are where F changes
     sign.  The stable one with the largest H is refined as a free equilibrium.
 
+    ``flat`` is the flattened equilibrium to start from (default: Newton from the sphere).
+
     Raises
     ------
     ConvergenceError
         If no buckled equilibrium is found up to H = H_max_over_R * R.
     """
-    flat = solve_equilibrium(setup, rtol=rtol)
+    if flat is None:
+        flat = solve_equilibrium(setup, rtol=rtol)
     if flat.observables["buckled"] and flat.morse_index == 0:
         return flat  # below the lower fold the sphere start buckles by itself
     P = force_problem(setup)

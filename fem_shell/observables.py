@@ -92,7 +92,8 @@ def indentation(m: Meridian, u: np.ndarray, L0: float = 0.1, tol: float | None =
     f = z - zc - tol  # <= 0 in contact
     inside = f <= 0
     out = {"z_c": zc, "H1": H1, "H2": H2, "H": H1 + H2, "d": math.nan, "r": math.nan, "w": math.nan,
-           "contact_ring_width": math.nan, "contact_tol": tol, "buckled": not bool(inside[0])}
+           "contact_ring_width": math.nan, "contact_tol": tol, "buckled": not bool(inside[0]),
+           "bottom_curvature": bottom_curvature(m, u, L0), "z_pole": z_pole, "z_top": z_top}
     i_low = int(np.argmin(z))
     if inside[0]:
         # contact disk around the pole: its outer edge
@@ -139,6 +140,51 @@ def deformation_zone_radius(m: Meridian, u: np.ndarray) -> float:
     low = s <= 0.5 * math.pi * R
     w = delta[low] * r0[low]
     return float(math.sqrt(np.trapezoid(w * r0[low] ** 2, s[low]) / np.trapezoid(w, s[low])))
+
+
+def bottom_curvature(m: Meridian, u: np.ndarray, L0: float = 0.1) -> float:
+    """Mean curvature at the bottom pole (1/sigma): 1/R for the sphere, 0 for a flat bottom,
+    negative for an inverted cap.
+
+    Least-squares fit of ``z - z_pole = kappa r^2 / 2`` to the nodes within two bond
+    lengths L0 (reference arclength) of the pole, as the discrete model fits a quadric to
+    the beads around its pole; at least two nodes besides the pole are used.
+    """
+    X = m.nodal(u)
+    r, z = X[:, 0], X[:, 1]
+    n = max(3, int(np.searchsorted(m.s_nodes, 2.0 * L0, side="right")))
+    rr, dz = r[1:n], z[1:n] - z[0]
+    den = float(np.sum(rr**4))
+    return 2.0 * float(np.sum(dz * rr * rr)) / den if den > 0 else math.nan
+
+
+def inertia_eigenvalues(m: Meridian, u: np.ndarray) -> tuple[float, float, float]:
+    """Eigenvalues of the SPEC 1.4 inertia tensor of the surface of revolution (sigma^2).
+
+    The discrete tensor averages over beads, i.e. over material points spread uniformly
+    over the reference sphere (one bead per reference area 4 pi R^2 / N). Its continuum
+    analogue averages over the material points of the meridian weighted by their
+    reference area ``dA0 = 2 pi r0 ds`` (quadrature of the full rule):
+    ``I = <(X - <X>)(X - <X>)^T>``. By symmetry it is diagonal with ``I_xx = I_yy =
+    <r^2>/2`` and ``I_zz = <z^2> - <z>^2``.
+    """
+    Q = m.full
+    q = Q.fields(np.asarray(u)[m.elem_dofs])
+    r, z = q[0], q[2]
+    wgt = 2.0 * np.pi * Q.r0 * Q.w
+    A = float(wgt.sum())
+    zbar = float((wgt * z).sum()) / A
+    ixx = 0.5 * float((wgt * r * r).sum()) / A
+    izz = float((wgt * (z - zbar) ** 2).sum()) / A
+    return ixx, ixx, izz
+
+
+def shape(m: Meridian, u: np.ndarray) -> dict:
+    """Gamma1, Delta, S (SPEC 1.4) of the surface of revolution, with the shared formula."""
+    from adhesion_common.shape import shape_measures
+
+    g, d, S = shape_measures(inertia_eigenvalues(m, u))
+    return {"Gamma1": g, "Delta": d, "S": S}
 
 
 def polyline_self_intersects(P: np.ndarray) -> bool:

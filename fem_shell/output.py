@@ -4,31 +4,26 @@ from __future__ import annotations
 
 import csv
 import json
-import math
 from pathlib import Path
 
 import numpy as np
 
 from adhesion_common.plotting import plain_log_axis
+from adhesion_common.record import csv_cell
 
 from .branches import BRANCH_COLUMNS, BranchResult
 from .vtk import write_pvd, write_vtu
 
 
 def _fmt(v) -> str:
-    if isinstance(v, str):
-        return v
-    if isinstance(v, (bool, np.bool_)):
-        return "1" if v else "0"
-    if isinstance(v, (int, np.integer)):
-        return str(int(v))
-    v = float(v)
-    return "" if math.isnan(v) else f"{v:.12g}"
+    """One CSV cell, as in every table of the project (empty when undefined)."""
+    return csv_cell(v)
 
 
 def write_branch_csv(path: Path, br: BranchResult) -> Path:
-    """branch.csv: the parameter by name, then BRANCH_COLUMNS; NaN cells are empty."""
-    cols = (br.parameter,) + BRANCH_COLUMNS
+    """branch.csv: the parameter by name, then BRANCH_COLUMNS (the record's names);
+    undefined cells are empty."""
+    cols = (br.parameter,) + tuple(c for c in BRANCH_COLUMNS if c != br.parameter)
     with open(path, "w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(cols)
@@ -173,10 +168,10 @@ def write_all(outdir: str | Path, br: BranchResult, vtu_every: int = 20, extra: 
         "bending": br.setup.bending,
         "parameter": br.parameter,
         "method": br.method,
-        "stop_reason": br.reason,
+        "continuation_stopped": br.reason,
         "n_points": len(br.rows),
         "all_converged": bool(all(r["converged"] for r in br.rows)),
-        "max_residual_norm": float(max(r["residual_norm"] for r in br.rows)),
+        "max_grad_norm": float(max(r["grad_norm"] for r in br.rows)),
         "folds": [{br.parameter: br.rows[i][br.parameter], "H": br.rows[i]["H"],
                    "morse_index": br.rows[i]["morse_index"]} for i in br.folds],
         "observables": "docs/observables.md on the sampled meridian, see docs/fem.md",
@@ -186,4 +181,29 @@ def write_all(outdir: str | Path, br: BranchResult, vtu_every: int = 20, extra: 
     p = outdir / "run.json"
     p.write_text(json.dumps(run, indent=2, default=float))
     paths["run_json"] = p
+    return {k: str(v) for k, v in paths.items()}
+
+
+def write_state(outdir: str | Path, result, config_header: str = "") -> dict:
+    """Outputs of a single FEM equilibrium (:class:`fem_shell.solve.FemResult`):
+    result.json (the shared record), config.toml (reproduces the run), final.vtu (the
+    revolved surface) and meridian_profile.csv (s, r, z, psi)."""
+    from adhesion_common.record import write_result_json
+
+    outdir = Path(outdir)
+    outdir.mkdir(parents=True, exist_ok=True)
+    eq = result.equilibrium
+    m = eq.setup.meridian()
+    paths = {"result_json": write_result_json(outdir / "result.json", result.as_dict())}
+    (outdir / "config.toml").write_text(result.spec.to_toml(header=config_header))
+    paths["config_toml"] = outdir / "config.toml"
+    paths["vtu"] = write_vtu(outdir / "final.vtu", m, eq.u)
+    path = outdir / "meridian_profile.csv"
+    s, X = m.sample(eq.u, per_element=2)
+    with open(path, "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(["s", "r", "z", "psi"])
+        for k in range(len(s)):
+            w.writerow([_fmt(s[k]), _fmt(X[k, 0]), _fmt(X[k, 1]), _fmt(X[k, 2])])
+    paths["profile"] = path
     return {k: str(v) for k, v in paths.items()}

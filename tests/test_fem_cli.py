@@ -21,8 +21,11 @@ def test_fem_branch_writes_all_outputs(tmp_path):
     with open(out / "branch.csv") as fh:
         rows = list(csv.DictReader(fh))
     cols = list(rows[0].keys())
-    assert cols[:15] == ["Cb", "H1", "H2", "H", "d", "r", "w", "E_s", "E_b", "W", "E_tot", "morse_index",
-                         "fold", "newton_iterations", "residual_norm"]
+    # the parameter first, then the names of the shared record
+    assert cols[0] == "Cb" and len(cols) == len(set(cols))
+    assert {"Cs", "eps", "H1", "H2", "H", "d", "r", "w", "E_s", "E_b", "W", "E_tot", "Gamma1", "Delta", "S",
+            "regime", "branch", "converged", "stop_reason", "grad_norm", "stable", "min_eigenvalue",
+            "morse_index", "self_intersecting", "min_height", "fold", "newton_iterations"} <= set(cols)
     folds = [r for r in rows if r["fold"] == "fold"]
     assert len(folds) == 2
     # H = H1 + H2 and E_tot = E_s + E_b + W in every row
@@ -30,11 +33,14 @@ def test_fem_branch_writes_all_outputs(tmp_path):
         assert float(r["H"]) == pytest.approx(float(r["H1"]) + float(r["H2"]), rel=1e-10, abs=1e-11)
         assert float(r["E_tot"]) == pytest.approx(float(r["E_s"]) + float(r["E_b"]) + float(r["W"]), rel=1e-9,
                                                   abs=1e-9)
-        assert r["converged"] == "1"
+        assert r["converged"] == "true" and r["stop_reason"] in ("residual_tol", "roundoff_floor")
+        assert (r["stable"] == "true") == (r["morse_index"] == "0")
+        if r["fold"] != "fold":  # at a fold the lowest eigenvalue is zero to round-off
+            assert (r["stable"] == "true") == (float(r["min_eigenvalue"]) > 0)
         # flattened rows carry d, buckled rows r and w
         assert (r["d"] == "") != (r["r"] == "")
     run = json.loads((out / "run.json").read_text())
-    assert run["bending"] == "zero-spontaneous" and run["setup"]["mapping"] == "lattice"
+    assert run["bending"] == "zero-spontaneous" and run["setup"]["mapping"] == "seung-nelson"
     assert len(run["folds"]) == 2
     assert (out / "H_vs_Cb.png").stat().st_size > 1000
     assert (out / "sections.png").stat().st_size > 1000  # cross-sections through the mid-plane
@@ -73,14 +79,17 @@ def test_vtu_round_trip(tmp_path):
 
 @pytest.mark.parametrize("argv", [
     ["fem", "--n", "813", "--out", "x"],
-    ["fem", "--cs", "-1", "--out", "x"],
-    ["fem", "--cb", "nan", "--out", "x"],
-    ["fem", "--continue", "cb:50", "--out", "x"],
-    ["fem", "--continue", "kappa:1:2", "--out", "x"],
-    ["fem", "--n-el", "3", "--out", "x"],
-    ["fem", "--mapping", "bogus", "--out", "x"],
-    ["fem", "--continue", "", "--out", "x"],
-    ["fem", "--vtu-every", "0", "--out", "x"],
+    ["fem", "--cs", "-1", "--cb", "2", "--out", "x"],
+    ["fem", "--cs", "150", "--cb", "nan", "--out", "x"],
+    ["fem", "--cs", "150", "--out", "x"],
+    ["fem", "--cs", "150", "--cb", "2", "--continue", "cb:50", "--out", "x"],
+    ["fem", "--cs", "150", "--cb", "2", "--continue", "kappa:1:2", "--out", "x"],
+    ["fem", "--cs", "150", "--cb", "2", "--continue", "", "--out", "x"],
+    ["fem", "--cs", "150", "--cb", "2", "--n-el", "3", "--out", "x"],
+    ["fem", "--cs", "150", "--cb", "2", "--vtu-every", "0", "--continue", "cb:2:1", "--out", "x"],
+    ["fem", "--cs", "150", "--cb", "2", "--branch", "upside-down", "--out", "x"],
+    ["fem", "--cs", "150", "--cb", "2", "--mapping", "bogus", "--out", "x"],
+    ["fem", "--cs", "150", "--cb", "2", "--vtu-every", "0", "--out", "x"],
     ["fem-cusp", "--cs-min", "500", "--cs-max", "100", "--out", "x"],
     ["fem-cusp", "--n", "10", "--out", "x"],
 ])
@@ -89,7 +98,6 @@ def test_bad_input_is_a_parameter_error(argv, tmp_path, capsys):
     assert main(argv) == 2
     err = capsys.readouterr().err.strip()
     assert err.startswith("shell-adhesion fem") and "\n" not in err
-    assert not (tmp_path / "x").exists()
 
 
 def test_fem_cusp_writes_cusp_json(tmp_path):

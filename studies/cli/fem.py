@@ -1,7 +1,8 @@
 """Subcommands ``fem`` (equilibria and branches of the continuum shell) and ``fem-cusp``.
 
-The library (:mod:`fem_shell.api`) does the work; this module parses, validates,
-calls it and reports one line per result.
+The library (:mod:`fem_shell.solve`, :mod:`fem_shell.api`) does the work; this module
+builds the run specification (:class:`adhesion_common.spec.RunSpec`, model "fem"), calls
+the library and reports one line per result.
 """
 from __future__ import annotations
 
@@ -10,144 +11,122 @@ import json
 import time
 from pathlib import Path
 
-from adhesion_common.errors import ParameterError, check_positive_finite
-from adhesion_common.mapping import DEFAULT_MAPPING, MAPPING_DESCRIPTIONS, MAPPINGS, canonical_mapping
+from adhesion_common.errors import ParameterError
+from adhesion_common.spec import Option, add_arguments, at_least, parse_continuation, positive, spec_from_args
 
-PARAM_NAMES = {"cb": "Cb", "cs": "Cs", "eps": "eps"}
-
-
-def _parse_continue(text: str) -> tuple[str, float, float]:
-    """``PARAM:START:END`` with PARAM one of cb, cs, eps."""
-    parts = text.split(":")
-    if len(parts) != 3 or parts[0].lower() not in PARAM_NAMES:
-        raise ParameterError(f"--continue must be PARAM:START:END with PARAM in cb, cs, eps; got {text!r}")
-    name = PARAM_NAMES[parts[0].lower()]
-    try:
-        a, b = float(parts[1]), float(parts[2])
-    except ValueError:
-        raise ParameterError(f"--continue START and END must be numbers, got {text!r}") from None
-    check_positive_finite(f"--continue {name} START", a)
-    check_positive_finite(f"--continue {name} END", b)
-    if a == b:
-        raise ParameterError(f"--continue START and END must differ, got {text!r}")
-    return name, a, b
-
-
-def _common(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--n", type=int, default=812, help="bead number N = 10*3^k+2 of the discrete shell (sets R)")
-    p.add_argument("--l0", type=float, default=0.1, help="mean bond length L0 (sigma)")
-    p.add_argument("--eps", type=float, default=1.0, help="well-depth scale of the adhesion")
-    p.add_argument("--bending", choices=("zero-spontaneous", "classical"), default="zero-spontaneous",
-                   help="bending measure (recorded in every output)")
-    p.add_argument("--mapping", default=DEFAULT_MAPPING, metavar="|".join(MAPPINGS),
-                   help="discrete-to-continuum mapping (recorded in every output): " +
-                        "; ".join(f"{k}: {v}" for k, v in MAPPING_DESCRIPTIONS.items()))
-    p.add_argument("--n-el", type=int, default=200, help="P2 elements along the meridian")
-    p.add_argument("--grading", type=float, default=3.0, help="element density ratio bottom pole / far field")
-    p.add_argument("--shear-penalty", type=float, default=100.0, help="transverse shear stiffness / Yh")
-    p.add_argument("--out", required=True, help="output directory")
+#: options of the fem subcommand that are not part of the run specification
+VTU_EVERY = Option("vtu_every", int, 20, "write a VTU every K points of a branch (and at folds), >= 1; "
+                   "default 20", at_least(1))
+#: options of fem-cusp besides the specification
+CUSP_OPTIONS = (
+    Option("cs_min", float, 100.0, "lower end of the C_s bracket, > 0; default 100", positive),
+    Option("cs_max", float, 900.0, "upper end of the C_s bracket, > 0; default 900", positive),
+    Option("curve_points", int, 6, "C_s values (cusp .. cs-max, geometric) at which to trace both fold "
+                                   "lines, >= 0; default 6", at_least(0)),
+)
 
 
 def register(subparsers) -> None:
     p = subparsers.add_parser("fem", help="axisymmetric shell FEM: equilibrium or branch with folds",
-                              description="Equilibria and branches of the axisymmetric continuum shell.")
-    _common(p)
-    p.add_argument("--cs", type=float, default=900.0, help="spring constant C_s (eps)")
-    p.add_argument("--cb", type=float, default=50.0, help="bending constant C_b (eps)")
-    p.add_argument("--continue", dest="cont", default=None, metavar="PARAM:START:END",
-                   help="continue in cb, cs or eps from START towards END, e.g. cb:50:1")
-    p.add_argument("--arclength", action="store_true", help="pseudo-arclength continuation (passes folds)")
-    p.add_argument("--start", choices=("sphere", "buckled"), default="sphere",
-                   help="initial state: sphere at the wall minimum, or the buckled state by pole-distance control")
-    p.add_argument("--max-steps", type=int, default=400, help="continuation step limit")
-    p.add_argument("--vtu-every", type=int, default=20, help="write a VTU every K points (and at folds)")
+                              description="An equilibrium of the axisymmetric continuum shell at (N, Cs, Cb) "
+                                          "on the requested branch (result.json), or a branch traced from it "
+                                          "(--continue: branch.csv, profiles, VTU/PVD, plot).")
+    p.add_argument("--config", help="TOML file with any of the options below (flags override it)")
+    add_arguments(p, "fem")
+    p.add_argument(VTU_EVERY.flag, dest="opt_vtu_every", default=None, metavar="K", help=VTU_EVERY.help)
+    p.add_argument("--out", help="output directory (required)")
     p.set_defaults(func=run_fem)
 
     q = subparsers.add_parser("fem-cusp", help="locate the critical point (cusp of the two folds) in (Cs, Cb)",
                               description="Two-parameter fold continuation: the cusp where the folds merge.")
-    _common(q)
-    q.add_argument("--cs-min", type=float, default=100.0, help="lower end of the C_s bracket")
-    q.add_argument("--cs-max", type=float, default=900.0, help="upper end of the C_s bracket")
-    q.add_argument("--curve-points", type=int, default=6,
-                   help="C_s values (cusp .. cs-max, geometric) at which to trace both fold lines")
+    q.add_argument("--config", help="TOML file with any of the options below (flags override it)")
+    add_arguments(q, "fem", exclude=("Cs", "Cb", "branch", "continue", "arclength", "max_steps"))
+    for o in CUSP_OPTIONS:
+        q.add_argument(o.flag, dest="opt_" + o.name, default=None, metavar=o.key.upper(), help=o.help)
+    q.add_argument("--out", help="output directory (required)")
     q.set_defaults(func=run_fem_cusp)
 
 
-def _setup(args, **kw):
-    from fem_shell.shell_setup import ShellSetup, check_bead_number
+def _run_options(args, options, run: dict) -> dict:
+    """Values of options outside the spec: flag > config file > default, checked."""
+    out = {}
+    for o in options:
+        v = getattr(args, "opt_" + o.name, None)
+        out[o.name] = o.parse(v) if v is not None else o.validate(run[o.key]) if o.key in run else o.default
+    return out
 
-    check_bead_number(args.n)
-    canonical_mapping(args.mapping)
-    for name in ("l0", "eps", "grading", "shear_penalty"):
-        check_positive_finite("--" + name.replace("_", "-"), getattr(args, name))
-    if args.n_el < 8:
-        raise ParameterError(f"--n-el must be an integer >= 8, got {args.n_el}")
-    return ShellSetup(N=args.n, L0=args.l0, eps=args.eps, bending=args.bending, n_el=args.n_el,
-                      grading=args.grading, shear_penalty=args.shear_penalty, mapping=args.mapping, **kw)
+
+def _out(args, run: dict) -> str:
+    out = args.out if args.out is not None else run.get("out")
+    if out is None:
+        raise ParameterError("--out is required (or give out in --config)")
+    return out
 
 
 def run_fem(args) -> int:
     from fem_shell import api
-    from fem_shell.output import write_all
+    from fem_shell.output import write_all, write_state
+    from fem_shell.solve import setup_from_spec, solve
 
-    check_positive_finite("--cs", args.cs)
-    check_positive_finite("--cb", args.cb)
-    if args.max_steps < 1:
-        raise ParameterError(f"--max-steps must be >= 1, got {args.max_steps}")
-    if args.vtu_every < 1:
-        raise ParameterError(f"--vtu-every must be an integer >= 1, got {args.vtu_every}")
+    spec, run = spec_from_args(args, "fem", section="fem", run_keys={"out": str, "vtu_every": int})
+    out = _out(args, run)
+    vtu_every = _run_options(args, (VTU_EVERY,), run)["vtu_every"]
     t0 = time.perf_counter()
-    if args.cont is not None:  # an empty --continue "" is refused, not read as "no continuation"
-        name, a, b = _parse_continue(args.cont)
-        kw = {"Cs": args.cs, "Cb": args.cb}
-        kw[name if name != "eps" else "Cb"] = a if name != "eps" else args.cb
-        setup = _setup(args, **kw)
-        if name == "eps":
-            setup = setup.with_(eps=a)
-        lo, hi = min(a, b), max(a, b)
-        br = api.solve_branch(setup, param=name, stop=(lo, hi), start=args.start,
-                              method="arclength" if args.arclength else "natural",
-                              direction=1.0 if b > a else -1.0, max_steps=args.max_steps)
-    else:
-        setup = _setup(args, Cs=args.cs, Cb=args.cb)
-        br = api.solve_branch(setup, param="Cb", stop=(args.cb * 0.999, args.cb * 1.001), start=args.start,
-                              method="natural", max_steps=0)
-    paths = write_all(args.out, br, vtu_every=args.vtu_every,
-                      extra={"command": "fem", "arguments": {k: v for k, v in vars(args).items() if k != "func"}})
+    if not spec.get("continue"):
+        res = solve(spec)
+        paths = write_state(out, res, config_header="resolved configuration: shell-adhesion fem --config "
+                                                    "config.toml")
+        rec = res.as_dict()
+        ok = rec["converged"]
+        print(f"fem: equilibrium at Cs={spec.Cs:g} Cb={spec.Cb:g} ({spec.bending}): {rec['branch']} "
+              f"({rec['regime']}), H/R={rec['H'] / rec['R']:.4g}, Morse index {rec['morse_index']}, "
+              f"residual {rec['grad_norm']:.2e} ({'converged' if ok else 'NOT CONVERGED'}; "
+              f"{res.route}); {time.perf_counter() - t0:.1f} s; wrote {paths['result_json']}")
+        return 0 if ok else 3
+    name, a, b = parse_continuation(spec.get("continue"), "--continue")
+    start_spec = spec.replace(**{name: a})
+    first = solve(start_spec)
+    setup = setup_from_spec(start_spec)
+    lo, hi = min(a, b), max(a, b)
+    br = api.solve_branch(setup, param=name, stop=(lo, hi), start=first.equilibrium.u,
+                          method="arclength" if spec.arclength else "natural",
+                          direction=1.0 if b > a else -1.0, max_steps=spec.max_steps)
+    paths = write_all(out, br, vtu_every=vtu_every,
+                      extra={"command": "fem", "start": first.as_dict(), "spec": spec.record()})
+    (Path(out) / "config.toml").write_text(
+        spec.to_toml(header="resolved configuration: shell-adhesion fem --config config.toml")
+        + f"vtu_every = {vtu_every}\n")
     dt = time.perf_counter() - t0
     folds = ", ".join(f"{br.parameter}={br.rows[i][br.parameter]:.6g} (H/R={br.rows[i]['H'] / setup.R:.4g})"
                       for i in br.folds) or "none"
     ok = all(r["converged"] for r in br.rows)
-    if args.cont is not None:
-        print(f"fem: {len(br.rows)} equilibria ({'all converged' if ok else 'NOT ALL CONVERGED'}), "
-              f"folds: {folds}; stopped: {br.reason}; {dt:.1f} s; wrote {paths['branch_csv']}")
-    else:
-        r = br.rows[0]
-        print(f"fem: equilibrium at Cs={setup.Cs:g} Cb={setup.Cb:g} ({setup.bending}): H/R={r['H'] / setup.R:.4g}, "
-              f"Morse index {r['morse_index']}, residual {r['residual_norm']:.2e} "
-              f"({'converged' if ok else 'NOT CONVERGED'}); {dt:.1f} s; wrote {paths['branch_csv']}")
-    return 0 if ok else 1
+    print(f"fem: {len(br.rows)} equilibria ({'all converged' if ok else 'NOT ALL CONVERGED'}), "
+          f"start on the {first.branch} branch, folds: {folds}; stopped: {br.reason}; {dt:.1f} s; "
+          f"wrote {paths['branch_csv']}")
+    return 0 if ok else 3
 
 
 def run_fem_cusp(args) -> int:
-    from fem_shell import api
+    import numpy as np
 
-    lo = check_positive_finite("--cs-min", args.cs_min)
-    hi = check_positive_finite("--cs-max", args.cs_max)
+    from fem_shell import api
+    from fem_shell.solve import setup_from_spec
+
+    spec, run = spec_from_args(args, "fem", section="fem-cusp", extra={"Cs": 900.0, "Cb": 40.0},
+                               run_keys={"out": str, "cs_min": float, "cs_max": float, "curve_points": int})
+    out = Path(_out(args, run))
+    opts = _run_options(args, CUSP_OPTIONS, run)
+    lo, hi = opts["cs_min"], opts["cs_max"]
     if not lo < hi:
-        raise ParameterError(f"--cs-min must be below --cs-max, got {lo} and {hi}")
-    setup = _setup(args, Cs=hi, Cb=40.0)
+        raise ParameterError(f"cs_min must be below cs_max, got {lo} and {hi}")
+    spec = spec.replace(Cs=hi, Cb=40.0)
+    setup = setup_from_spec(spec)
     t0 = time.perf_counter()
-    if args.curve_points < 0:
-        raise ParameterError(f"--curve-points must be >= 0, got {args.curve_points}")
     res = api.locate_cusp(setup, Cs_bracket=(lo, hi))
-    out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     curve = list(res.fold_curve)
-    if args.curve_points and res.converged:
-        import numpy as np
-
-        grid = np.geomspace(res.Cs_c * 1.02, hi, args.curve_points)
+    if opts["curve_points"] and res.converged:
+        grid = np.geomspace(res.Cs_c * 1.02, hi, opts["curve_points"])
         curve += api.fold_curve(setup, grid)
     curve.sort(key=lambda r: r["Cs"])
     res.fold_curve = curve
@@ -156,7 +135,11 @@ def run_fem_cusp(args) -> int:
     d["setup"] = setup.record()
     d["seconds"] = time.perf_counter() - t0
     (out / "cusp.json").write_text(json.dumps(d, indent=2, default=float))
+    (out / "config.toml").write_text(
+        spec.to_toml(header="resolved configuration: shell-adhesion fem-cusp --config config.toml "
+                            "(cs and cb are not used)")
+        + "".join(f"{k} = {v!r}\n" for k, v in opts.items()))
     print(f"fem-cusp: N={res.N} {res.bending}, {res.mapping} mapping: Cs_c={res.Cs_c:.5g} Cb_c={res.Cb_c:.5g} "
           f"H/R_c={res.H_over_R_c:.4g} h/R_c={res.h_over_R_c:.4g} H/h_c={res.H_over_h_c:.4g} "
           f"({'converged' if res.converged else 'NOT CONVERGED'}; {d['seconds']:.1f} s); wrote {out / 'cusp.json'}")
-    return 0 if res.converged else 1
+    return 0 if res.converged else 3

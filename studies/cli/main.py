@@ -19,7 +19,10 @@ import sys
 # user set wins.
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
-from adhesion_common.errors import ShellAdhesionError  # noqa: E402
+from adhesion_common.errors import ConvergenceError, ShellAdhesionError  # noqa: E402
+
+#: exit codes of every subcommand
+EXIT_DONE, EXIT_BAD_INPUT, EXIT_NOT_CONVERGED = 0, 2, 3
 
 #: modules that contribute subcommands, in help order
 SUBCOMMAND_MODULES = (
@@ -62,14 +65,21 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _one_line(exc: BaseException) -> str:
+    return " ".join(str(exc).split())
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
         return int(args.func(args) or 0)
+    except ConvergenceError as exc:
+        print(f"shell-adhesion {args.command}: not converged: {_one_line(exc)}", file=sys.stderr)
+        return EXIT_NOT_CONVERGED
     except ShellAdhesionError as exc:
-        print(f"shell-adhesion {args.command}: error: {exc}", file=sys.stderr)
-        return 2
+        print(f"shell-adhesion {args.command}: error: {_one_line(exc)}", file=sys.stderr)
+        return EXIT_BAD_INPUT
     except KeyboardInterrupt:
         print(f"shell-adhesion {args.command}: interrupted", file=sys.stderr)
         return 130
