@@ -1,7 +1,10 @@
 """Parameter sweeps over (N, C_s, C_b) that survive crashes and run in parallel.
 
-A sweep is a list of *lines*: for each (N, C_s) a sequence of C_b values. Each point is a
-:func:`discrete.relax.relax` run; its plain-data record (``RelaxResult.as_dict`` plus the
+A sweep is a list of *lines*: for each (N, C_s) a sequence of C_b values. Each point of a
+discrete sweep (``model = "discrete"``, default) is a :func:`discrete.relax.relax` run;
+a FEM sweep (``model = "fem"``) runs each line as a continuation along its C_b list
+(:func:`run_fem_line`, pseudo-arclength through folds). Every point's record (the shared
+record of :mod:`adhesion_common.record`, the same keys for both models, plus the
 point's id) is appended to ``results.jsonl`` the moment it finishes (one line, flushed
 and fsync'ed), so an interrupted sweep loses no finished point. Started again on the
 same directory it skips every point already in the file and resumes where it stopped.
@@ -32,7 +35,7 @@ from typing import Any, Callable
 import numpy as np
 
 from adhesion_common.config import load_toml
-from adhesion_common.errors import ParameterError
+from adhesion_common.errors import ConvergenceError, ParameterError
 from adhesion_common.record import TABLE_COLUMNS
 from adhesion_common.record import write_table as write_records_table
 from adhesion_common.spec import COMMON, MODELS, OPTIONS, RunSpec, check_keys, options_of
@@ -107,6 +110,8 @@ class SweepSpec:
         object.__setattr__(self, "options", tuple((k, template.get(k)) for k in sweep_option_names(self.model)))
         if self.init not in INITS:
             raise ParameterError(f"init must be one of {', '.join(INITS)}; got {self.init!r}")
+        if self.model == "fem" and self.init != "sphere":
+            raise ParameterError("init applies to the discrete model: a fem sweep continues along each line")
         if not isinstance(self.chain_start, str):
             raise ParameterError(f"chain_start must be a string, got {self.chain_start!r}")
         if not isinstance(self.save_states, bool):
@@ -149,7 +154,7 @@ class SweepSpec:
 
 
 #: keys of a point that are not run parameters
-POINT_ONLY = ("id", "model", "chain_start")
+POINT_ONLY = ("id", "model", "chain_start", "init")
 
 
 def point_params(spec: SweepSpec, N: int, Cs: float, Cb: float) -> dict:
@@ -287,6 +292,66 @@ def run_line(line: list[dict], out_dir: str, done: dict, chain_start: str, save_
     return recs
 
 
+def _fem_failure_record(spec: RunSpec, message: str, wall_seconds: float) -> dict:
+    """The record of a FEM point where no equilibrium was reached: every state key null."""
+    from adhesion_common.record import RECORD_KEYS, make_record
+
+    values = {k: None for k in RECORD_KEYS}
+    values.update(model="fem", N=spec.N, L0=spec.L0, Cs=spec.Cs, Cb=spec.Cb, eps=spec.eps, converged=False,
+                  stop_reason="no_state", wall_seconds=wall_seconds)
+    from fem_shell.shell_setup import sphere_radius
+
+    values["R"] = sphere_radius(spec.N, spec.L0)
+    return make_record(values, {"bending": spec.bending, "error": message})
+
+
+def run_fem_line(line: list[dict], out_dir: str, done: dict) -> list[dict]:
+    """A FEM line (N, C_s): the first point solved on its own (:func:`fem_shell.solve.solve`,
+    the spec's branch), every next one by pseudo-arclength continuation in C_b from the
+    previous state to the next C_b of the list (through folds: past a fold the line
+    follows the branch it meets, as a quasi-static experiment would). Points already
+    ``done`` are skipped; their saved state seeds the next point."""
+    import time
+
+    from fem_shell.output import write_state
+    from fem_shell.solve import FemResult, continue_in_cb, setup_from_spec, solve
+
+    recs = []
+    prev: tuple[np.ndarray, float] | None = None
+    for p in line:
+        spec = RunSpec.make("fem", {k: v for k, v in p.items() if k not in POINT_ONLY})
+        pdir = Path(out_dir) / "points" / p["id"]
+        if p["id"] in done:
+            state = pdir / "state.npy"
+            prev = (np.load(state), p["Cb"]) if state.exists() and done[p["id"]]["converged"] else None
+            continue
+        t0 = time.perf_counter()
+        res = None
+        if prev is not None:
+            eq = continue_in_cb(setup_from_spec(spec), prev[0], prev[1], spec.Cb, max_steps=spec.max_steps)
+            if eq is not None:
+                res = FemResult(spec=spec, setup=eq.setup, equilibrium=eq,
+                                route=f"continuation in Cb from the sweep point at Cb = {prev[1]:g}",
+                                wall_seconds=time.perf_counter() - t0)
+        if res is None:
+            try:
+                res = solve(spec)
+            except (ConvergenceError, ParameterError) as exc:
+                rec = _fem_failure_record(spec, str(exc), time.perf_counter() - t0)
+                prev = None
+        if res is not None:
+            write_state(pdir, res)
+            np.save(pdir / "state.npy", res.equilibrium.u)
+            rec = res.as_dict()
+            rec["state"] = str(Path("points") / p["id"] / "final.vtu")
+            prev = (res.equilibrium.u, spec.Cb)
+        rec["id"] = p["id"]
+        rec["sweep_init"] = "continuation"
+        _append(Path(out_dir) / "results.jsonl", rec)
+        recs.append(rec)
+    return recs
+
+
 def _append(path: Path, rec: dict) -> None:
     """Append one record as a JSON line and force it to disk: a crash loses no finished point."""
     line = json.dumps(rec, allow_nan=False) + "\n"
@@ -394,7 +459,12 @@ def run_sweep(spec: SweepSpec, out: str | Path, executor: str | None = None, wor
             on_record(rec)
 
     try:
-        if spec.init == "sphere":
+        if spec.model == "fem":
+            tasks = [(run_fem_line, (l, str(out), done)) for l in lines if any(p["id"] not in done for p in l)]
+            for recs in _execute(tasks, executor, workers, scheduler):
+                for rec in recs:  # run_fem_line appended them as they finished
+                    record(rec)
+        elif spec.init == "sphere":
             todo = [p for l in lines for p in l if p["id"] not in done]
             tasks = [(run_point, (p, str(out), None, spec.save_states)) for p in todo]
             with closing(execute(tasks, executor, workers, scheduler, scheduler_timeout)) as results:

@@ -131,3 +131,40 @@ def test_every_line_is_a_paraview_series_along_cb(tmp_path):
         for t, f in zip(times, files):
             assert recs[f]["Cb"] == t
             assert meshio.read(tmp_path / f).points.shape == (32, 3)
+
+
+def test_fem_sweep_continues_along_each_line_and_resumes(tmp_path):
+    """A FEM line through the lower fold (C_s = 900: the flattened branch ends near
+    C_b = 1.5) snaps onto the buckled branch, as the discrete chained sweep does; the
+    table has the discrete sweep's columns; a second run computes nothing."""
+    import csv
+
+    from adhesion_common.record import RECORD_KEYS, TABLE_COLUMNS
+
+    spec = SweepSpec.make(model="fem", N=(812,), Cs=(900.0,), Cb=(3.0, 2.0, 1.2), n_el=40)
+    run_sweep(spec, tmp_path, executor="serial", progress=False)
+    path = tmp_path / "results.jsonl"
+    first = path.read_text().splitlines()
+    path.write_text("\n".join(first[:2]) + "\n")  # as if stopped before the last point
+    rep = run_sweep(spec, tmp_path, executor="serial", progress=False)
+    assert rep.already_done == 2 and rep.computed == 1 and not rep.not_converged
+    recs = sorted(read_results(tmp_path).values(), key=lambda r: -r["Cb"])
+    assert [r["branch"] for r in recs] == ["flattened", "flattened", "buckled"]
+    assert all(r["model"] == "fem" and r["converged"] and r["stable"] for r in recs)
+    assert tuple(recs[0])[:len(RECORD_KEYS)] == RECORD_KEYS
+    assert recs[2]["route"].startswith("continuation in Cb from the sweep point at Cb = 2")
+    assert recs[2]["H"] == pytest.approx(json.loads(first[2])["H"], rel=1e-8)
+    with open(tmp_path / "table.csv") as fh:
+        assert tuple(next(csv.reader(fh))) == TABLE_COLUMNS
+    assert run_sweep(spec, tmp_path, executor="serial", progress=False).computed == 0
+
+
+def test_fem_sweep_from_the_command_line(tmp_path):
+    out = tmp_path / "o"
+    assert main(["sweep", "--model", "fem", "--n", "812", "--cs", "900", "--cb", "40", "--n-el", "40",
+                 "--executor", "serial", "--no-progress", "--no-plot", "--out", str(out)]) == 0
+    (rec,) = read_results(out).values()
+    assert rec["model"] == "fem" and rec["n_el"] == 40 and rec["branch"] == "flattened"
+    # an option of the other model is refused, naming it
+    assert main(["sweep", "--model", "fem", "--n", "812", "--cs", "900", "--cb", "40", "--method", "cg",
+                 "--out", str(tmp_path / "p")]) == 2
