@@ -14,6 +14,8 @@ from pathlib import Path
 from adhesion_common.errors import ParameterError
 from adhesion_common.spec import Option, add_arguments, at_least, parse_continuation, positive, spec_from_args
 
+from .outdir import prepare_out
+
 #: options of the fem subcommand that are not part of the run specification
 VTU_EVERY = Option("vtu_every", int, 20, "write a VTU every K points of a branch (and at folds), >= 1; "
                    "default 20", at_least(1))
@@ -35,6 +37,7 @@ def register(subparsers) -> None:
     add_arguments(p, "fem")
     p.add_argument(VTU_EVERY.flag, dest="opt_vtu_every", default=None, metavar="K", help=VTU_EVERY.help)
     p.add_argument("--out", help="output directory (required)")
+    p.add_argument("--overwrite", action="store_true", help="replace the outputs of an earlier run in --out")
     p.set_defaults(func=run_fem)
 
     q = subparsers.add_parser("fem-cusp", help="locate the critical point (cusp of the two folds) in (Cs, Cb)",
@@ -44,6 +47,7 @@ def register(subparsers) -> None:
     for o in CUSP_OPTIONS:
         q.add_argument(o.flag, dest="opt_" + o.name, default=None, metavar=o.key.upper(), help=o.help)
     q.add_argument("--out", help="output directory (required)")
+    q.add_argument("--overwrite", action="store_true", help="replace the outputs of an earlier run in --out")
     q.set_defaults(func=run_fem_cusp)
 
 
@@ -56,11 +60,12 @@ def _run_options(args, options, run: dict) -> dict:
     return out
 
 
-def _out(args, run: dict) -> str:
+def _out(args, run: dict) -> Path:
+    """The checked output directory (call after the input is validated, before computing)."""
     out = args.out if args.out is not None else run.get("out")
     if out is None:
         raise ParameterError("--out is required (or give out in --config)")
-    return out
+    return prepare_out(out, overwrite=args.overwrite)
 
 
 def run_fem(args) -> int:
@@ -69,10 +74,11 @@ def run_fem(args) -> int:
     from fem_shell.solve import setup_from_spec, solve
 
     spec, run = spec_from_args(args, "fem", section="fem", run_keys={"out": str, "vtu_every": int})
-    out = _out(args, run)
     vtu_every = _run_options(args, (VTU_EVERY,), run)["vtu_every"]
+    cont = parse_continuation(spec.get("continue"), "--continue") if spec.get("continue") else None
+    out = _out(args, run)
     t0 = time.perf_counter()
-    if not spec.get("continue"):
+    if cont is None:
         res = solve(spec)
         paths = write_state(out, res, config_header="resolved configuration: shell-adhesion fem --config "
                                                     "config.toml")
@@ -83,7 +89,7 @@ def run_fem(args) -> int:
               f"residual {rec['grad_norm']:.2e} ({'converged' if ok else 'NOT CONVERGED'}; "
               f"{res.route}); {time.perf_counter() - t0:.1f} s; wrote {paths['result_json']}")
         return 0 if ok else 3
-    name, a, b = parse_continuation(spec.get("continue"), "--continue")
+    name, a, b = cont
     start_spec = spec.replace(**{name: a})
     first = solve(start_spec)
     setup = setup_from_spec(start_spec)
@@ -114,11 +120,11 @@ def run_fem_cusp(args) -> int:
 
     spec, run = spec_from_args(args, "fem", section="fem-cusp", extra={"Cs": 900.0, "Cb": 40.0},
                                run_keys={"out": str, "cs_min": float, "cs_max": float, "curve_points": int})
-    out = Path(_out(args, run))
     opts = _run_options(args, CUSP_OPTIONS, run)
     lo, hi = opts["cs_min"], opts["cs_max"]
     if not lo < hi:
         raise ParameterError(f"cs_min must be below cs_max, got {lo} and {hi}")
+    out = _out(args, run)
     spec = spec.replace(Cs=hi, Cb=40.0)
     setup = setup_from_spec(spec)
     t0 = time.perf_counter()

@@ -8,6 +8,8 @@ from pathlib import Path
 from adhesion_common.errors import ParameterError
 from adhesion_common.spec import add_arguments, spec_from_args
 
+from .outdir import prepare_out
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("relax", help="minimize one discrete shell and measure it",
@@ -16,11 +18,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--config", help="TOML file with any of the options below (flags override it)")
     add_arguments(p, "discrete")
     p.add_argument("--out", help="output directory (required)")
+    p.add_argument("--overwrite", action="store_true", help="replace the outputs of an earlier run in --out")
     p.add_argument("--no-render", action="store_true", help="skip views.png")
     p.set_defaults(func=run_relax)
 
     d = sub.add_parser("demo", help="run one buckled state (N = 812) and print where its outputs are")
     d.add_argument("--out", default="shell-adhesion-demo", help="output directory (default shell-adhesion-demo)")
+    d.add_argument("--overwrite", action="store_true", help="replace the outputs of an earlier demo in --out")
     d.add_argument("--no-render", action="store_true")
     d.set_defaults(func=run_demo)
 
@@ -32,7 +36,7 @@ def resolve(args: argparse.Namespace):
     out = args.out if args.out is not None else run.get("out")
     if out is None:
         raise ParameterError("--out is required (or give out in --config)")
-    return spec, out
+    return spec, prepare_out(out, overwrite=args.overwrite)
 
 
 def _report(result, paths: dict) -> int:
@@ -67,7 +71,8 @@ def run_relax(args: argparse.Namespace) -> int:
 def run_demo(args: argparse.Namespace) -> int:
     from discrete.relax import relax, write_outputs
 
+    out = prepare_out(args.out, overwrite=args.overwrite)
     print("demo: N = 812, C_s = 150, C_b = 2 (isotropic buckling), from the sphere ...")
     result = relax(N=812, Cs=150.0, Cb=2.0)
-    paths = write_outputs(result, Path(args.out), render=not args.no_render)
+    paths = write_outputs(result, out, render=not args.no_render)
     return _report(result, paths)

@@ -7,6 +7,8 @@ from adhesion_common.errors import ParameterError
 from adhesion_common.spec import COMMON, MODELS, OPTIONS
 from studies.executors import DEFAULT_SCHEDULER_TIMEOUT, check_timeout
 
+from .outdir import prepare_out
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     from studies.sweep import SWEEP_OWNED
@@ -40,7 +42,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--scheduler", help="dask scheduler address, e.g. tcp://HOST:8786 (implies --executor dask)")
     p.add_argument("--scheduler-timeout", dest="scheduler_timeout", metavar="SECONDS",
                    help=f"seconds to wait for the scheduler (default {DEFAULT_SCHEDULER_TIMEOUT:g})")
-    p.add_argument("--out", help="sweep directory")
+    p.add_argument("--out", help="sweep directory (a sweep of the same specification resumes there)")
+    p.add_argument("--overwrite", action="store_true", help="remove the outputs of an earlier run in --out first "
+                                                           "(also of an earlier sweep: start afresh)")
     p.add_argument("--no-progress", action="store_true")
     p.add_argument("--no-plot", action="store_true", help="skip OUT/sweep.png")
     p.set_defaults(func=run)
@@ -95,7 +99,8 @@ def run(args: argparse.Namespace) -> int:
         spec, opts = sweep_from_mapping({}, over)
     if "out" not in opts:
         raise ParameterError("--out is required (or give out in --config)")
-    rep = run_sweep(spec, opts["out"], executor=opts.get("executor"), workers=opts.get("workers"),
+    out = prepare_out(opts["out"], overwrite=args.overwrite, resume=True)
+    rep = run_sweep(spec, out, executor=opts.get("executor"), workers=opts.get("workers"),
                     scheduler=opts.get("scheduler"), progress=not args.no_progress,
                     scheduler_timeout=opts.get("scheduler_timeout", DEFAULT_SCHEDULER_TIMEOUT))
     print(rep.summary())
