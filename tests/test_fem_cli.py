@@ -40,7 +40,7 @@ def test_fem_branch_writes_all_outputs(tmp_path):
         # flattened rows carry d, buckled rows r and w
         assert (r["d"] == "") != (r["r"] == "")
     run = json.loads((out / "run.json").read_text())
-    assert run["bending"] == "zero-spontaneous" and run["setup"]["mapping"] == "seung-nelson"
+    assert run["bending"] == "zero-spontaneous" and run["setup"]["mapping"] == "lattice"
     assert len(run["folds"]) == 2
     assert (out / "H_vs_Cb.png").stat().st_size > 1000
     assert (out / "sections.png").stat().st_size > 1000  # cross-sections through the mid-plane
