@@ -461,9 +461,10 @@ def run_sweep(spec: SweepSpec, out: str | Path, executor: str | None = None, wor
     try:
         if spec.model == "fem":
             tasks = [(run_fem_line, (l, str(out), done)) for l in lines if any(p["id"] not in done for p in l)]
-            for recs in _execute(tasks, executor, workers, scheduler):
-                for rec in recs:  # run_fem_line appended them as they finished
-                    record(rec)
+            with closing(execute(tasks, executor, workers, scheduler, scheduler_timeout)) as results:
+                for recs in results:
+                    for rec in recs:  # run_fem_line appended them as they finished
+                        record(rec)
         elif spec.init == "sphere":
             todo = [p for l in lines for p in l if p["id"] not in done]
             tasks = [(run_point, (p, str(out), None, spec.save_states)) for p in todo]
