@@ -10,7 +10,9 @@
    the time per Newton iteration (target: milliseconds);
 3. ``branch``: a pseudo-arclength branch C_b = 50 -> 1 at C_s = 900 with both folds
    located (target < 5 s), and its cost per continuation step;
-4. ``cusp``: the critical point by two-parameter fold continuation (target < 60 s).
+4. ``cusp``: the critical point by two-parameter fold continuation (target < 60 s);
+5. ``fourier``: the stability of one equilibrium against harmonics m = 0..12, as a ratio to
+   a Newton iteration measured in the same run (target: a few).
 
 Timings are wall-clock medians on a shared machine; the load average is recorded beside
 them. Nothing here is asserted in the tests.
@@ -105,6 +107,31 @@ def bench_newton(n_el: int = 200) -> dict:
             "target_per_iteration_s": TARGETS["newton_iteration_s"], "reason": res["r"].reason}
 
 
+def bench_fourier(n_el: int = 200, modes: int = 12) -> dict:
+    """Fourier stability (m = 0..modes) of one equilibrium, as a ratio to a Newton iteration
+    of the same run (issue target: a few Newton iterations)."""
+    from adhesion_common.potential import Z_MIN
+    from fem_shell import fourier
+    from fem_shell.newton import newton
+    from fem_shell.shell_setup import ShellSetup
+
+    S = ShellSetup(N=812, Cs=900.0, Cb=50.0, n_el=n_el)
+    P = S.problem("Cb", log=False)
+    r = newton(P, S.meridian().reference_state(Z_MIN), 50.0)
+    model, c = S.model(), S.coefficients()
+    fourier.analyze(model, r.u, c, modes=modes)  # warm-up (numba compilation)
+    res = {}
+
+    def newton_run():
+        res["n"] = newton(P, S.meridian().reference_state(Z_MIN), 50.0)
+
+    t_newton = _median_time(newton_run, repeat=3) / max(res.get("n", r).iterations, 1)
+    t_hess = _median_time(lambda: fourier.pointwise_hessians(model, r.u, c), repeat=3)
+    t_all = _median_time(lambda: fourier.analyze(model, r.u, c, modes=modes), repeat=3)
+    return {"n_el": n_el, "modes": modes, "analysis_s": t_all, "pointwise_hessians_s": t_hess,
+            "newton_iteration_s": t_newton, "ratio_to_newton_iteration": t_all / t_newton}
+
+
 def bench_branch(n_el: int = 200) -> dict:
     from fem_shell import api
     from fem_shell.shell_setup import ShellSetup
@@ -138,7 +165,8 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
     n = 100 if args.quick else 200
     out = {"load_average_start": os.getloadavg(), "cpu_count": os.cpu_count()}
-    for name, f in (("tangent", bench_tangent), ("newton", bench_newton), ("branch", bench_branch),
+    for name, f in (("tangent", bench_tangent), ("newton", bench_newton), ("fourier", bench_fourier),
+                    ("branch", bench_branch),
                     ("cusp", bench_cusp)):
         out[name] = f(n)
         print(name, json.dumps(out[name], default=float), flush=True)

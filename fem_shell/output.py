@@ -27,13 +27,14 @@ def _fmt(v) -> str:
 
 
 def write_branch_csv(path: Path, br: BranchResult) -> Path:
-    """branch.csv: the parameter by name, then BRANCH_COLUMNS; NaN cells are empty."""
-    cols = (br.parameter,) + BRANCH_COLUMNS
+    """branch.csv: the parameter by name, then BRANCH_COLUMNS (then ``br.extra_columns``,
+    e.g. the Fourier analysis' lambda_m0..lambda_mM, first_unstable_m); NaN cells are empty."""
+    cols = (br.parameter,) + BRANCH_COLUMNS + tuple(getattr(br, "extra_columns", ()))
     with open(path, "w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(cols)
         for row in br.rows:
-            w.writerow([_fmt(row[c]) for c in cols])
+            w.writerow([_fmt(row.get(c, "")) for c in cols])
     return path
 
 

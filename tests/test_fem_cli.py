@@ -16,7 +16,7 @@ from studies.cli.main import main
 def test_fem_branch_writes_all_outputs(tmp_path):
     out = tmp_path / "run"
     rc = main(["fem", "--n", "812", "--cs", "900", "--cb", "40", "--continue", "cb:40:1", "--arclength",
-               "--n-el", "40", "--vtu-every", "50", "--out", str(out)])
+               "--n-el", "40", "--vtu-every", "50", "--modes", "2", "--modes-every", "10", "--out", str(out)])
     assert rc == 0
     with open(out / "branch.csv") as fh:
         rows = list(csv.DictReader(fh))
@@ -56,6 +56,35 @@ def test_fem_branch_writes_all_outputs(tmp_path):
     with open(out / "meridian_profiles.csv") as fh:
         prof = list(csv.DictReader(fh))
     assert {"point", "Cb", "s", "r", "z", "psi"} <= set(prof[0].keys())
+    # Fourier columns: analysed at every 10th point, the folds and the last point; m = 0
+    # agrees in sign with the axisymmetric Morse index (two codes)
+    assert cols[-4:] == ["lambda_m0", "lambda_m1", "lambda_m2", "first_unstable_m"]
+    done = [r for r in rows if r["lambda_m0"] != ""]
+    assert len(done) >= len(rows) // 10
+    for r in done:
+        if r["fold"] != "fold":
+            assert (float(r["lambda_m0"]) < 0) == (int(r["morse_index"]) > 0)
+    assert (out / "lambda_vs_Cb.png").stat().st_size > 1000
+    assert "fourier" in run and run["fourier"]["modes"] == 2
+
+
+def test_fem_single_equilibrium_writes_mode_shapes(tmp_path):
+    out = tmp_path / "eq"
+    rc = main(["fem", "--n", "812", "--cs", "900", "--cb", "3", "--n-el", "30", "--modes", "3", "--out", str(out)])
+    assert rc == 0
+    with open(out / "branch.csv") as fh:
+        row = next(csv.DictReader(fh))
+    lam = [float(row[f"lambda_m{m}"]) for m in range(4)]
+    assert row["first_unstable_m"] == ""  # the flattened state at (900, 3) is stable in every m
+    assert min(lam) > 0
+    for m in range(4):
+        mesh = meshio.read(out / "modes" / f"point_0000_m{m}.vtu")
+        d = mesh.point_data["mode_displacement"]
+        assert np.max(np.linalg.norm(d, axis=1)) > 0
+        if m in (1, 2):
+            # m-fold symmetry: turning by 2 pi/m (64 meridians per ring) maps u_z to itself
+            uz = d[:, 2].reshape(-1, 64)
+            assert np.allclose(np.roll(uz, 64 // m, axis=1), uz)
 
 
 def test_vtu_round_trip(tmp_path):

@@ -183,9 +183,12 @@ def zoelly_ratio(m: int, R_over_h: float = 100.0, n_el: int = 200) -> float:
     """Critical pressure of harmonic m over 2 Y h^2/(R^2 sqrt(3(1-nu^2))) (secant on lambda_m)."""
     model, P, coef = _pressure_problem(R_over_h, n_el)
     cache = {"u": model.m.reference_state()}
+    fixed = np.zeros(model.m.ndof)
 
     def lam(x: float) -> float:
-        r = newton(P, cache["u"], x)
+        # Newton at fixed pressure as a bordered system: no energy descent, so beyond the
+        # first (m = 0) critical pressure it stays on the unstable spherical branch
+        r = newton(P, cache["u"], x, constraint=(fixed, 1.0, x))
         cache["u"] = r.u
         return fourier.block_spectrum(fourier.harmonic_block(model, r.u, coef(x), m, "A"), k=1).values[0]
 
@@ -208,3 +211,45 @@ def test_zoelly_pressure_in_a_non_axisymmetric_harmonic():
 def test_zoelly_pressure_in_every_harmonic(m):
     """Degenerate in m (R/h = 100, 200 elements): +0.25 % (m = 0), +0.63 % (m = 1..8)."""
     assert abs(zoelly_ratio(m) - 1.0) < 0.02
+
+
+class _PressureSetup:
+    """Duck-typed setup: the pressurized sphere of the Zoelly check, continued in ln(p/p_c)."""
+
+    N, Cs, bending = 0, 0.0, "classical"
+
+    def __init__(self, R_over_h: float, n_el: int) -> None:
+        self._model, _, self._coef = _pressure_problem(R_over_h, n_el)
+        self.R = self._model.R
+
+    def model(self):
+        return self._model
+
+    def problem(self, param: str, log: bool = True):
+        P = ShellProblem(self._model, lambda lam: self._coef(math.exp(lam)), name=param)
+        P.to_param = math.exp
+        return P
+
+
+def test_bifurcations_along_a_branch_agree_with_the_secant_roots():
+    """fourier_analysis.locate_bifurcations (Brent on the branch parameter) finds the same
+    critical pressures as the secant iteration on lambda_m, to its stated precision."""
+    from fem_shell import fourier_analysis as fa
+    from fem_shell.branches import BranchResult
+
+    S = _PressureSetup(50.0, 80)
+    P = S.problem("p")
+    u = S.model().m.reference_state()
+    rows, states = [], []
+    fixed = np.zeros(S.model().m.ndof)
+    for x in np.linspace(0.97, 1.05, 5):
+        u = newton(P, u, math.log(x), constraint=(fixed, 1.0, math.log(x))).u
+        rows.append({"p": x, "lam": math.log(x), "H": fa._indentation(S.model(), u)})
+        states.append(u)
+    br = BranchResult(setup=S, parameter="p", rows=rows, states=states, folds=[], reason="", method="natural")
+    bf = fa.analyze_branch(br, modes=3)
+    bif = fa.locate_bifurcations(br, bf, xtol=1e-9)
+    assert {b["m"] for b in bif} == {1, 2, 3}
+    for b in bif:
+        assert b["direction"] == "destabilizing" and b["error"] == 1e-9
+        assert abs(b["p"] - zoelly_ratio(b["m"], R_over_h=50.0, n_el=80)) < 1e-6

@@ -61,6 +61,11 @@ def register(subparsers) -> None:
                    help="initial state: sphere at the wall minimum, or the buckled state by pole-distance control")
     p.add_argument("--max-steps", type=int, default=400, help="continuation step limit")
     p.add_argument("--vtu-every", type=int, default=20, help="write a VTU every K points (and at folds)")
+    p.add_argument("--modes", type=int, default=12, metavar="M",
+                   help="stability against Fourier harmonics m = 0..M at every analysed point "
+                        "(branch.csv lambda_m0..lambda_mM, first_unstable_m; -1: skip)")
+    p.add_argument("--modes-every", type=int, default=1, metavar="K",
+                   help="Fourier analysis at every K-th branch point (and at folds and the last point)")
     p.set_defaults(func=run_fem)
 
     q = subparsers.add_parser("fem-cusp", help="locate the critical point (cusp of the two folds) in (Cs, Cb)",
@@ -96,6 +101,10 @@ def run_fem(args) -> int:
         raise ParameterError(f"--max-steps must be >= 1, got {args.max_steps}")
     if args.vtu_every < 1:
         raise ParameterError(f"--vtu-every must be an integer >= 1, got {args.vtu_every}")
+    if args.modes < -1:
+        raise ParameterError(f"--modes must be an integer >= 0 (or -1 to skip), got {args.modes}")
+    if args.modes_every < 1:
+        raise ParameterError(f"--modes-every must be an integer >= 1, got {args.modes_every}")
     t0 = time.perf_counter()
     if args.cont is not None:  # an empty --continue "" is refused, not read as "no continuation"
         name, a, b = _parse_continue(args.cont)
@@ -112,20 +121,33 @@ def run_fem(args) -> int:
         setup = _setup(args, Cs=args.cs, Cb=args.cb)
         br = api.solve_branch(setup, param="Cb", stop=(args.cb * 0.999, args.cb * 1.001), start=args.start,
                               method="natural", max_steps=0)
-    paths = write_all(args.out, br, vtu_every=args.vtu_every,
-                      extra={"command": "fem", "arguments": {k: v for k, v in vars(args).items() if k != "func"}})
+    extra = {"command": "fem", "arguments": {k: v for k, v in vars(args).items() if k != "func"}}
+    fourier_line = ""
+    if args.modes >= 0:
+        from fem_shell import fourier_analysis as fa
+
+        bf = fa.analyze_branch(br, modes=args.modes, every=args.modes_every)
+        fa.locate_bifurcations(br, bf)
+        br.extra_columns = fa.lambda_columns(args.modes)
+        extra["fourier"] = fa.write_outputs(args.out, br, bf)
+        crossings = [f"m={b['m']} at {br.parameter}={b[br.parameter]:.6g}" for b in bf.bifurcations
+                     if b["direction"] == "destabilizing"]
+        first = br.rows[bf.points[0]]["first_unstable_m"]
+        fourier_line = (f"; harmonics m=0..{args.modes}: first unstable m at the start "
+                        f"{first if first != '' else 'none'}, destabilizing crossings: {', '.join(crossings) or 'none'}")
+    paths = write_all(args.out, br, vtu_every=args.vtu_every, extra=extra)
     dt = time.perf_counter() - t0
     folds = ", ".join(f"{br.parameter}={br.rows[i][br.parameter]:.6g} (H/R={br.rows[i]['H'] / setup.R:.4g})"
                       for i in br.folds) or "none"
     ok = all(r["converged"] for r in br.rows)
     if args.cont is not None:
         print(f"fem: {len(br.rows)} equilibria ({'all converged' if ok else 'NOT ALL CONVERGED'}), "
-              f"folds: {folds}; stopped: {br.reason}; {dt:.1f} s; wrote {paths['branch_csv']}")
+              f"folds: {folds}{fourier_line}; stopped: {br.reason}; {dt:.1f} s; wrote {paths['branch_csv']}")
     else:
         r = br.rows[0]
         print(f"fem: equilibrium at Cs={setup.Cs:g} Cb={setup.Cb:g} ({setup.bending}): H/R={r['H'] / setup.R:.4g}, "
               f"Morse index {r['morse_index']}, residual {r['residual_norm']:.2e} "
-              f"({'converged' if ok else 'NOT CONVERGED'}); {dt:.1f} s; wrote {paths['branch_csv']}")
+              f"({'converged' if ok else 'NOT CONVERGED'}){fourier_line}; {dt:.1f} s; wrote {paths['branch_csv']}")
     return 0 if ok else 1
 
 
