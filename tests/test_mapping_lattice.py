@@ -18,24 +18,10 @@ import numpy as np
 import pytest
 
 from adhesion_common.mapping import discrete_to_continuum
-from discrete.energy import hinge_bending_energies, stretching_energy
+from discrete.elastic_constants import cylinder_rigidity, triangular_patch
+from discrete.energy import stretching_energy
 
 CS, CB, L0 = 150.0, 2.0, 0.1
-
-
-def triangular_patch(n: int, a: float) -> tuple[np.ndarray, np.ndarray]:
-    """Flat triangular lattice: (n*n, 2) points of spacing ``a`` and (T, 3) triangles."""
-    j, i = np.divmod(np.arange(n * n), n)
-    pts = np.stack([i * a + (j % 2) * a / 2, j * a * np.sqrt(3) / 2], axis=1)
-    tris = []
-    for jj in range(n - 1):
-        for ii in range(n - 1):
-            p, q = jj * n + ii, (jj + 1) * n + ii
-            if jj % 2 == 0:
-                tris += [(p, p + 1, q), (p + 1, q + 1, q)]
-            else:
-                tris += [(p, p + 1, q + 1), (p, q + 1, q)]
-    return pts, np.array(tris)
 
 
 def _edges_by_faces(tris: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -45,29 +31,11 @@ def _edges_by_faces(tris: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return edges, count
 
 
-def measured_kappa(Cb: float, a: float, axis: int, n: int = 40) -> float:
-    """kappa (eps) of the lattice (spacing ``a``) rolled into a cylinder of radius 30 a;
-    the discreteness correction is O((a / rho)^2) ~ 1e-3."""
-    rho = 30.0 * a
-    pts, tris = triangular_patch(n, a)
-    u, v = pts[:, axis], pts[:, 1 - axis]
-    x = np.stack([rho * np.sin(u / rho), v, rho * np.cos(u / rho)], axis=1)
-    normals = np.cross(x[tris[:, 1]] - x[tris[:, 0]], x[tris[:, 2]] - x[tris[:, 0]])
-    tris[normals[:, 2] < 0] = tris[normals[:, 2] < 0][:, [0, 2, 1]]  # orient outward
-    # hinges: the face pairs across every interior edge
-    he = np.concatenate([tris[:, [0, 1]], tris[:, [1, 2]], tris[:, [2, 0]]])
-    face = np.tile(np.arange(len(tris)), 3)
-    key = {tuple(e): f for e, f in zip(he.tolist(), face.tolist())}
-    pairs = np.array([(f, key[(b, a_)]) for (a_, b), f in zip(he.tolist(), face.tolist())
-                      if (b, a_) in key and a_ < b])
-    # average over faces away from the boundary, each face owning half of its hinges
-    centre = pts[tris].mean(axis=1)
-    lo, hi = pts.min(axis=0) + 3 * a, pts.max(axis=0) - 3 * a
-    inside = np.all((centre > lo) & (centre < hi), axis=1)
-    e_h = hinge_bending_energies(x, tris, pairs, Cb)
-    e_f = 0.5 * (np.bincount(pairs[:, 0], e_h, len(tris)) + np.bincount(pairs[:, 1], e_h, len(tris)))
-    per_area = e_f[inside].sum() / (inside.sum() * np.sqrt(3) / 4 * a * a)
-    return 2.0 * per_area * rho**2
+def measured_kappa(Cb: float, a: float, axis: int) -> float:
+    """kappa (eps) of the lattice (spacing ``a``) rolled into a cylinder of radius 30 a, with
+    a bond direction around the cylinder (axis 0) or along it (axis 1); the discreteness
+    correction is O((a / rho)^2) ~ 1e-3 (discrete.elastic_constants.cylinder_rigidity)."""
+    return Cb * cylinder_rigidity("around" if axis == 0 else "along", a=a, rho=30.0 * a)
 
 
 def strain_energy_density(Cs: float, a: float, ex: float, ey: float, n: int = 8) -> float:
