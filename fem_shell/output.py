@@ -21,14 +21,16 @@ def _fmt(v) -> str:
 
 
 def write_branch_csv(path: Path, br: BranchResult) -> Path:
-    """branch.csv: the parameter by name, then BRANCH_COLUMNS (the record's names);
+    """branch.csv: the parameter by name, then BRANCH_COLUMNS (the record's names), then
+    ``br.extra_columns`` (e.g. the Fourier analysis' lambda_m0..lambda_mM, first_unstable_m);
     undefined cells are empty."""
-    cols = (br.parameter,) + tuple(c for c in BRANCH_COLUMNS if c != br.parameter)
+    cols = ((br.parameter,) + tuple(c for c in BRANCH_COLUMNS if c != br.parameter)
+            + tuple(getattr(br, "extra_columns", ())))
     with open(path, "w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(cols)
         for row in br.rows:
-            w.writerow([_fmt(row[c]) for c in cols])
+            w.writerow([_fmt(row.get(c, "")) for c in cols])
     return path
 
 

@@ -183,9 +183,12 @@ def zoelly_ratio(m: int, R_over_h: float = 100.0, n_el: int = 200) -> float:
     """Critical pressure of harmonic m over 2 Y h^2/(R^2 sqrt(3(1-nu^2))) (secant on lambda_m)."""
     model, P, coef = _pressure_problem(R_over_h, n_el)
     cache = {"u": model.m.reference_state()}
+    fixed = np.zeros(model.m.ndof)
 
     def lam(x: float) -> float:
-        r = newton(P, cache["u"], x)
+        # Newton at fixed pressure as a bordered system: no energy descent, so beyond the
+        # first (m = 0) critical pressure it stays on the unstable spherical branch
+        r = newton(P, cache["u"], x, constraint=(fixed, 1.0, x))
         cache["u"] = r.u
         return fourier.block_spectrum(fourier.harmonic_block(model, r.u, coef(x), m, "A"), k=1).values[0]
 
@@ -208,3 +211,4 @@ def test_zoelly_pressure_in_a_non_axisymmetric_harmonic():
 def test_zoelly_pressure_in_every_harmonic(m):
     """Degenerate in m (R/h = 100, 200 elements): +0.25 % (m = 0), +0.63 % (m = 1..8)."""
     assert abs(zoelly_ratio(m) - 1.0) < 0.02
+

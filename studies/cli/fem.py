@@ -19,6 +19,11 @@ from .outdir import prepare_out
 #: options of the fem subcommand that are not part of the run specification
 VTU_EVERY = Option("vtu_every", int, 20, "write a VTU every K points of a branch (and at folds), >= 1; "
                    "default 20", at_least(1))
+MODES = Option("modes", int, 12, "stability against Fourier harmonics m = 0..M at every analysed point "
+               "(branch.csv lambda_m0..lambda_mM, first_unstable_m; -1: skip); default 12", at_least(-1))
+MODES_EVERY = Option("modes_every", int, 1, "Fourier analysis at every K-th branch point (and at folds and "
+                     "the last point), >= 1; default 1", at_least(1))
+RUN_OPTIONS = (VTU_EVERY, MODES, MODES_EVERY)
 #: options of fem-cusp besides the specification
 CUSP_OPTIONS = (
     Option("cs_min", float, 100.0, "lower end of the C_s bracket, > 0; default 100", positive),
@@ -35,7 +40,8 @@ def register(subparsers) -> None:
                                           "(--continue: branch.csv, profiles, VTU/PVD, plot).")
     p.add_argument("--config", help="TOML file with any of the options below (flags override it)")
     add_arguments(p, "fem")
-    p.add_argument(VTU_EVERY.flag, dest="opt_vtu_every", default=None, metavar="K", help=VTU_EVERY.help)
+    for o in RUN_OPTIONS:
+        p.add_argument(o.flag, dest="opt_" + o.name, default=None, metavar=o.key.upper(), help=o.help)
     p.add_argument("--out", help="output directory (required)")
     p.add_argument("--overwrite", action="store_true", help="replace the outputs of an earlier run in --out")
     p.set_defaults(func=run_fem)
@@ -73,21 +79,33 @@ def run_fem(args) -> int:
     from fem_shell.output import write_all, write_state
     from fem_shell.solve import setup_from_spec, solve
 
-    spec, run = spec_from_args(args, "fem", section="fem", run_keys={"out": str, "vtu_every": int})
-    vtu_every = _run_options(args, (VTU_EVERY,), run)["vtu_every"]
+    spec, run = spec_from_args(args, "fem", section="fem",
+                               run_keys={"out": str, "vtu_every": int, "modes": int, "modes_every": int})
+    ropts = _run_options(args, RUN_OPTIONS, run)
+    vtu_every, modes = ropts["vtu_every"], ropts["modes"]
     cont = parse_continuation(spec.get("continue"), "--continue") if spec.get("continue") else None
     out = _out(args, run)
     t0 = time.perf_counter()
+    header = "resolved configuration: shell-adhesion fem --config config.toml"
+    config_tail = "".join(f"{k} = {v}\n" for k, v in ropts.items())
     if cont is None:
         res = solve(spec)
-        paths = write_state(out, res, config_header="resolved configuration: shell-adhesion fem --config "
-                                                    "config.toml")
+        paths = write_state(out, res, config_header=header)
+        (Path(out) / "config.toml").write_text(spec.to_toml(header=header) + config_tail)
+        fourier_line = ""
+        if modes >= 0:
+            # the harmonics of the equilibrium: a one-point branch through it (branch.csv, modes/)
+            br = api.solve_branch(res.setup, param="Cb", stop=(spec.Cb * 0.999, spec.Cb * 1.001),
+                                  start=res.equilibrium.u, method="natural", max_steps=0)
+            extra = {"command": "fem", "spec": spec.record()}
+            fourier_line = _fourier(br, modes, 1, out, extra)
+            write_all(out, br, vtu_every=vtu_every, extra=extra)
         rec = res.as_dict()
         ok = rec["converged"]
         print(f"fem: equilibrium at Cs={spec.Cs:g} Cb={spec.Cb:g} ({spec.bending}): {rec['branch']} "
               f"({rec['regime']}), H/R={rec['H'] / rec['R']:.4g}, Morse index {rec['morse_index']}, "
               f"residual {rec['grad_norm']:.2e} ({'converged' if ok else 'NOT CONVERGED'}; "
-              f"{res.route}); {time.perf_counter() - t0:.1f} s; wrote {paths['result_json']}")
+              f"{res.route}){fourier_line}; {time.perf_counter() - t0:.1f} s; wrote {paths['result_json']}")
         return 0 if ok else 3
     name, a, b = cont
     start_spec = spec.replace(**{name: a})
@@ -97,19 +115,33 @@ def run_fem(args) -> int:
     br = api.solve_branch(setup, param=name, stop=(lo, hi), start=first.equilibrium.u,
                           method="arclength" if spec.arclength else "natural",
                           direction=1.0 if b > a else -1.0, max_steps=spec.max_steps)
-    paths = write_all(out, br, vtu_every=vtu_every,
-                      extra={"command": "fem", "start": first.as_dict(), "spec": spec.record()})
-    (Path(out) / "config.toml").write_text(
-        spec.to_toml(header="resolved configuration: shell-adhesion fem --config config.toml")
-        + f"vtu_every = {vtu_every}\n")
+    extra = {"command": "fem", "start": first.as_dict(), "spec": spec.record()}
+    fourier_line = _fourier(br, modes, ropts["modes_every"], out, extra) if modes >= 0 else ""
+    paths = write_all(out, br, vtu_every=vtu_every, extra=extra)
+    (Path(out) / "config.toml").write_text(spec.to_toml(header=header) + config_tail)
     dt = time.perf_counter() - t0
     folds = ", ".join(f"{br.parameter}={br.rows[i][br.parameter]:.6g} (H/R={br.rows[i]['H'] / setup.R:.4g})"
                       for i in br.folds) or "none"
     ok = all(r["converged"] for r in br.rows)
     print(f"fem: {len(br.rows)} equilibria ({'all converged' if ok else 'NOT ALL CONVERGED'}), "
-          f"start on the {first.branch} branch, folds: {folds}; stopped: {br.reason}; {dt:.1f} s; "
+          f"start on the {first.branch} branch, folds: {folds}{fourier_line}; stopped: {br.reason}; {dt:.1f} s; "
           f"wrote {paths['branch_csv']}")
     return 0 if ok else 3
+
+
+def _fourier(br, modes: int, every: int, out, extra: dict) -> str:
+    """Harmonic stability m = 0..modes along ``br`` (columns, bifurcations, mode shapes)."""
+    from fem_shell import fourier_analysis as fa
+
+    bf = fa.analyze_branch(br, modes=modes, every=every)
+    fa.locate_bifurcations(br, bf)
+    br.extra_columns = fa.lambda_columns(modes)
+    extra["fourier"] = fa.write_outputs(out, br, bf)
+    crossings = [f"m={b['m']} at {br.parameter}={b[br.parameter]:.6g}" for b in bf.bifurcations
+                 if b["direction"] == "destabilizing"]
+    first = br.rows[bf.points[0]]["first_unstable_m"]
+    return (f"; harmonics m=0..{modes}: first unstable m at the start "
+            f"{first if first != '' else 'none'}, destabilizing crossings: {', '.join(crossings) or 'none'}")
 
 
 def run_fem_cusp(args) -> int:

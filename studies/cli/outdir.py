@@ -25,7 +25,7 @@ from adhesion_common.errors import ParameterError
 PROJECT_OUTPUTS = (
     "result.json", "config.toml", "run.json", "cusp.json", "sweep.json", "results.jsonl",
     "table.csv", "branch.csv", "meridian_profile.csv", "meridian_profiles.csv",
-    "*.vtu", "*.pvd", "*.png", "vtu", "points",
+    "*.vtu", "*.pvd", "*.png", "vtu", "points", "modes", "fourier.json",
 )
 #: the outputs of a sweep, which a sweep of the same specification resumes
 SWEEP_OUTPUTS = ("sweep.json", "results.jsonl", "table.csv", "sweep.png", "points", "*.pvd")
