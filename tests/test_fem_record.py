@@ -81,7 +81,7 @@ def test_fem_config_reproduces_the_run(both_records, tmp_path):
     assert main(["fem", "--config", str(d / "fem" / "config.toml"), "--out", str(tmp_path)]) == 0
     again = json.loads((tmp_path / "result.json").read_text())
     assert again["E_tot"] == pytest.approx(fem["E_tot"], rel=1e-10)
-    assert RunSpec.from_toml("fem", d / "fem" / "config.toml").n_el == 40
+    assert again["n_el"] == 40
 
 
 def test_continuation_fallback_reaches_the_state_newton_reaches(monkeypatch):

@@ -145,9 +145,9 @@ def test_a_directory_of_another_run_is_refused_and_overwrite_cleans_it(tmp_path,
 def test_overwrite_removes_stale_fem_state_files(tmp_path):
     out = tmp_path / "o"
     assert main(["fem", "--n", "812", "--cs", "900", "--cb", "40", "--n-el", "40", "--continue", "cb:40:30",
-                 "--vtu-every", "1", "--out", str(out)]) == 0
+                 "--vtu-every", "1", "--modes", "-1", "--out", str(out)]) == 0
     assert list((out / "vtu").glob("point_*.vtu"))
-    assert main(["fem", "--n", "812", "--cs", "900", "--cb", "40", "--n-el", "40", "--overwrite",
+    assert main(["fem", "--n", "812", "--cs", "900", "--cb", "40", "--n-el", "40", "--overwrite", "--modes", "-1",
                  "--out", str(out)]) == 0
     assert not (out / "vtu").exists() and not (out / "branch.csv").exists()
     assert (out / "result.json").exists()
