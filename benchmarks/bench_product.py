@@ -168,8 +168,9 @@ def bench_fresh(repeats: int = 3) -> dict:
 
 # ---------------------------------------------------------------- large N
 def bench_large(sizes: tuple[int, ...], point: tuple[float, float] = (150.0, 9.0),
-                previous_sizes: tuple[int, ...] | None = None) -> dict:
-    """Time to gtol from the sphere: lbfgs-pre vs lbfgs-jit, and the fitted growth exponents."""
+                previous_sizes: tuple[int, ...] | None = None, on_row=None) -> dict:
+    """Time to gtol from the sphere: lbfgs-pre vs lbfgs-jit, and the fitted growth exponents
+    (``on_row(partial_result)`` after every size, so that a long run can be saved as it goes)."""
     from benchmarks.suite import _minimize_once
 
     previous_sizes = sizes if previous_sizes is None else previous_sizes
@@ -182,14 +183,19 @@ def bench_large(sizes: tuple[int, ...], point: tuple[float, float] = (150.0, 9.0
             row["same_state"] = bool(abs(new["E_tot"] - old["E_tot"]) <= 1e-9 * abs(old["E_tot"]))
             row["speedup"] = old["seconds"] / new["seconds"]
         rows.append(row)
+        if on_row is not None:
+            on_row(_large_result(point, rows))
+    return _large_result(point, rows)
 
+
+def _large_result(point, rows) -> dict:
     def slope(pairs):
         if len(pairs) < 2:
             return None
         n, t = zip(*pairs)
         return float(np.polyfit(np.log(n), np.log(t), 1)[0])
 
-    return dict(point=list(point), rows=rows,
+    return dict(point=list(point), rows=list(rows),
                 exponent=slope([(r["N"], r["new"]["seconds"]) for r in rows]),
                 previous_exponent=slope([(r["N"], r["previous"]["seconds"]) for r in rows if r["previous"]]),
                 targets={k: v for k, v in TARGETS.items() if k.startswith(("large", "growth"))})

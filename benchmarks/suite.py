@@ -378,11 +378,6 @@ def run_suite(out: str | Path, quick: bool = False, sections: tuple[str, ...] | 
         log("== relax in a fresh process")
         res["fresh"] = bp.bench_fresh()
         save()
-    if "large" in sections:
-        log("== large N: lbfgs-pre vs lbfgs-jit")
-        sizes = tuple(large_sizes) if large_sizes else cfg.large_sizes
-        res["large"] = bp.bench_large(sizes)
-        save()
     if "sweep_cli" in sections:
         log("== shell-adhesion sweep, N = 812")
         res["sweep_cli"] = bp.bench_sweep_cli(n_cb=8 if quick else 40)
@@ -390,6 +385,15 @@ def run_suite(out: str | Path, quick: bool = False, sections: tuple[str, ...] | 
     if "fem_branch" in sections:
         log("== FEM branch C_b 50 -> 1 at C_s = 900")
         res["fem_branch"] = bp.bench_fem_branch(n_el=100 if quick else 200)
+        save()
+    if "large" in sections:
+        log("== large N: lbfgs-pre vs lbfgs-jit")
+        sizes = tuple(large_sizes) if large_sizes else cfg.large_sizes
+        def partial(r: dict) -> None:
+            res["large"] = r
+            save()
+
+        res["large"] = bp.bench_large(sizes, on_row=partial)
         save()
     if "sweep" in sections:
         log("== 200-point C_b sweep at N = 812")
