@@ -47,7 +47,7 @@ TARGETS = {
 POINTS = ((150.0, 9.0), (150.0, 2.0), (900.0, 3.0))
 #: every section; the round-two product paths come from :mod:`benchmarks.bench_product`
 SECTIONS = ("eval", "minimize", "memory", "scaling", "sweep", "relax", "true_minimum", "fresh", "large",
-            "sweep_cli", "fem_branch")
+            "sweep_cli", "fem_branch", "baseline")
 REPO = Path(__file__).resolve().parent.parent
 
 
@@ -355,6 +355,11 @@ def run_suite(out: str | Path, quick: bool = False, sections: tuple[str, ...] | 
     if "minimize" in sections:
         log("== time to a converged minimum from the sphere")
         res["minimize"] = bench_minimize(cfg.minimize_sizes, cfg.methods)
+        save()
+    if "baseline" in sections and "minimize" not in sections:
+        # the numpy + scipy baseline beside the default and the preconditioned method, N = 812
+        log("== N = 812: numpy + scipy-cg baseline, lbfgs-jit, lbfgs-pre")
+        res["minimize"] = bench_minimize((812,), ("lbfgs-jit", "lbfgs-pre"), repeats=1)
         save()
     if "memory" in sections:
         log(f"== peak memory at N = {cfg.memory_N}")
