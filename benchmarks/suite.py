@@ -356,11 +356,6 @@ def run_suite(out: str | Path, quick: bool = False, sections: tuple[str, ...] | 
         log("== time to a converged minimum from the sphere")
         res["minimize"] = bench_minimize(cfg.minimize_sizes, cfg.methods)
         save()
-    if "baseline" in sections and "minimize" not in sections:
-        # the numpy + scipy baseline beside the default and the preconditioned method, N = 812
-        log("== N = 812: numpy + scipy-cg baseline, lbfgs-jit, lbfgs-pre")
-        res["minimize"] = bench_minimize((812,), ("lbfgs-jit", "lbfgs-pre"), repeats=1)
-        save()
     if "memory" in sections:
         log(f"== peak memory at N = {cfg.memory_N}")
         res["memory"] = bench_memory(cfg.memory_N)
@@ -390,6 +385,11 @@ def run_suite(out: str | Path, quick: bool = False, sections: tuple[str, ...] | 
     if "fem_branch" in sections:
         log("== FEM branch C_b 50 -> 1 at C_s = 900")
         res["fem_branch"] = bp.bench_fem_branch(n_el=100 if quick else 200)
+        save()
+    if "baseline" in sections and "minimize" not in sections:
+        # the numpy + scipy baseline beside the default and the preconditioned method, N = 812
+        log("== N = 812: numpy + scipy-cg baseline, lbfgs-jit, lbfgs-pre")
+        res["minimize"] = bench_minimize((812,), ("lbfgs-jit", "lbfgs-pre"), repeats=1)
         save()
     if "large" in sections:
         log("== large N: lbfgs-pre vs lbfgs-jit")
