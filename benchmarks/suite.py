@@ -47,7 +47,7 @@ TARGETS = {
 POINTS = ((150.0, 9.0), (150.0, 2.0), (900.0, 3.0))
 #: every section; the round-two product paths come from :mod:`benchmarks.bench_product`
 SECTIONS = ("eval", "minimize", "memory", "scaling", "sweep", "relax", "true_minimum", "fresh", "large",
-            "sweep_cli", "fem_branch")
+            "sweep_cli", "fem_branch", "baseline")
 REPO = Path(__file__).resolve().parent.parent
 
 
@@ -378,11 +378,6 @@ def run_suite(out: str | Path, quick: bool = False, sections: tuple[str, ...] | 
         log("== relax in a fresh process")
         res["fresh"] = bp.bench_fresh()
         save()
-    if "large" in sections:
-        log("== large N: lbfgs-pre vs lbfgs-jit")
-        sizes = tuple(large_sizes) if large_sizes else cfg.large_sizes
-        res["large"] = bp.bench_large(sizes)
-        save()
     if "sweep_cli" in sections:
         log("== shell-adhesion sweep, N = 812")
         res["sweep_cli"] = bp.bench_sweep_cli(n_cb=8 if quick else 40)
@@ -390,6 +385,20 @@ def run_suite(out: str | Path, quick: bool = False, sections: tuple[str, ...] | 
     if "fem_branch" in sections:
         log("== FEM branch C_b 50 -> 1 at C_s = 900")
         res["fem_branch"] = bp.bench_fem_branch(n_el=100 if quick else 200)
+        save()
+    if "baseline" in sections and "minimize" not in sections:
+        # the numpy + scipy baseline beside the default and the preconditioned method, N = 812
+        log("== N = 812: numpy + scipy-cg baseline, lbfgs-jit, lbfgs-pre")
+        res["minimize"] = bench_minimize((812,), ("lbfgs-jit", "lbfgs-pre"), repeats=1)
+        save()
+    if "large" in sections:
+        log("== large N: lbfgs-pre vs lbfgs-jit")
+        sizes = tuple(large_sizes) if large_sizes else cfg.large_sizes
+        def partial(r: dict) -> None:
+            res["large"] = r
+            save()
+
+        res["large"] = bp.bench_large(sizes, on_row=partial)
         save()
     if "sweep" in sections:
         log("== 200-point C_b sweep at N = 812")
