@@ -47,7 +47,7 @@ import numpy as np
 
 from adhesion_common.errors import ParameterError, check_positive_finite
 from adhesion_common.jit import njit
-from adhesion_common.potential import WALL_PREFACTOR
+from adhesion_common.potential import wall_curvature_per_bead, wall_energy_per_bead, wall_force_per_bead
 
 from .meridian import Meridian, HALF_BANDWIDTH
 
@@ -154,22 +154,6 @@ class Assembly:
     grad_dc: np.ndarray | None = None
 
 
-def _wall(z: np.ndarray, order: int) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None]:
-    """Per-bead 12-3 wall energy (and derivatives) of adhesion_common.potential, inlined.
-
-    Inlined (same formula and prefactor) so one pass yields W, W' and W''; z must be > 0.
-    """
-    inv = 1.0 / z
-    inv3 = inv * inv * inv
-    inv12 = inv3 ** 4
-    W = WALL_PREFACTOR * (inv12 - inv3)
-    if order == 0:
-        return W, None, None
-    dW = WALL_PREFACTOR * (-12.0 * inv12 + 3.0 * inv3) * inv
-    d2W = WALL_PREFACTOR * (156.0 * inv12 - 12.0 * inv3) * inv * inv if order >= 2 else None
-    return W, dW, d2W
-
-
 def _ramp(x: np.ndarray, delta: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """max(x, 0) and its first two derivatives, softplus-smoothed over ``delta`` if > 0."""
     if delta <= 0.0:
@@ -266,8 +250,8 @@ class ShellModel:
             e_bend = e_bend + (4.0 * math.pi * c.kappa / self.R) * (sn - psi * np.cos(Q.psi0))
         e_adh = np.zeros_like(r)
         if c.adhesion != 0.0:
-            W, dW, d2W = _wall(z, order)
-            e_adh = A * c.adhesion * W
+            # the per-bead potential of adhesion_common.potential smeared with the bead density
+            e_adh = A * c.adhesion * wall_energy_per_bead(z)
         e_ext = np.zeros_like(r)
         if c.pressure != 0.0:
             e_ext = e_ext + c.pressure * math.pi * r * r * dz
@@ -306,7 +290,7 @@ class ShellModel:
         if zs:
             G[4] += (4.0 * math.pi * c.kappa / self.R) * (cs - np.cos(Q.psi0))
         if c.adhesion != 0.0:
-            G[2] += A * c.adhesion * dW
+            G[2] += A * c.adhesion * wall_force_per_bead(z)
         if c.pressure != 0.0:
             G[0] += c.pressure * TWO_PI * r * dz
             G[3] += c.pressure * math.pi * r * r
@@ -339,7 +323,7 @@ class ShellModel:
             if zs:
                 H[4, 4] += -(4.0 * math.pi * c.kappa / self.R) * sn
             if c.adhesion != 0.0:
-                H[2, 2] += A * c.adhesion * d2W
+                H[2, 2] += A * c.adhesion * wall_curvature_per_bead(z)
             if c.pressure != 0.0:
                 H[0, 0] += c.pressure * TWO_PI * dz
                 H[0, 3] += c.pressure * TWO_PI * r

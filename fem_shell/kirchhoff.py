@@ -22,8 +22,9 @@ import numpy as np
 from skfem import CellBasis, ElementLineHermite, MeshLine
 
 from adhesion_common.errors import ParameterError
+from adhesion_common.potential import wall_curvature_per_bead, wall_energy_per_bead, wall_force_per_bead
 
-from .energy import Coefficients, _wall
+from .energy import Coefficients
 from .meridian import HALF_BANDWIDTH, graded_vertices
 from .banded import band_solve, morse_index
 
@@ -135,15 +136,14 @@ class KirchhoffShell:
         if self.c.adhesion:
             if zq.min() <= 0:
                 raise ParameterError("a point of the shell is at z <= 0")
-            W, dW, d2W = _wall(zq, 2)
-            E += float(np.sum(TWO_PI * self.r0 * self.c.adhesion * W * self.w))
+            E += float(np.sum(TWO_PI * self.r0 * self.c.adhesion * wall_energy_per_bead(zq) * self.w))
         if self.bending == "zero-spontaneous":
             E -= 8 * math.pi * self.c.kappa
         if order == 0:
             return E, None, None
         G = np.stack([np.broadcast_to(x, shape) for x in gf(*args)])
         if self.c.adhesion:
-            G[3] = G[3] + TWO_PI * self.r0 * self.c.adhesion * dW
+            G[3] = G[3] + TWO_PI * self.r0 * self.c.adhesion * wall_force_per_bead(zq)
         Gw = np.moveaxis(G * self.w, 0, 2)[:, :, None, :]
         ge = np.sum(Gw @ self.B, axis=1)[:, 0, :]
         g = np.bincount(self.elem_dofs.ravel(), weights=ge.ravel(), minlength=self.ndof)
@@ -152,7 +152,7 @@ class KirchhoffShell:
             return E, g, None
         H = np.array([[np.broadcast_to(x, shape) for x in row] for row in Hf(*args)])
         if self.c.adhesion:
-            H[3, 3] = H[3, 3] + TWO_PI * self.r0 * self.c.adhesion * d2W
+            H[3, 3] = H[3, 3] + TWO_PI * self.r0 * self.c.adhesion * wall_curvature_per_bead(zq)
         Hw = np.moveaxis(H * self.w, (0, 1), (2, 3))
         Ke = np.sum(np.swapaxes(self.B, 2, 3) @ Hw @ self.B, axis=1)  # (e, 8, 8)
         band = np.zeros((2 * HALF_BANDWIDTH + 1, self.ndof))
