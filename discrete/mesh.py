@@ -14,23 +14,11 @@ from functools import lru_cache
 
 import numpy as np
 
+from adhesion_common.geodesic import DEFAULT_L0, geodesic_radius
 from adhesion_common.spec import MAX_LEVEL, level_of_bead_number
 
-#: default mean bond length (sigma), as in all reference work
-DEFAULT_L0 = 0.1
-
-
-def level_of(N: int) -> int:
-    """Refinement level k of a valid bead number ``N = 10 * 3**k + 2`` (k >= 1).
-
-    Raises
-    ------
-    ParameterError
-        If N is not of that form (the shared check
-        :func:`adhesion_common.spec.check_bead_number`; the message lists the nearest
-        valid values).
-    """
-    return level_of_bead_number(N)
+__all__ = ["DEFAULT_L0", "MAX_LEVEL", "ShellMesh", "geodesic_radius", "geodesic_shell", "initial_positions",
+           "level_of_bead_number"]
 
 
 def _icosahedron() -> tuple[np.ndarray, np.ndarray]:
@@ -162,15 +150,6 @@ def _edges_and_hinges(faces: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray
     return edges, hinges, hv
 
 
-def geodesic_radius(N: int, L0: float = DEFAULT_L0) -> float:
-    """Radius (sigma) of the geodesic sphere with ``N`` beads whose mean bond length is ``L0``."""
-    k = level_of(N)
-    x, f = _unit_geodesic(k)
-    e, _, _ = _edges_and_hinges(np.asarray(f), len(x))
-    mean_unit = np.linalg.norm(x[e[:, 1]] - x[e[:, 0]], axis=1).mean()
-    return float(L0 / mean_unit)
-
-
 @lru_cache(maxsize=16)
 def geodesic_shell(N: int, L0: float = DEFAULT_L0) -> ShellMesh:
     """Build the reference shell with ``N`` beads and mean bond length ``L0``.
@@ -178,19 +157,18 @@ def geodesic_shell(N: int, L0: float = DEFAULT_L0) -> ShellMesh:
     Parameters
     ----------
     N : int
-        Bead number, 10 * 3**k + 2 with k >= 1.
+        Bead number, 10 * 3**k + 2 with k = 1..9.
     L0 : float
         Mean bond length (sigma), default 0.1.
     """
     from adhesion_common.errors import check_positive_finite
 
-    k = level_of(N)
+    k = level_of_bead_number(N)
     L0 = check_positive_finite("L0", L0)
     xu, f = _unit_geodesic(k)
     faces = np.array(f)
     edges, hinges, hv = _edges_and_hinges(faces, len(xu))
-    mean_unit = np.linalg.norm(xu[edges[:, 1]] - xu[edges[:, 0]], axis=1).mean()
-    R = L0 / mean_unit
+    R = geodesic_radius(N, L0)   # L0 / UNIT_MEAN_BOND[k], the radius the FEM uses too
     x = np.array(xu) * R
     rest = np.linalg.norm(x[edges[:, 1]] - x[edges[:, 0]], axis=1)
     valence = np.bincount(edges.ravel(), minlength=len(x))

@@ -47,6 +47,7 @@ import numpy as np
 
 from adhesion_common.errors import ParameterError, check_positive_finite
 from adhesion_common.jit import njit
+from adhesion_common.mapping import POISSON_RATIO
 from adhesion_common.potential import wall_curvature_per_bead, wall_energy_per_bead, wall_force_per_bead
 
 from .meridian import Meridian, HALF_BANDWIDTH
@@ -123,7 +124,7 @@ class ShellModelOptions:
         Fix z at the bottom pole (removes the rigid translation when there is no adhesion).
     """
 
-    nu: float = 1.0 / 3.0
+    nu: float = POISSON_RATIO
     bending: str = "classical"
     shear_penalty: float = 1.0e2
     plate_height: float | None = None

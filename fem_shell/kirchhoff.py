@@ -22,11 +22,12 @@ import numpy as np
 from skfem import CellBasis, ElementLineHermite, MeshLine
 
 from adhesion_common.errors import ParameterError
+from adhesion_common.mapping import POISSON_RATIO
 from adhesion_common.potential import wall_curvature_per_bead, wall_energy_per_bead, wall_force_per_bead
 
+from .banded import band_solve, morse_index
 from .energy import Coefficients
 from .meridian import HALF_BANDWIDTH, graded_vertices
-from .banded import band_solve, morse_index
 
 TWO_PI = 2.0 * math.pi
 
@@ -70,7 +71,7 @@ class KirchhoffShell:
 
     name = "lam"
 
-    def __init__(self, R: float, n_el: int, c: Coefficients, bending: str = "classical", nu: float = 1.0 / 3.0,
+    def __init__(self, R: float, n_el: int, c: Coefficients, bending: str = "classical", nu: float = POISSON_RATIO,
                  grading: float = 1.0, fix_bottom_z: bool = False) -> None:
         if bending not in ("classical", "zero-spontaneous"):
             raise ParameterError(f"bending must be classical or zero-spontaneous, got {bending!r}")

@@ -3,16 +3,17 @@
 :class:`ShellSetup` holds the discrete parameters (N, C_s, C_b, L0, well-depth scale),
 the bending model and the discretization, and turns them into continuum coefficients
 with the single shared mapping :func:`adhesion_common.mapping.discrete_to_continuum`.
-The reference radius R follows from N and L0 through the discrete mesh
-(``discrete.mesh.geodesic_radius``), with the area relation as a fallback.
+The reference radius R is that of the discrete geodesic sphere with N beads and mean bond
+length L0 (:func:`adhesion_common.geodesic.geodesic_radius`), so both models start from the
+same sphere.
 """
 from __future__ import annotations
 
 import math
-from functools import lru_cache
 from dataclasses import asdict, dataclass, replace
 
 from adhesion_common.errors import ParameterError, check_positive_finite
+from adhesion_common.geodesic import geodesic_radius
 from adhesion_common.mapping import DEFAULT_MAPPING, canonical_mapping, discrete_to_continuum
 from adhesion_common.spec import check_bead_number
 
@@ -22,23 +23,6 @@ from .problem import ShellProblem
 
 #: parameters a branch can be continued in
 CONTINUATION_PARAMETERS = ("Cb", "Cs", "eps", "force", "pressure")
-
-
-@lru_cache(maxsize=64)
-def sphere_radius(N: int, L0: float = 0.1) -> float:
-    """Radius (sigma) of the discrete sphere with N beads and mean bond length L0.
-
-    Uses ``discrete.mesh.geodesic_radius`` when available (exact for the actual
-    geodesic mesh); otherwise the area relation of a triangular lattice,
-    ``4 pi R^2 = N (sqrt(3)/2) L0^2``.
-    """
-    N = check_bead_number(N)
-    L0 = check_positive_finite("L0", L0)
-    try:
-        from discrete.mesh import geodesic_radius
-    except ImportError:
-        return L0 * math.sqrt(math.sqrt(3.0) * N / (8.0 * math.pi))
-    return float(geodesic_radius(N, L0))
 
 
 @dataclass(frozen=True)
@@ -91,7 +75,7 @@ class ShellSetup:
 
     @property
     def R(self) -> float:
-        return sphere_radius(self.N, self.L0)
+        return geodesic_radius(self.N, self.L0)
 
     def with_(self, **kw) -> "ShellSetup":
         return replace(self, **kw)

@@ -4,7 +4,7 @@ import pytest
 
 from adhesion_common.errors import ParameterError
 from adhesion_common.potential import Z_MIN
-from discrete.mesh import geodesic_radius, geodesic_shell, initial_positions, level_of
+from discrete.mesh import geodesic_radius, geodesic_shell, initial_positions, level_of_bead_number
 
 
 @pytest.mark.parametrize("k", range(1, 8))
@@ -16,7 +16,7 @@ def test_counts_euler_valence(k):
     assert N - E + F == 2
     valence = np.bincount(m.edges.ravel(), minlength=N)
     assert np.sum(valence == 5) == 12 and np.all((valence == 5) | (valence == 6))
-    assert m.k == k and level_of(N) == k
+    assert m.k == k and level_of_bead_number(N) == k
     # every edge is shared by exactly two faces, with opposite orientation
     he = np.concatenate([m.faces[:, [0, 1]], m.faces[:, [1, 2]], m.faces[:, [2, 0]]])
     assert len({tuple(e) for e in he.tolist()}) == 3 * F
@@ -79,3 +79,23 @@ def test_invalid_N_message_names_neighbours():
 def test_invalid_L0(L0):
     with pytest.raises(ParameterError, match="L0"):
         geodesic_shell(92, L0)
+
+
+@pytest.mark.parametrize("N", [32, 92, 272, 812, 2432, 7292])
+def test_shared_radius_table_matches_the_mesh(N):
+    # R = L0 / UNIT_MEAN_BOND[k] (adhesion_common.geodesic): the built mesh then has mean bond L0
+    m = geodesic_shell(N, 0.37)
+    assert m.R == geodesic_radius(N, 0.37)
+    assert float(m.rest_lengths.mean()) == pytest.approx(0.37, rel=1e-13)
+
+
+def test_fem_models_the_same_sphere_and_refuses_N_in_the_same_words():
+    from fem_shell.shell_setup import ShellSetup
+
+    assert ShellSetup(N=812, L0=0.1).R == geodesic_shell(812, 0.1).R
+    with pytest.raises(ParameterError) as discrete_err:
+        geodesic_shell(100)
+    with pytest.raises(ParameterError) as fem_err:
+        ShellSetup(N=100)
+    assert str(fem_err.value) == str(discrete_err.value)
+    assert "10*3^k+2 with k = 1..9" in str(fem_err.value) and "nearest valid: 92, 272" in str(fem_err.value)
