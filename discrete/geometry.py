@@ -5,8 +5,7 @@ positions ``x`` ((N, 3) array, sigma) and the faces ((F, 3) int array).
 * moments of the part of the surface below a height (exact triangle clipping);
 * the crossings of a vertical axis with the surface, and local fits (quadric height
   function, algebraic sphere) around a vertex neighbourhood;
-* self-intersection (segment-triangle tests on nearby face pairs);
-* weighted quantiles.
+* self-intersection (segment-triangle tests on nearby face pairs).
 
 Used by :mod:`discrete.observables`.
 """
@@ -253,12 +252,3 @@ def self_intersecting(x: np.ndarray, faces: np.ndarray) -> bool:
             if _segments_hit_triangles(ta[:, k], ta[:, (k + 1) % 3], tb[:, 0], tb[:, 1], tb[:, 2]).any():
                 return True
     return False
-
-
-def weighted_quantiles(v: np.ndarray, w: np.ndarray, qs: tuple[float, ...]) -> np.ndarray:
-    """Quantiles ``qs`` of the values ``v`` with weights ``w`` (midpoint rule on the
-    cumulative weight, linear interpolation between sorted values)."""
-    o = np.argsort(v)
-    cw = np.cumsum(w[o])
-    cw /= cw[-1]
-    return np.interp(qs, cw - 0.5 * w[o] / w.sum(), v[o])

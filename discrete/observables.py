@@ -37,6 +37,7 @@ from adhesion_common.contact import CONTACT_TOLERANCE_IN_L0, contact_tolerance, 
 from adhesion_common.mapping import effective_thickness
 from adhesion_common.potential import wall_energy_per_bead
 from adhesion_common.regime import ANISOTROPY_THRESHOLD, REGIMES, classify
+from adhesion_common.statistics import weighted_quantiles
 
 from .energy import hinge_bending_energies, stretching_energy
 from .geometry import (
@@ -49,7 +50,6 @@ from .geometry import (
     quadric_fit,
     self_intersecting,
     sphere_fit_height,
-    weighted_quantiles,
 )
 from .mesh import ShellMesh
 

@@ -30,6 +30,7 @@ import math
 import numpy as np
 
 from adhesion_common.contact import contact_tolerance
+from adhesion_common.statistics import weighted_quantiles
 
 from .energy import Assembly
 from .meridian import Meridian
@@ -40,12 +41,6 @@ def _edge(s0: float, s1: float, f0: float, f1: float) -> float:
     if f1 == f0:
         return s0
     return s0 + (s1 - s0) * (-f0) / (f1 - f0)
-
-
-def _weighted_quantile(x: np.ndarray, w: np.ndarray, q: float) -> float:
-    i = np.argsort(x)
-    cw = np.cumsum(w[i])
-    return float(np.interp(q * cw[-1], cw, x[i]))
 
 
 def strip_width(m: Meridian, u: np.ndarray, kappa: float, bending: str, z_c: float, z_top: float) -> float:
@@ -64,7 +59,8 @@ def strip_width(m: Meridian, u: np.ndarray, kappa: float, bending: str, z_c: flo
     if wgt.sum() <= 0:
         return math.nan
     rr = r.ravel()
-    return 2.0 * (_weighted_quantile(rr, wgt, 0.75) - _weighted_quantile(rr, wgt, 0.25))
+    q1, q3 = weighted_quantiles(rr, wgt, (0.25, 0.75))
+    return float(2.0 * (q3 - q1))
 
 
 def indentation(m: Meridian, u: np.ndarray, L0: float = 0.1, tol: float | None = None,

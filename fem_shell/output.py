@@ -10,9 +10,10 @@ import numpy as np
 
 from adhesion_common.plotting import plain_log_axis
 from adhesion_common.record import csv_cell
+from adhesion_common.pvd import write_pvd
 
 from .branches import BRANCH_COLUMNS, BranchResult
-from .vtk import write_pvd, write_vtu
+from .vtk import write_vtu
 
 
 def _fmt(v) -> str:

@@ -1,8 +1,8 @@
-"""VTU of the revolved surface and PVD collections along a branch (thin adapter over meshio)."""
+"""VTU of the revolved surface of a FEM state (thin adapter over meshio); collections are
+written by :func:`adhesion_common.pvd.write_pvd`."""
 from __future__ import annotations
 
 from pathlib import Path
-from xml.sax.saxutils import quoteattr
 
 import meshio
 import numpy as np
@@ -46,16 +46,4 @@ def write_vtu(path: str | Path, m: Meridian, u: np.ndarray, **kw) -> Path:
     """Write the revolved surface of ``u`` to ``path`` (.vtu)."""
     path = Path(path)
     revolve(m, u, **kw).write(path)
-    return path
-
-
-def write_pvd(path: str | Path, entries: list[tuple[float, str]]) -> Path:
-    """PVD collection of (timestep value, relative VTU file name) entries."""
-    path = Path(path)
-    lines = ['<?xml version="1.0"?>',
-             '<VTKFile type="Collection" version="0.1" byte_order="LittleEndian">', "  <Collection>"]
-    for t, f in entries:
-        lines.append(f'    <DataSet timestep="{t:.10g}" group="" part="0" file={quoteattr(str(f))}/>')
-    lines += ["  </Collection>", "</VTKFile>", ""]
-    path.write_text("\n".join(lines))
     return path
