@@ -11,6 +11,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from adhesion_common.errors import ConvergenceError
+from adhesion_common.roots import bracketed_root
 
 from .height_control import PoleSweep, pole_distance_sweep, pole_vector, solve_at_distance
 from .shell_setup import ShellSetup
@@ -60,8 +61,8 @@ def fold_pair(setup: ShellSetup, H_end_over_R: float = 0.35, n_steps: int = 70, 
               Cb_start: float | None = None, rtol: float = 1e-10) -> FoldPair:
     """Folds of the hysteresis loop in C_b at ``setup.Cs`` from a pole-distance sweep.
 
-    The zeros of d lnC_b/dH are bracketed on the sweep and refined by the secant method
-    on the extended system (R = 0, prescribed H, C_b free), one Newton solve per step.
+    The zeros of d lnC_b/dH are bracketed on the sweep and refined by Brent's method
+    (:func:`adhesion_common.roots.bracketed_root`) on the extended system (R = 0, prescribed H, C_b free), one Newton solve per step.
     """
     for _ in range(4):
         sw = pole_distance_sweep(setup, H_end_over_R, n_steps, Cb_start=Cb_start, rtol=rtol)
@@ -86,27 +87,18 @@ def fold_pair(setup: ShellSetup, H_end_over_R: float = 0.35, n_steps: int = 70, 
         Hf, lf = Ha - fa * (Hb - Ha) / (fb - fa), float(np.interp(Ha - fa * (Hb - Ha) / (fb - fa), H, lnCb))
         if refine:
             H_lin, l_lin = Hf, lf
+            H_i, H_j = H[i], H[i + 1]
+            u_j, l_j = sw.states[i + 1], lnCb[i + 1]
+
+            def fold_condition(Hx: float):
+                t = (Hx - H_i) / (H_j - H_i)  # guess: interpolation between the sweep points
+                r, dl = solve_at_distance(P, c, 2 * R - Hx, ua + t * (u_j - ua), la + t * (l_j - la), scale, rtol)
+                return -dl, r.lam
+
             try:
-                H_i, H_j = H[i], H[i + 1]
-                for _ in range(20):
-                    t = (Hf - H_i) / (H_j - H_i)  # guess: interpolation between the sweep points
-                    r, dl = solve_at_distance(P, c, 2 * R - Hf, ua + t * (sw.states[i + 1] - ua),
-                                               la + t * (lnCb[i + 1] - la), scale, rtol)
-                    fn = -dl
-                    lf = r.lam
-                    if abs(fn) < 1e-9 * max(abs(fa), abs(fb)) or abs(Hb - Ha) < 1e-12 * R:
-                        break
-                    # keep the bracket (regula falsi with Illinois halving)
-                    if fn * fa > 0:
-                        Ha, fa = Hf, fn
-                        fb *= 0.5
-                    else:
-                        Hb, fb = Hf, fn
-                        fa *= 0.5
-                    Hn = Ha - fa * (Hb - Ha) / (fb - fa)
-                    if abs(Hn - Hf) < 1e-13 * R:
-                        break
-                    Hf = Hn
+                root = bracketed_root(fold_condition, Ha, Hb, fa=fa, fb=fb, info_a=la, info_b=l_j,
+                                      xtol=1e-12 * R, ftol=1e-9 * max(abs(fa), abs(fb)), maxiter=20)
+                Hf, lf = root.x, root.info
             except (ConvergenceError, ZeroDivisionError, ValueError):
                 Hf, lf = H_lin, l_lin  # keep the interpolated estimate of the sweep
         lo_l, hi_l = sorted((lnCb[i], lnCb[i + 1]))
@@ -207,7 +199,7 @@ def locate_cusp(setup: ShellSetup, Cs_bracket: tuple[float, float] = (100.0, 900
 
     Two-parameter fold continuation: along C_s the fold pair is recomputed, and the
     function phi(C_s) = max_H d lnC_b/dH (> 0 with a hysteresis loop, < 0 without) is
-    solved for phi = 0 by the Illinois method in ln C_s.  The inflection point gives
+    solved for phi = 0 by Brent's method in ln C_s.  The inflection point gives
     Cb_c and H_c; h follows from the mapping (docs/mapping.md).
 
     Raises
@@ -217,7 +209,7 @@ def locate_cusp(setup: ShellSetup, Cs_bracket: tuple[float, float] = (100.0, 900
     """
     curve = []
 
-    def phi(lnCs: float) -> float:
+    def phi(lnCs: float) -> tuple[float, FoldPair]:
         s = setup.with_(Cs=math.exp(lnCs))
         fp = fold_pair(s, H_end_over_R, n_steps, refine=True, Cb_start=Cb_start)
         curve.append({"Cs": s.Cs, "Cb_low": fp.Cb_low, "Cb_high": fp.Cb_high, "H_low": fp.H_low,
@@ -232,29 +224,8 @@ def locate_cusp(setup: ShellSetup, Cs_bracket: tuple[float, float] = (100.0, 900
     if fa * fb > 0:
         raise ConvergenceError(f"the largest S-curve slope does not change sign on Cs in {Cs_bracket}: "
                                f"{fa:.3g}, {fb:.3g}")
-    last = 0
-    fp = pa if abs(fa) < abs(fb) else pb
-    x = a if fp is pa else b
-    converged = False
-    for _ in range(40):
-        x = (a * fb - b * fa) / (fb - fa)
-        fx, fp = phi(x)
-        if abs(b - a) < xtol or fx == 0.0:
-            converged = True
-            break
-        if fx * fb > 0:
-            b, fb = x, fx
-            if last == +1:
-                fa *= 0.5
-            last = +1
-        else:
-            a, fa = x, fx
-            if last == -1:
-                fb *= 0.5
-            last = -1
-        if abs(b - a) < xtol:
-            converged = True
-            break
+    root = bracketed_root(phi, a, b, fa=fa, fb=fb, info_a=pa, info_b=pb, xtol=xtol, maxiter=40)
+    x, fp, converged = root.x, root.info, root.converged
     Cs_c = math.exp(x)
     sc = setup.with_(Cs=Cs_c, Cb=fp.Cb_inflection)
     cc = sc.continuum()

@@ -12,7 +12,7 @@ same code serves the shell and small test problems with a known bifurcation diag
 * adaptive step: ds grows when the corrector needs few iterations, halves on failure.
 * folds: detected by a sign change of the parameter component of the tangent
   (equivalently of det J along the branch), then located precisely on the extended
-  system ``R(u, lam) = 0, <t*, y> = eta`` by a secant (Illinois) iteration on
+  system ``R(u, lam) = 0, <t*, y> = eta`` by Brent's method on
   ``dlam/deta = 0``, where dlam/deta comes from the bordered system
   ``[[J, R_lam], [t*_u^T, t*_lam]] v = e_last``.
 * every point carries its Morse index (negative eigenvalues of the tangent), so the
@@ -27,6 +27,7 @@ from typing import Callable
 import numpy as np
 
 from adhesion_common.errors import ConvergenceError, ParameterError
+from adhesion_common.roots import bracketed_root
 
 from .newton import NewtonResult, Problem, newton
 
@@ -267,8 +268,9 @@ def locate_fold(problem: Problem, a: BranchPoint, b: BranchPoint, t: tuple, sc: 
     """Locate the fold between branch points ``a`` and ``b`` (tangent_lam changes sign).
 
     Extended system: R(u, lam) = 0 with the linear constraint <t, y> = eta, and the
-    fold condition dlam/deta = 0 solved for eta by the Illinois (safeguarded secant)
-    method; each evaluation is one Newton solve and one bordered solve.
+    fold condition dlam/deta = 0 solved for eta by Brent's method
+    (:func:`adhesion_common.roots.bracketed_root`); each evaluation is one Newton solve
+    and one bordered solve.
 
     Raises
     ------
@@ -304,27 +306,20 @@ def locate_fold(problem: Problem, a: BranchPoint, b: BranchPoint, t: tuple, sc: 
     if f_lo * f_hi > 0:
         raise ConvergenceError("fold not bracketed by the two branch points")
     f_scale = max(abs(f_lo), abs(f_hi))
-    last = 0
-    r, f = (r_lo, f_lo) if abs(f_lo) < abs(f_hi) else (r_hi, f_hi)
-    for _ in range(maxiter):
-        if abs(f) <= 1e-9 * f_scale or abs(e_hi - e_lo) <= tol:
-            break
-        e = (e_lo * f_hi - e_hi * f_lo) / (f_hi - f_lo)
-        near = r_lo if abs(e - e_lo) < abs(e - e_hi) else r_hi
+    evaluated = [(e_lo, r_lo), (e_hi, r_hi)]
+
+    def fold_condition(e: float):
+        near = min(evaluated, key=lambda p: abs(p[0] - e))[1]  # warm start from the nearest solve
         r, f = evaluate(e, BranchPoint(u=near.u, lam=near.lam, residual_norm=0.0, converged=True,
                                        iterations=0, morse_index=0))
-        if f * f_hi > 0:
-            e_hi, f_hi, r_hi = e, f, r
-            if last == +1:
-                f_lo *= 0.5  # Illinois: the stale end would slow regula falsi down
-            last = +1
-        else:
-            e_lo, f_lo, r_lo = e, f, r
-            if last == -1:
-                f_hi *= 0.5
-            last = -1
-    else:
+        evaluated.append((e, r))
+        return f, r
+
+    root = bracketed_root(fold_condition, e_lo, e_hi, fa=f_lo, fb=f_hi, info_a=r_lo, info_b=r_hi,
+                          xtol=tol, ftol=1e-9 * f_scale, maxiter=maxiter)
+    if not root.converged:
         raise ConvergenceError("fold location did not converge")
+    r, f = root.info, root.value
     return BranchPoint(u=r.u, lam=r.lam, residual_norm=r.residual_norm, converged=r.converged,
                        iterations=r.iterations, morse_index=problem.morse(r.J), tangent_lam=0.0,
                        fold=True, reason=r.reason, extra={"dlam_deta": f}, stop_reason=r.stop_reason,
