@@ -14,6 +14,7 @@ import numpy as np
 from adhesion_common.jit import njit
 
 from .kernels import ShellKernel, energy_gradient
+from .minimizer_base import NonFiniteEnergy
 
 
 #: stop reasons of the compiled loops, by the code they return (discrete.minimizer_base names)
@@ -132,11 +133,27 @@ def wolfe_jit(x, f0, g0, p, alpha0, c1, c2, max_evals, eps_scale, xt, gt, gbest,
             a = lo + 0.25 * width if not np.isfinite(d) else lo + 0.5 * width
         if width <= 1e-16 * max(1.0, hi):
             break
-    if have_best and best_a > 0 and best_f <= f0 + eps_f:
+    if have_best and best_a > 0 and best_f < f0:  # a real decrease, not round-off
         for i in range(n):
             gnew[i] = gbest[i]
         return 1, best_a, best_f, nev
     return 0, 0.0, np.inf, nev
+
+
+def line_search_compiled(kernel: ShellKernel, x: np.ndarray, f0: float, g0: np.ndarray, p: np.ndarray,
+                         alpha0: float, c1: float, c2: float, max_evals: int = 40):
+    """One call of the compiled line search :func:`wolfe_jit` with ``kernel``'s energy, with the
+    arguments and return value of :func:`discrete.minimizer_base.wolfe_line_search`."""
+    x = np.ascontiguousarray(x, dtype=np.float64).ravel()
+    n = x.shape[0]
+    xt, gt, gbest, gnew = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
+    status, a, f, _ = wolfe_jit(x, float(f0), np.ascontiguousarray(g0, dtype=np.float64),
+                                np.ascontiguousarray(p, dtype=np.float64), float(alpha0), float(c1), float(c2),
+                                int(max_evals), max(1.0, np.sqrt(n) / 10.0), xt, gt, gbest, gnew,
+                                *kernel.energy_arguments())
+    if status < 0:
+        raise NonFiniteEnergy("a trial point of the line search has a NaN energy or slope")
+    return (float(a), float(f), gnew.copy()) if status == 1 else None
 
 
 @njit(cache=True, fastmath=False, error_model="numpy")

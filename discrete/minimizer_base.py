@@ -85,7 +85,29 @@ class EvaluationCounter:
 def wolfe_line_search(fg, x, f0, g0, p, alpha0, c1, c2, max_evals=40):
     """Strong-Wolfe line search robust to energy round-off.
 
-    Returns (alpha, f, g) or None when no acceptable step was found.
+    The readable reference of :func:`discrete.compiled_minimizers.wolfe_jit`, which the
+    compiled L-BFGS and CG use: the same trial steps, acceptance tests and fallback,
+    statement by statement (tests/test_line_search.py holds the two to the same steps).
+
+    Parameters
+    ----------
+    fg : callable
+        ``fg(x) -> (E, g)`` on flat positions (eps, eps/sigma); ``E = inf`` off the domain.
+    x, g0, p : (3N,) arrays
+        Start point (sigma), its gradient and the descent direction (``g0 . p < 0``).
+    f0 : float
+        Energy at ``x`` (eps).
+    alpha0 : float
+        First trial step.
+    c1, c2 : float
+        Armijo and strong-curvature constants.
+    max_evals : int
+        Evaluations allowed.
+
+    Returns
+    -------
+    (alpha, f, g) or None
+        The accepted step, its energy and gradient; None when no acceptable step was found.
 
     Raises
     ------
@@ -130,7 +152,9 @@ def wolfe_line_search(fg, x, f0, g0, p, alpha0, c1, c2, max_evals=40):
             a = lo + 0.25 * width if not np.isfinite(d) else lo + 0.5 * width
         if width <= 1e-16 * max(1.0, hi):
             break
-    if best is not None and best[0] > 0 and best[1] < f0:  # a real decrease, not round-off
+    # no Wolfe point: fall back on the lowest point found, but only on a real decrease; a
+    # step within round-off of f0 would let a search along a wrong direction never fail
+    if best is not None and best[0] > 0 and best[1] < f0:
         return best
     return None
 
