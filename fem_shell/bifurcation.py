@@ -62,7 +62,8 @@ def fold_pair(setup: ShellSetup, H_end_over_R: float = 0.35, n_steps: int = 70, 
     """Folds of the hysteresis loop in C_b at ``setup.Cs`` from a pole-distance sweep.
 
     The zeros of d lnC_b/dH are bracketed on the sweep and refined by Brent's method
-    (:func:`adhesion_common.roots.bracketed_root`) on the extended system (R = 0, prescribed H, C_b free), one Newton solve per step.
+    (:func:`adhesion_common.roots.bracketed_root`) on the extended system (R = 0,
+    prescribed H, C_b free), one Newton solve per step.
     """
     for _ in range(4):
         sw = pole_distance_sweep(setup, H_end_over_R, n_steps, Cb_start=Cb_start, rtol=rtol)

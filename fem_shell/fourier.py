@@ -70,9 +70,10 @@ import scipy.sparse as sp
 from scipy.sparse.linalg import LinearOperator, eigsh
 
 from adhesion_common.errors import ParameterError
+from adhesion_common.potential import wall_curvature_per_bead, wall_energy_per_bead, wall_force_per_bead
 
 from .banded import band_ldlt_factor as _band_ldlt, band_ldlt_solve as _band_ldlt_solve
-from .energy import Coefficients, ShellModel, _wall
+from .energy import Coefficients, ShellModel
 
 #: local quantities of the pointwise Hessian: 6 fields, 6 s-derivatives, 6 theta-derivatives
 NLOC = 18
@@ -288,7 +289,7 @@ def _density_full(model: ShellModel, c: Coefficients, b: _Base, eps: dict, z, X=
 def _adhesion(z, weight):
     """weight * W(z) for arrays or for a jet z (W, W', W'' of the shared 12-3 potential)."""
     if isinstance(z, Jet):
-        W, dW, d2W = _wall(z.c, 2)
+        W, dW, d2W = wall_energy_per_bead(z.c), wall_force_per_bead(z.c), wall_curvature_per_bead(z.c)
         g = None if z.g is None else z.g * (weight * dW)[:, None]
         h = None
         if z.g is not None:
@@ -298,7 +299,7 @@ def _adhesion(z, weight):
         return Jet(weight * W, z.idx, g, h)
     if np.min(z) <= 0.0:
         raise ParameterError("a point of the shell is at z <= 0 (inside the substrate)")
-    return weight * _wall(z, 0)[0]
+    return weight * wall_energy_per_bead(z)
 
 
 def _plate(z, zp, weight):
