@@ -79,7 +79,7 @@ def plate_compression(Yh: float, kappa: float, R: float, H_values, nu: float = 1
         previous one.
     kappa_bar : float, optional
         Gaussian modulus (default the thin plate's -(1 - nu) kappa).
-    bending, n_el, grading : as in :class:`fem_shell.setup.ShellSetup`; the mesh is
+    bending, n_el, grading : as in :class:`fem_shell.shell_setup.ShellSetup`; the mesh is
         graded towards the bottom pole, so the floor side is the better resolved one.
     stiffness : float, optional
         Penalty stiffness (eps/sigma^4); default ``100 Yh / (h R^2)`` with the plate

@@ -23,7 +23,7 @@ from dataclasses import asdict, dataclass
 
 from adhesion_common.errors import check_positive_finite
 from adhesion_common.mapping import DEFAULT_MAPPING, continuum_to_discrete, discrete_to_continuum
-from discrete.mesh import DEFAULT_L0, geodesic_radius
+from adhesion_common.geodesic import DEFAULT_L0, geodesic_radius
 
 
 @dataclass(frozen=True)
