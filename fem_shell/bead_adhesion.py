@@ -25,8 +25,9 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from adhesion_common.errors import ParameterError
+from adhesion_common.potential import wall_curvature_per_bead, wall_energy_per_bead, wall_force_per_bead
 
-from .energy import Assembly, Coefficients, ShellModel, ShellModelOptions, _wall
+from .energy import Assembly, Coefficients, ShellModel, ShellModelOptions
 from .meridian import HALF_BANDWIDTH, Meridian
 from .shell_setup import ShellSetup
 
@@ -102,7 +103,9 @@ class BeadSampledModel(ShellModel):
         zp = self.point_heights(u)
         if zp.min() <= 0.0:
             raise ParameterError("a bead of the shell is at z <= 0 (inside the substrate)")
-        W, dW, d2W = _wall(zp, 2 if order >= 2 else max(order, 0))
+        W = wall_energy_per_bead(zp)
+        dW = wall_force_per_bead(zp) if order >= 1 else None
+        d2W = wall_curvature_per_bead(zp) if order >= 2 else None
         Wsum = scale * float(self.weights @ W)
         out.parts["W"] += Wsum
         out.energy += Wsum
