@@ -1,4 +1,4 @@
-"""The geodesic shells of SPEC 1.1, as a number both models need: the reference radius
+"""The geodesic shells of docs/model.md (mesh), as a number both models need: the reference radius
 R(N, L0) (the valid bead numbers N = 10 * 3**k + 2 are checked by
 :func:`adhesion_common.spec.check_bead_number`).
 

@@ -1,4 +1,4 @@
-"""Shape measures of SPEC 1.4 from the eigenvalues of the inertia (gyration) tensor.
+"""Shape measures of docs/observables.md from the eigenvalues of the inertia (gyration) tensor.
 
 Both models build the inertia tensor of their own material points (the beads; the
 area-weighted points of the FEM surface of revolution) and pass its eigenvalues here,
@@ -10,7 +10,7 @@ import numpy as np
 
 
 def shape_measures(eigenvalues) -> tuple[float, float, float]:
-    """Gamma1, Delta, S of SPEC 1.4 from the eigenvalues of the inertia tensor (sigma^2).
+    """Gamma1, Delta, S of docs/observables.md from the eigenvalues of the inertia tensor (sigma^2).
 
     Returns
     -------

@@ -155,7 +155,7 @@ def bottom_curvature(m: Meridian, u: np.ndarray, L0: float = 0.1) -> float:
 
 
 def inertia_eigenvalues(m: Meridian, u: np.ndarray) -> tuple[float, float, float]:
-    """Eigenvalues of the SPEC 1.4 inertia tensor of the surface of revolution (sigma^2).
+    """Eigenvalues of the inertia tensor (docs/observables.md) of the surface of revolution (sigma^2).
 
     The discrete tensor averages over beads, i.e. over material points spread uniformly
     over the reference sphere (one bead per reference area 4 pi R^2 / N). Its continuum
@@ -176,7 +176,7 @@ def inertia_eigenvalues(m: Meridian, u: np.ndarray) -> tuple[float, float, float
 
 
 def shape(m: Meridian, u: np.ndarray) -> dict:
-    """Gamma1, Delta, S (SPEC 1.4) of the surface of revolution, with the shared formula."""
+    """Gamma1, Delta, S (docs/observables.md) of the surface of revolution, with the shared formula."""
     from adhesion_common.shape import shape_measures
 
     g, d, S = shape_measures(inertia_eigenvalues(m, u))
