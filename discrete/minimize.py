@@ -50,6 +50,7 @@ from .minimizer_base import (
     NonFiniteEnergy,
     finish_result,
     finite_slope,
+    lbfgs_direction,
     initial_step,
     wolfe_line_search,
 )
@@ -125,19 +126,9 @@ def lbfgs(energy, x0: np.ndarray, gtol: float = DEFAULT_GTOL, max_iterations: in
         if not finite_slope(f, g, g):
             reason = "non_finite"
             break
-        q = g.copy()
-        alphas = []
-        with np.errstate(over="ignore", invalid="ignore"):  # an overflow is caught just below
-            for s, y, rho in zip(reversed(S), reversed(Y), reversed(RHO)):
-                a_ = rho * float(s @ q)
-                alphas.append(a_)
-                q -= a_ * y
-            # initial Hessian scaling: Shanno's gamma, or a hundredth of a bond on the first step
-            q *= float(S[-1] @ Y[-1]) / float(Y[-1] @ Y[-1]) if S else initial_step(g, energy.mesh.L0)
-            for (s, y, rho), a_ in zip(zip(S, Y, RHO), reversed(alphas)):
-                b_ = rho * float(y @ q)
-                q += (a_ - b_) * s
-        p = -q
+        # initial Hessian scaling: Shanno's gamma, or a hundredth of a bond on the first step
+        gamma = float(S[-1] @ Y[-1]) / float(Y[-1] @ Y[-1]) if S else initial_step(g, energy.mesh.L0)
+        p = lbfgs_direction(g, S, Y, RHO, lambda q: q * gamma)  # an overflow is caught just below
         if not finite_slope(f, g, p):
             reason = "non_finite"
             break

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
+from typing import Callable
 
 import numpy as np
 
@@ -165,6 +166,29 @@ def finite_slope(f: float, g: np.ndarray, p: np.ndarray) -> bool:
     ``"non_finite"`` (an overflow, e.g. at ``Cs = 1e300``, that no step can repair)."""
     with np.errstate(over="ignore", invalid="ignore"):
         return bool(np.isfinite(f) and np.isfinite(float(g @ p)) and np.all(np.isfinite(g)))
+
+
+
+def lbfgs_direction(g: np.ndarray, S: list, Y: list, RHO: list,
+                    apply_h0: Callable[[np.ndarray], np.ndarray]) -> np.ndarray:
+    """L-BFGS search direction -H g by the two-loop recursion (Nocedal and Wright, Alg. 7.4).
+
+    ``S``, ``Y``, ``RHO`` hold the stored pairs (oldest first); ``apply_h0`` applies the
+    initial inverse Hessian (a scaling for plain L-BFGS, a factorized Hessian for the
+    preconditioned one). Overflow is not raised here: the caller checks the slope.
+    """
+    q = g.copy()
+    alphas = []
+    with np.errstate(over="ignore", invalid="ignore"):
+        for s, y, rho in zip(reversed(S), reversed(Y), reversed(RHO)):
+            a_ = rho * float(s @ q)
+            alphas.append(a_)
+            q -= a_ * y
+        q = apply_h0(q)
+        for (s, y, rho), a_ in zip(zip(S, Y, RHO), reversed(alphas)):
+            b_ = rho * float(y @ q)
+            q += (a_ - b_) * s
+    return -q
 
 
 def finish_result(name, energy_counter, x, f, g, gtol, reason, it, t0, history) -> MinimizeResult:

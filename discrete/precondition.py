@@ -28,7 +28,7 @@ import numpy as np
 
 from .hessian import FactorizationError, factor_shifted
 from .minimizer_base import (DEFAULT_GTOL, EvaluationCounter, MinimizeResult, NonFiniteEnergy, finish_result,
-                             finite_slope, wolfe_line_search)
+                             finite_slope, lbfgs_direction, wolfe_line_search)
 
 
 class HessianPreconditioner:
@@ -155,18 +155,7 @@ def lbfgs_preconditioned(energy, x0: np.ndarray, gtol: float = DEFAULT_GTOL, max
         if not finite_slope(f, g, g):
             reason = "non_finite"
             break
-        q = g.copy()
-        alphas = []
-        with np.errstate(over="ignore", invalid="ignore"):  # an overflow is caught just below
-            for s, y, rho in zip(reversed(S), reversed(Y), reversed(RHO)):
-                a_ = rho * float(s @ q)
-                alphas.append(a_)
-                q -= a_ * y
-            q = M.solve(q)
-            for (s, y, rho), a_ in zip(zip(S, Y, RHO), reversed(alphas)):
-                b_ = rho * float(y @ q)
-                q += (a_ - b_) * s
-        p = -q
+        p = lbfgs_direction(g, S, Y, RHO, M.solve)  # an overflow is caught just below
         if not finite_slope(f, g, p) or float(g @ p) >= 0:
             S.clear(); Y.clear(); RHO.clear()
             p = -M.solve(g)
