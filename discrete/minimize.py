@@ -51,6 +51,7 @@ from .minimizer_base import (
     finish_result,
     finite_slope,
     lbfgs_direction,
+    store_pair,
     initial_step,
     wolfe_line_search,
 )
@@ -150,12 +151,7 @@ def lbfgs(energy, x0: np.ndarray, gtol: float = DEFAULT_GTOL, max_iterations: in
         failures = 0
         a, f_new, g_new = ls
         s = a * p
-        y = g_new - g
-        sy = float(s @ y)
-        if sy > 1e-300:
-            S.append(s); Y.append(y); RHO.append(1.0 / sy)
-            if len(S) > memory:
-                S.pop(0); Y.pop(0); RHO.pop(0)
+        store_pair(S, Y, RHO, s, g_new - g, memory)
         x = x + s
         f, g = f_new, g_new
         it += 1

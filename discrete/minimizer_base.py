@@ -191,6 +191,18 @@ def lbfgs_direction(g: np.ndarray, S: list, Y: list, RHO: list,
     return -q
 
 
+
+def store_pair(S: list, Y: list, RHO: list, s: np.ndarray, y: np.ndarray, memory: int) -> None:
+    """Keep the step ``s`` and gradient change ``y`` for L-BFGS when the curvature s.y is
+    positive (else the model would not stay positive definite), dropping the oldest pair
+    beyond ``memory``."""
+    sy = float(s @ y)
+    if sy > 1e-300:
+        S.append(s); Y.append(y); RHO.append(1.0 / sy)
+        if len(S) > memory:
+            S.pop(0); Y.pop(0); RHO.pop(0)
+
+
 def finish_result(name, energy_counter, x, f, g, gtol, reason, it, t0, history) -> MinimizeResult:
     """The :class:`MinimizeResult` of a run that stopped at ``x`` (flat) with energy ``f`` and
     gradient ``g``; ``reason`` is replaced by ``"gtol"``, ``"bead_below_wall"`` (an infinite

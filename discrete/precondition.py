@@ -28,7 +28,8 @@ import numpy as np
 
 from .hessian import FactorizationError, factor_shifted
 from .minimizer_base import (DEFAULT_GTOL, EvaluationCounter, MinimizeResult, NonFiniteEnergy, finish_result,
-                             finite_slope, lbfgs_direction, wolfe_line_search)
+                             finite_slope, lbfgs_direction, store_pair,
+                             wolfe_line_search)
 
 
 class HessianPreconditioner:
@@ -180,12 +181,7 @@ def lbfgs_preconditioned(energy, x0: np.ndarray, gtol: float = DEFAULT_GTOL, max
         failures = 0
         a, f_new, g_new = ls
         s = a * p
-        y = g_new - g
-        sy = float(s @ y)
-        if sy > 1e-300:
-            S.append(s); Y.append(y); RHO.append(1.0 / sy)
-            if len(S) > memory:
-                S.pop(0); Y.pop(0); RHO.pop(0)
+        store_pair(S, Y, RHO, s, g_new - g, memory)
         x = x + s
         f, g = f_new, g_new
         it += 1
