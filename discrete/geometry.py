@@ -220,35 +220,66 @@ def _segments_hit_triangles(p: np.ndarray, q: np.ndarray, v0: np.ndarray, v1: np
         return ok & (u >= 0.0) & (v >= 0.0) & (u + v <= 1.0) & (s >= 0.0) & (s <= 1.0)
 
 
-def self_intersecting(x: np.ndarray, faces: np.ndarray) -> bool:
-    """True if two triangles that share no vertex intersect.
-
-    Candidate pairs are triangles whose centroids lie within the sum of the two
-    largest centroid-to-corner distances (a cKDTree query); pairs sharing a vertex are
-    excluded (adjacent triangles always touch). Two triangles intersect when an edge of
-    one crosses the other, so each pair is decided by six segment-triangle tests.
-    Touching in measure-zero configurations (exactly coplanar contact) is not detected.
-    """
-    x = np.asarray(x, dtype=float).reshape(-1, 3)
-    faces = np.asarray(faces)
-    tri = x[faces]
-    cen = tri.mean(axis=1)
-    rad = np.linalg.norm(tri - cen[:, None, :], axis=2).max(axis=1)
-    pairs = cKDTree(cen).query_pairs(2.0 * float(rad.max()), output_type="ndarray")
-    if len(pairs) == 0:
-        return False
-    i, j = pairs[:, 0], pairs[:, 1]
-    # a sharper cut per pair than the global radius, then drop pairs sharing a vertex
+def _pairs_intersect(tri: np.ndarray, faces: np.ndarray, cen: np.ndarray, rad: np.ndarray,
+                     i: np.ndarray, j: np.ndarray) -> bool:
+    """Does any candidate pair (i[k], j[k]) of triangles that share no vertex intersect?"""
+    # a sharper cut per pair than the broad phase's, then drop pairs sharing a vertex
     close = np.linalg.norm(cen[i] - cen[j], axis=1) <= rad[i] + rad[j]
-    fi, fj = faces[i], faces[j]
-    share = (fi[:, :, None] == fj[:, None, :]).any(axis=(1, 2))
-    keep = close & ~share
-    i, j = i[keep], j[keep]
+    i, j = i[close], j[close]
+    share = (faces[i][:, :, None] == faces[j][:, None, :]).any(axis=(1, 2))
+    i, j = i[~share], j[~share]
     if len(i) == 0:
         return False
     for a, b in ((i, j), (j, i)):             # edges of a against triangle b
         ta, tb = tri[a], tri[b]
         for k in range(3):
             if _segments_hit_triangles(ta[:, k], ta[:, (k + 1) % 3], tb[:, 0], tb[:, 1], tb[:, 2]).any():
+                return True
+    return False
+
+
+#: pairs tested at once; bounds the memory of the narrow phase (about 1 kB per pair)
+_PAIR_CHUNK = 200_000
+
+
+def self_intersecting(x: np.ndarray, faces: np.ndarray) -> bool:
+    """True if two triangles that share no vertex intersect.
+
+    Broad phase: two triangles are candidates when their centroids lie within the sum of
+    their centroid-to-corner distances ``rad``. Most triangles are "ordinary" (``rad`` at
+    most twice its 90 % quantile); their pairs come from one cKDTree query with that
+    bounded radius, so their number grows like the number of triangles. The few strongly
+    stretched triangles (a cap pushed through the shell stretches a band of them across
+    the whole shell) are each queried on their own against all triangles. Candidates are
+    decided in chunks of bounded size, stopping at the first hit, so memory stays
+    bounded whatever the shape. Two triangles intersect when an edge of one crosses the
+    other: six segment-triangle tests per pair, after pairs sharing a vertex (adjacent
+    triangles always touch) are dropped. Touching in measure-zero configurations
+    (exactly coplanar contact) is not detected.
+    """
+    x = np.asarray(x, dtype=float).reshape(-1, 3)
+    faces = np.asarray(faces)
+    tri = x[faces]
+    cen = tri.mean(axis=1)
+    rad = np.linalg.norm(tri - cen[:, None, :], axis=2).max(axis=1)
+    cut = 2.0 * float(np.quantile(rad, 0.9))
+    ordinary = np.flatnonzero(rad <= cut)
+    stretched = np.flatnonzero(rad > cut)
+
+    pairs = cKDTree(cen[ordinary]).query_pairs(2.0 * cut, output_type="ndarray")
+    for start in range(0, len(pairs), _PAIR_CHUNK):
+        block = ordinary[pairs[start:start + _PAIR_CHUNK]]
+        if _pairs_intersect(tri, faces, cen, rad, block[:, 0], block[:, 1]):
+            return True
+    if len(stretched) == 0:
+        return False
+    ordinary_tree = cKDTree(cen[ordinary])
+    for n, b in enumerate(stretched):
+        near = ordinary[ordinary_tree.query_ball_point(cen[b], rad[b] + cut)]
+        later = stretched[n + 1:]             # each stretched-stretched pair once
+        near = np.concatenate([near, later[np.linalg.norm(cen[later] - cen[b], axis=1) <= rad[b] + rad[later]]])
+        for start in range(0, len(near), _PAIR_CHUNK):
+            j = near[start:start + _PAIR_CHUNK]
+            if _pairs_intersect(tri, faces, cen, rad, np.full(len(j), b), j):
                 return True
     return False

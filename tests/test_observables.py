@@ -257,9 +257,57 @@ def test_cap_pushed_through_the_top_self_intersects(mesh812):
 
 def test_self_intersection_large_shell():
     # a timing is no pass/fail test on a shared machine (benchmarks measure speed); this
-    # checks the broad phase on a large mesh: no false hit on the sphere
+    # checks the broad phase on a large mesh: no false hit on the sphere, and a hit (in
+    # bounded memory: the stretched band spans the shell) when the cap is pushed through
     mesh = geodesic_shell(21872)
-    assert not self_intersecting(initial_positions(mesh), mesh.faces)
+    x = initial_positions(mesh)
+    assert not self_intersecting(x, mesh.faces)
+    cap = x[:, 2] < x[:, 2].min() + 0.3 * mesh.R
+    x[cap, 2] += 2.2 * mesh.R
+    assert self_intersecting(x, mesh.faces)
+
+
+def _self_intersecting_all_pairs(x, faces):
+    """Reference: every pair of triangles sharing no vertex, six segment tests each."""
+    from discrete.geometry import _segments_hit_triangles
+    tri = x[faces]
+    i, j = np.triu_indices(len(faces), k=1)
+    keep = ~(faces[i][:, :, None] == faces[j][:, None, :]).any(axis=(1, 2))
+    i, j = i[keep], j[keep]
+    return any(_segments_hit_triangles(tri[a][:, k], tri[a][:, (k + 1) % 3], tri[b][:, 0], tri[b][:, 1],
+                                       tri[b][:, 2]).any() for a, b in ((i, j), (j, i)) for k in range(3))
+
+
+def test_self_intersection_agrees_with_all_pairs(mesh92):
+    # two methods: the bounded broad phase against every pair, on shapes with a few beads
+    # pulled far across the shell (their triangles become the stretched ones) and on
+    # noisy spheres near the threshold of folding over
+    rng = np.random.default_rng(7)
+    x0 = initial_positions(mesh92)
+    verdicts = []
+    for trial in range(24):
+        x = x0 + rng.normal(scale=0.04 * (trial % 6), size=x0.shape) * mesh92.R
+        if trial % 3 == 0:
+            moved = rng.choice(mesh92.N, size=1 + trial % 4, replace=False)
+            centre = x0.mean(axis=0)
+            x[moved] = centre - (x[moved] - centre) * rng.uniform(0.0, 1.6)
+        ref = _self_intersecting_all_pairs(x, mesh92.faces)
+        assert self_intersecting(x, mesh92.faces) == ref, trial
+        verdicts.append(ref)
+    assert any(verdicts) and not all(verdicts)      # both outcomes were exercised
+
+
+def test_spike_through_the_shell_is_found_by_the_stretched_phase(mesh812):
+    # one bead pulled from the bottom pole out through the top: only its six (stretched)
+    # triangles cross the shell; pulled to the centre instead, nothing crosses
+    x = initial_positions(mesh812)
+    pole = int(np.argmin(x[:, 2]))
+    through, inside = x.copy(), x.copy()
+    centre = x.mean(axis=0)
+    through[pole] = centre + [0.0, 0.0, 1.5 * mesh812.R]
+    inside[pole] = centre
+    assert self_intersecting(through, mesh812.faces)
+    assert not self_intersecting(inside, mesh812.faces)
 
 
 # ---------------------------------------------------------------- regime label
