@@ -31,3 +31,21 @@ def perturbed(mesh, amplitude=0.02, seed=0):
     """The sphere on the substrate with random displacements of ``amplitude`` * L0."""
     rng = np.random.default_rng(seed)
     return initial_positions(mesh) + amplitude * mesh.L0 * rng.standard_normal((mesh.N, 3))
+
+
+def _assert_only_project_outputs(out) -> None:
+    """Every entry a subcommand wrote into ``out`` is one that ``--overwrite`` removes,
+    so that no file of an earlier run can survive beside a new one."""
+    from pathlib import Path
+
+    from studies.cli.outdir import project_outputs
+
+    out = Path(out)
+    unknown = sorted(p.name for p in set(out.iterdir()) - set(project_outputs(out)))
+    assert not unknown, f"outputs that --overwrite would leave behind: {unknown}"
+
+
+@pytest.fixture
+def only_project_outputs():
+    """:func:`_assert_only_project_outputs`, for tests of the subcommands' outputs."""
+    return _assert_only_project_outputs

@@ -19,9 +19,10 @@ def run92(tmp_path_factory):
     return code, out
 
 
-def test_contract_files(run92):
+def test_contract_files(run92, only_project_outputs):
     code, out = run92
     assert code == 0
+    only_project_outputs(out)
     rec = json.loads((out / "result.json").read_text())
     assert set(RESULT_KEYS) <= set(rec)
     assert rec["N"] == 92 and rec["k"] == 2 and rec["converged"] is True

@@ -13,11 +13,12 @@ from fem_shell.meridian import Meridian
 from studies.cli.main import main
 
 
-def test_fem_branch_writes_all_outputs(tmp_path):
+def test_fem_branch_writes_all_outputs(tmp_path, only_project_outputs):
     out = tmp_path / "run"
     rc = main(["fem", "--n", "812", "--cs", "900", "--cb", "40", "--continue", "cb:40:1", "--arclength",
                "--n-el", "40", "--vtu-every", "50", "--modes", "2", "--modes-every", "10", "--out", str(out)])
     assert rc == 0
+    only_project_outputs(out)
     with open(out / "branch.csv") as fh:
         rows = list(csv.DictReader(fh))
     cols = list(rows[0].keys())
@@ -74,10 +75,11 @@ def test_fem_branch_writes_all_outputs(tmp_path):
     assert "fourier" in run and run["fourier"]["modes"] == 2
 
 
-def test_fem_single_equilibrium_writes_mode_shapes(tmp_path):
+def test_fem_single_equilibrium_writes_mode_shapes(tmp_path, only_project_outputs):
     out = tmp_path / "eq"
     rc = main(["fem", "--n", "812", "--cs", "900", "--cb", "3", "--n-el", "30", "--modes", "3", "--out", str(out)])
     assert rc == 0
+    only_project_outputs(out)
     with open(out / "branch.csv") as fh:
         row = next(csv.DictReader(fh))
     lam = [float(row[f"lambda_m{m}"]) for m in range(4)]
@@ -129,9 +131,10 @@ def test_bad_input_is_a_parameter_error(argv, tmp_path, capsys):
     assert err.startswith("shell-adhesion fem") and "\n" not in err
 
 
-def test_fem_cusp_writes_cusp_json(tmp_path):
+def test_fem_cusp_writes_cusp_json(tmp_path, only_project_outputs):
     rc = main(["fem-cusp", "--n", "812", "--n-el", "60", "--curve-points", "2", "--out", str(tmp_path)])
     assert rc == 0
+    only_project_outputs(tmp_path)
     assert (tmp_path / "fold_curve.png").stat().st_size > 1000
     d = json.loads((tmp_path / "cusp.json").read_text())
     for k in ("N", "Cs_c", "Cb_c", "H_over_R_c", "h_over_R_c", "H_over_h_c", "bending", "mapping"):

@@ -84,6 +84,11 @@ SWEEP = ["sweep", "--n", "32", "--cs", "150", "--cb", "9", "--executor", "serial
      "init applies to the discrete model"),
     (SWEEP + ["--out", "TMP/afile"], "is a file"),
     (SWEEP, "--out is required"),
+    (["reproduce", "--quick", "--out", "TMP/afile"], "is a file"),
+    (["reproduce", "--quick", "--out", "TMP/afile/sub"], "cannot be created"),
+    (["compare", "--quick", "--out", "TMP/afile"], "is a file"),
+    (["compare", "--quick", "--out", ""], "--out must be a directory path"),
+    (["bench", "--quick", "--out", "TMP/afile"], "is a file"),
 ])
 def test_refusal(argv, word, tmp_path, capsys, a_file):
     _refused(argv, tmp_path, capsys, word)

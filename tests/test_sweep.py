@@ -77,7 +77,7 @@ def test_other_sweep_in_same_directory_is_refused(tmp_path):
         run_sweep(_spec(Cs=(300.0,), Cb=(9.0,)), tmp_path, executor="serial", progress=False)
 
 
-def test_sweep_toml_and_cli(tmp_path):
+def test_sweep_toml_and_cli(tmp_path, only_project_outputs):
     cfg = tmp_path / "s.toml"
     cfg.write_text('[sweep]\nN = [32]\nCs = [150]\nCb = {start = 9, stop = 3, num = 2, spacing = "log"}\n'
                    f'out = "{(tmp_path / "o").as_posix()}"\nexecutor = "serial"\n')
@@ -85,6 +85,7 @@ def test_sweep_toml_and_cli(tmp_path):
     assert spec.Cb == pytest.approx((9.0, 3.0))
     assert main(["sweep", "--config", str(cfg), "--no-progress"]) == 0
     assert len(read_results(tmp_path / "o")) == 2
+    only_project_outputs(tmp_path / "o")
     png = tmp_path / "o" / "sweep.png"
     assert png.stat().st_size > 10_000
     cfg.write_text("[sweep]\nN = [32]\nCss = [1]\n")
@@ -159,11 +160,12 @@ def test_fem_sweep_continues_along_each_line_and_resumes(tmp_path):
     assert run_sweep(spec, tmp_path, executor="serial", progress=False).computed == 0
 
 
-def test_fem_sweep_from_the_command_line(tmp_path):
+def test_fem_sweep_from_the_command_line(tmp_path, only_project_outputs):
     out = tmp_path / "o"
     assert main(["sweep", "--model", "fem", "--n", "812", "--cs", "900", "--cb", "40", "--n-el", "40",
                  "--executor", "serial", "--no-progress", "--no-plot", "--out", str(out)]) == 0
     (rec,) = read_results(out).values()
+    only_project_outputs(out)
     assert rec["model"] == "fem" and rec["n_el"] == 40 and rec["branch"] == "flattened"
     # an option of the other model is refused, naming it
     assert main(["sweep", "--model", "fem", "--n", "812", "--cs", "900", "--cb", "40", "--method", "cg",

@@ -30,7 +30,9 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run_bench(args: argparse.Namespace) -> int:
     from benchmarks.suite import run_suite
+    from studies.cli.outdir import check_writable
 
+    check_writable(args.out)
     run_suite(args.out, quick=args.quick, sections=tuple(args.only) if args.only else None,
               large_sizes=tuple(args.large_sizes) if getattr(args, "large_sizes", None) else None)
     print(f"wrote {args.out}/bench.json")

@@ -20,8 +20,10 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from studies.cli.outdir import check_writable
     from studies.compare_report import FULL, QUICK, run_comparison
 
+    check_writable(args.out)
     plan = QUICK if args.quick else FULL
     res = run_comparison(args.out, plan, docs=args.docs, log=lambda m: print(m, file=sys.stderr, flush=True))
     bad = [r for r in res["rows"] if not r.get("converged")]

@@ -51,9 +51,12 @@ def _creatable(path: Path) -> None:
         raise ParameterError(f"--out {path} cannot be created: {parent} is not writable")
 
 
-def prepare_out(out: str | Path, overwrite: bool = False, resume: bool = False) -> Path:
-    """Check (and with ``overwrite`` clean) the output directory ``out``; see the module
-    docstring. The directory itself is created by the writers."""
+def check_writable(out: str | Path) -> Path:
+    """Refuse an ``out`` that is empty, a file, not writable, or cannot be created.
+
+    The whole check of the studies that resume in their own directory (``reproduce``,
+    ``compare``, ``bench``): a rerun there reuses every finished point by design.
+    """
     text = str(out)
     if not text.strip():
         raise ParameterError("--out must be a directory path, got an empty value")
@@ -62,9 +65,17 @@ def prepare_out(out: str | Path, overwrite: bool = False, resume: bool = False) 
         raise ParameterError(f"--out {path} is a file, not a directory")
     if not path.exists():
         _creatable(path)
-        return path
-    if not os.access(path, os.W_OK | os.X_OK):
+    elif not os.access(path, os.W_OK | os.X_OK):
         raise ParameterError(f"--out {path} is not writable")
+    return path
+
+
+def prepare_out(out: str | Path, overwrite: bool = False, resume: bool = False) -> Path:
+    """Check (and with ``overwrite`` clean) the output directory ``out``; see the module
+    docstring. The directory itself is created by the writers."""
+    path = check_writable(out)
+    if not path.exists():
+        return path
     old = project_outputs(path)
     if not old:
         return path

@@ -26,8 +26,10 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from studies.cli.outdir import check_writable
     from studies.reproduce import STUDIES, reproduce
 
+    check_writable(args.out)
     for s in args.studies:
         if s not in STUDIES:
             raise ParameterError(f"study must be one of {', '.join(STUDIES)}; got {s!r}")
