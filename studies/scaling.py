@@ -1,7 +1,7 @@
 """Scaling theory of the adhering shell (docs/model.md, scaling theory) and fits of its exponents.
 
 The scaling theory of the publication (S. Komura, K. Tamura, T. Kato, Eur. Phys. J. E 18,
-343 (2005), section on the scaling theory) in the continuum variables, prefactors
+343 (2005), eqs (48)-(63)) in the continuum variables, prefactors
 omitted ("~"): Yh the two-dimensional Young's modulus, h the effective thickness
 (``Y h^2 = Yh h``, ``Y h^3 ~ kappa``), R the radius, H the indentation, v the adhesion
 energy per unit contact area. With the ``lattice`` mapping ``Yh ~ C_s / L0^2`` and
