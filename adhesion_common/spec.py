@@ -293,8 +293,30 @@ def _by_key(model: str) -> dict[str, Option]:
 
 
 # ------------------------------------------------------------------ the specification
+class OptionsAsAttributes:
+    """Mixin: the model options, stored as ``options`` (name, value) pairs so that the
+    dataclass stays hashable, read as attributes (``spec.gtol``).
+
+    The class states what it is in ``_described_as`` for the error of an unknown name.
+    """
+
+    _described_as = "specification"
+
+    def __getattr__(self, name: str) -> Any:
+        # only called for names that are not fields: the model options
+        if name.startswith("__"):
+            raise AttributeError(name)
+        for k, v in object.__getattribute__(self, "options"):
+            if k == name:
+                return v
+        raise AttributeError(f"{self._describe()} has no parameter {name!r}")
+
+    def _describe(self) -> str:
+        return self._described_as
+
+
 @dataclass(frozen=True)
-class RunSpec:
+class RunSpec(OptionsAsAttributes):
     """A validated, immutable run specification.
 
     Attributes
@@ -335,14 +357,8 @@ class RunSpec:
             raise ParameterError(f"eps must be 1 for the discrete model (its 12-3 wall potential has depth 1); "
                                  f"got {self.eps!r}")
 
-    def __getattr__(self, name: str) -> Any:
-        # only called for names that are not fields: the model options
-        if name.startswith("__"):
-            raise AttributeError(name)
-        for k, v in object.__getattribute__(self, "options"):
-            if k == name:
-                return v
-        raise AttributeError(f"{self.model} run specification has no parameter {name!r}")
+    def _describe(self) -> str:
+        return f"{self.model} run specification"
 
     def get(self, name: str) -> Any:
         return getattr(self, name)

@@ -38,7 +38,7 @@ from adhesion_common.config import load_toml
 from adhesion_common.errors import ConvergenceError, ParameterError
 from adhesion_common.record import TABLE_COLUMNS
 from adhesion_common.record import write_table as write_records_table
-from adhesion_common.spec import COMMON, MODELS, OPTIONS, RunSpec, check_keys, options_of
+from adhesion_common.spec import COMMON, MODELS, OPTIONS, OptionsAsAttributes, RunSpec, check_keys, options_of
 
 from .executors import (  # noqa: F401  (EXECUTORS: the executor names, re-exported)
     DEFAULT_SCHEDULER_TIMEOUT, EXECUTORS, check_timeout, execute, probe_scheduler, resolve_executor)
@@ -54,7 +54,7 @@ def sweep_option_names(model: str) -> tuple[str, ...]:
 
 
 @dataclass(frozen=True)
-class SweepSpec:
+class SweepSpec(OptionsAsAttributes):
     """A sweep over lines (N, C_s) x sequences of C_b.
 
     Attributes
@@ -117,13 +117,7 @@ class SweepSpec:
         if not isinstance(self.save_states, bool):
             raise ParameterError(f"save_states must be true or false, got {self.save_states!r}")
 
-    def __getattr__(self, name: str) -> Any:
-        if name.startswith("__"):
-            raise AttributeError(name)
-        for k, v in object.__getattribute__(self, "options"):
-            if k == name:
-                return v
-        raise AttributeError(f"sweep specification has no parameter {name!r}")
+    _described_as = "sweep specification"
 
     @classmethod
     def make(cls, **kw: Any) -> "SweepSpec":
