@@ -85,7 +85,90 @@ def morse_index(band: np.ndarray) -> int:
 
 def lowest_eigenvalues(band: np.ndarray, k: int = 3) -> np.ndarray:
     """The ``k`` lowest eigenvalues of the symmetric band matrix (ascending)."""
+    if k == 1:
+        return np.array([lowest_eigenvalue(band)])
     return eigvals_banded(band[: KU + 1], lower=False, select="i", select_range=(0, k - 1), check_finite=False)
+
+
+@njit(cache=True)
+def _positive_definite_after_shift(band: np.ndarray, ku: int, sigma: float, W: np.ndarray) -> bool:
+    """Is K - sigma I positive definite? LDL^T without pivoting, stopped at the first
+    pivot <= 0: for a positive definite matrix the factorization is backward stable, so
+    the answer is reliable where an inertia count of an indefinite matrix is not."""
+    n = band.shape[1]
+    for j in range(n):
+        for a in range(ku + 1):
+            W[j, a] = band[ku + a, j] if j + a < n else 0.0   # K[j + a, j]
+        W[j, 0] -= sigma
+    for j in range(n):
+        d = W[j, 0]
+        if not d > 0.0:
+            return False
+        for a in range(1, ku + 1):
+            i = j + a
+            if i >= n:
+                break
+            lij = W[j, a] / d
+            if lij != 0.0:
+                for b in range(1, a + 1):
+                    W[j + b, a - b] -= lij * W[j, b]
+    return True
+
+
+@njit(cache=True)
+def _lowest_by_bisection(band: np.ndarray, ku: int) -> float:
+    eps = 2.220446049250313e-16
+    n = band.shape[1]
+    gershgorin = np.inf
+    hi = np.inf
+    dmin = np.inf
+    for i in range(n):
+        d = band[ku, i]
+        off = 0.0
+        for j in range(max(0, i - ku), min(n, i + ku + 1)):
+            if j != i:
+                off += abs(band[ku + i - j, j])
+        gershgorin = min(gershgorin, d - off)   # no eigenvalue below
+        hi = min(hi, d)                         # a unit vector's Rayleigh quotient: one at or below
+        if d != 0.0:
+            dmin = min(dmin, abs(d))
+    W = np.empty((n, ku + 1))
+    # bracket from above in steps growing fourfold: the Gershgorin bound of a tangent with a
+    # stiff wall lies ~10 orders below its lowest eigenvalue
+    step = abs(hi) if hi != 0.0 else dmin
+    lo = hi - step
+    while lo > gershgorin and not _positive_definite_after_shift(band, ku, lo, W):
+        hi = lo
+        step *= 4.0
+        lo = hi - step
+    lo = max(lo, gershgorin)
+    # to a few ulps of the eigenvalue (absolute floor: eps times the smallest diagonal
+    # entry). The test is accurate relative to the diagonal scaling of K (Cholesky's
+    # backward error), far below eps * |K| for the graded tangents of a shell on a stiff
+    # wall, so the bracket may shrink well below a norm-wise tolerance
+    while hi - lo > 2.0 * eps * max(abs(lo), abs(hi)) + eps * dmin:
+        mid = 0.5 * (lo + hi)
+        if mid <= lo or mid >= hi:
+            break
+        if _positive_definite_after_shift(band, ku, mid, W):
+            lo = mid
+        else:
+            hi = mid
+    return 0.5 * (lo + hi)
+
+
+def lowest_eigenvalue(band: np.ndarray) -> float:
+    """The lowest eigenvalue of the symmetric band matrix, to a few ulps of its norm.
+
+    Bisection below the smallest diagonal entry, deciding each shift sigma by whether
+    K - sigma I is positive definite (an O(n) band LDL^T, about 55 of them). At the size
+    of a meridian mesh this is several times cheaper than LAPACK's band eigenvalues, which
+    reduce the whole band to tridiagonal form, and on the graded tangents of a shell on a
+    stiff wall it is also more accurate: LAPACK's error is eps * |K| (|K| ~ 1e10 at
+    N = 812), the bisection's a few ulps of the eigenvalue. It is paid at every
+    continuation point.
+    """
+    return float(_lowest_by_bisection(np.ascontiguousarray(band, dtype=float), KU))
 
 
 @njit(cache=True)

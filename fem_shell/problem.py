@@ -6,7 +6,7 @@ from typing import Callable
 import numpy as np
 
 from .energy import Coefficients, ShellModel
-from .banded import band_solve, lowest_eigenvalues, morse_index
+from .banded import band_solve, lowest_eigenvalue, morse_index
 
 
 class ShellProblem:
@@ -88,7 +88,7 @@ class ShellProblem:
 
     def lowest_eigenvalue(self, J: np.ndarray) -> float:
         """Lowest eigenvalue of the tangent (its sign is the stability of the state)."""
-        return float(lowest_eigenvalues(J, 1)[0])
+        return lowest_eigenvalue(J)
 
     def max_step(self, u: np.ndarray, du: np.ndarray) -> float:
         """Largest step fraction keeping every node and quadrature point at z > 0.

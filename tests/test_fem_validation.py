@@ -12,6 +12,7 @@ import pytest
 from fem_shell import api
 from fem_shell.energy import Coefficients, ShellModel, ShellModelOptions
 from fem_shell.meridian import Meridian
+from adhesion_common.roots import bracketed_root
 from fem_shell.banded import lowest_eigenvalues
 from fem_shell.newton import newton
 from fem_shell.problem import ShellProblem
@@ -29,7 +30,10 @@ def buckling_pressure_ratio(R_over_h: float, n_el: int = 200) -> float:
     """First instability of the pressurized spherical branch over 2 Y h^2/(R^2 sqrt(3(1-nu^2))).
 
     The lowest tangent eigenvalue along the (nonlinear) spherical branch is driven to
-    zero by the secant method in the pressure.
+    zero in the pressure: secant steps until it changes sign, then Brent's method on that
+    bracket. Every solve starts from the last state on the stable side: at a bifurcation
+    point a start on the unstable side lets Newton drift along the buckling mode, and the
+    eigenvalue is only known to the solve's noise (~1e-9 here), so x is resolved to 1e-7.
     """
     R, Yh = 1.0, 1.0
     h = R / R_over_h
@@ -47,12 +51,15 @@ def buckling_pressure_ratio(R_over_h: float, n_el: int = 200) -> float:
     f0, u0 = lowest(x0, m.reference_state())
     f1, u1 = lowest(x1, u0)
     for _ in range(30):
+        if f1 <= 0.0:
+            break
         x2 = x1 - f1 * (x1 - x0) / (f1 - f0)
         f2, u2 = lowest(x2, u1)
-        x0, f0, x1, f1, u1 = x1, f1, x2, f2, u2
-        if abs(x1 - x0) < 1e-9:
-            break
-    return x1
+        x0, f0, u0, x1, f1, u1 = x1, f1, u1, x2, f2, u2
+    assert f0 > 0.0 >= f1, "no sign change of the lowest eigenvalue on the spherical branch"
+    root = bracketed_root(lambda x: lowest(x, u0), x0, x1, xtol=1e-7, fa=f0, fb=f1)
+    assert root.converged
+    return root.x
 
 
 def test_classical_buckling_pressure():

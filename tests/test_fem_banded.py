@@ -1,0 +1,72 @@
+"""Band linear algebra of the meridian problem: the lowest eigenvalue by bisection on
+positive definiteness, against two independent methods."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.linalg as sl
+
+from fem_shell.banded import KU, lowest_eigenvalue, lowest_eigenvalues, morse_index
+
+
+def _band(A: np.ndarray) -> np.ndarray:
+    """General band storage ``band[KU + i - j, j] = A[i, j]`` of a matrix of bandwidth KU."""
+    n = A.shape[0]
+    b = np.zeros((2 * KU + 1, n))
+    for j in range(n):
+        for i in range(max(0, j - KU), min(n, j + KU + 1)):
+            b[KU + i - j, j] = A[i, j]
+    return b
+
+
+def _random_band(rng, n: int, shift: float, grade: float = 0.0) -> np.ndarray:
+    A = np.zeros((n, n))
+    for i in range(n):
+        for j in range(i, min(n, i + KU + 1)):
+            A[i, j] = A[j, i] = rng.normal()
+    A += shift * np.eye(n)
+    if grade:
+        # a stiff block (like the wall's or the shear penalty's rows), congruent: inertia kept
+        d = np.ones(n)
+        d[rng.choice(n, n // 5, replace=False)] = grade
+        A = (A * d[:, None]) * d[None, :]
+    return A
+
+
+@pytest.mark.parametrize("shift", [-3.0, 0.0, 2.5, 8.0])
+def test_lowest_eigenvalue_matches_dense_eigvalsh(shift):
+    rng = np.random.default_rng(int(10 * shift) + 50)
+    for n in (9, 40, 200):
+        A = _random_band(rng, n, shift)
+        ref = np.linalg.eigvalsh(A)
+        scale = np.abs(ref).max()
+        assert lowest_eigenvalue(_band(A)) == pytest.approx(ref[0], abs=1e-12 * scale)
+        assert lowest_eigenvalues(_band(A), 1)[0] == pytest.approx(ref[0], abs=1e-12 * scale)
+        assert morse_index(_band(A)) == int(np.sum(ref < 0))
+
+
+def test_singular_and_diagonal_matrices():
+    assert lowest_eigenvalue(_band(np.diag([3.0, 1.0, 2.0, 5.0]))) == pytest.approx(1.0, rel=1e-14)
+    assert lowest_eigenvalue(_band(np.diag([-4.0, 1.0, 0.0]))) == pytest.approx(-4.0, rel=1e-14)
+    # a singular Laplacian-like band (constant null vector): lowest eigenvalue 0
+    n = 30
+    L = 2 * np.eye(n) - np.eye(n, k=1) - np.eye(n, k=-1)
+    L[0, 0] = L[-1, -1] = 1.0
+    assert abs(lowest_eigenvalue(_band(L))) < 1e-13
+
+
+def test_graded_matrix_against_inverse_iteration():
+    # rows scaled by 1e5 (entries up to 1e10, as the tangent of a shell on a stiff wall):
+    # the bisection's answer equals the shift-inverse Rayleigh quotient (an independent
+    # method with no norm-wise error) to 1e-9, better than eps * |K| ~ 1e-6
+    rng = np.random.default_rng(3)
+    A = _random_band(rng, 150, 6.0, grade=1e5)
+    lam = lowest_eigenvalue(_band(A))
+    lo = lam - 1e-3 * abs(lam)
+    lu = sl.lu_factor(A - lo * np.eye(len(A)))
+    x = np.ones(len(A))
+    for _ in range(200):
+        y = sl.lu_solve(lu, x)
+        estimate = lo + (x @ x) / (x @ y)    # Rayleigh quotient of the inverse, no product with A
+        x = y / np.linalg.norm(y)
+    assert lam == pytest.approx(estimate, rel=1e-9)
