@@ -257,10 +257,24 @@ def bench_fem_branch(n_el: int = 200, repeats: int = 2) -> dict:
     P = m.nodal(u)[:, :2]
     t_new, _ = _best_of(lambda: polyline_self_intersects(P), 20)
     t_old, _ = _best_of(lambda: _all_pairs_self_intersects(P), 20)
+    # the lowest tangent eigenvalue, paid at every branch point: bisection on positive
+    # definiteness against LAPACK's band eigenvalues (the previous method), on the tangent
+    # at the branch's last point
+    from scipy.linalg import eigvals_banded
+
+    from fem_shell.banded import KU, lowest_eigenvalue
+
+    J = S.problem("Cb", log=True).residual_jacobian(br.states[-1], br.rows[-1]["lam"])[1]
+    t_eig, lam_new = _best_of(lambda: lowest_eigenvalue(J), 5)
+    t_eig_old, lam_old = _best_of(lambda: eigvals_banded(J[: KU + 1], lower=False, select="i", select_range=(0, 0),
+                                                         check_finite=False)[0], 5)
     return dict(n_el=n_el, seconds=t, points=len(br.rows), folds_Cb=[br.rows[i]["Cb"] for i in br.folds],
                 stop_reason=br.reason, target_s=TARGETS["fem_branch_s"],
                 self_intersection_ms=t_new * 1e3, previous_self_intersection_ms=t_old * 1e3,
-                self_intersection_speedup=t_old / t_new)
+                self_intersection_speedup=t_old / t_new,
+                lowest_eigenvalue_ms=t_eig * 1e3, previous_lowest_eigenvalue_ms=t_eig_old * 1e3,
+                lowest_eigenvalue_speedup=t_eig_old / t_eig,
+                lowest_eigenvalue_relative_difference=abs(lam_new - lam_old) / abs(lam_new))
 
 
 # ---------------------------------------------------------------- table
@@ -324,4 +338,8 @@ def format_product(res: dict) -> list[str]:
               f"{', '.join(f'{v:.3f}' for v in b['folds_Cb'])}; meridian self-intersection "
               f"{b['self_intersection_ms']:.2f} ms vs {b['previous_self_intersection_ms']:.2f} ms all pairs "
               f"(x{b['self_intersection_speedup']:.0f})"]
+        if "lowest_eigenvalue_ms" in b:
+            L.append(f"    lowest tangent eigenvalue per point {b['lowest_eigenvalue_ms']:.1f} ms vs "
+                     f"{b['previous_lowest_eigenvalue_ms']:.1f} ms LAPACK band (x{b['lowest_eigenvalue_speedup']:.1f}; "
+                     f"relative difference {b['lowest_eigenvalue_relative_difference']:.1e})")
     return L
