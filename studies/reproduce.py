@@ -51,8 +51,9 @@ FULL_GROUPS = (
     ("pole-balanced", "five-fold", 812), ("pole-balanced", "six-fold", 812),
     ("pole-balanced", "five-fold", 272), ("pole-balanced", "six-fold", 272),
     ("pole-balanced", "five-fold", 92), ("pole-balanced", "six-fold", 92),
-    ("true-minimum", "five-fold", 812), ("true-minimum", "six-fold", 812),
     ("pole-balanced", "five-fold", 2432),
+    ("true-minimum", "five-fold", 812), ("true-minimum", "six-fold", 812),
+    ("pole-balanced", "six-fold", 2432),
 )
 QUICK_GROUPS = (
     ("pole-balanced", "five-fold", 812), ("pole-balanced", "six-fold", 812),
@@ -75,6 +76,8 @@ class Plan:
         C_s of the critical-point lines, in units of N/812 (C_s scales with R^2 ~ N).
     cs_factors_large : tuple of float
         The same for N > 812 (fewer lines, near the end of the transition).
+    cs_factors_true_minimum : tuple of float or None
+        The same for the ``true-minimum`` groups at N <= 812 (None: ``cs_factors``).
     cb_max, cb_min : float
         C_b range at N = 812 (scaled by (N/812)^1.2 for other N).
     num : int
@@ -96,8 +99,9 @@ class Plan:
 
     quick: bool = False
     groups: tuple = FULL_GROUPS
-    cs_factors: tuple = (100.0, 300.0, 500.0, 700.0, 900.0, 150.0, 200.0, 250.0)
+    cs_factors: tuple = (100.0, 300.0, 500.0, 700.0, 900.0, 150.0, 200.0, 250.0, 275.0, 325.0, 350.0, 400.0)
     cs_factors_large: tuple = (150.0, 200.0, 300.0, 500.0)
+    cs_factors_true_minimum: tuple | None = (100.0, 250.0, 300.0, 350.0, 500.0, 900.0)
     cb_max: float = 50.0
     cb_min: float = 1.0
     num: int = 10
@@ -134,9 +138,16 @@ class Plan:
         t = cs * self.n_main / N_MAIN
         return min(self.cs_main(), key=lambda c: abs(math.log(c / t)))
 
-    def cs_values(self, N: int) -> list[float]:
+    def cs_values(self, N: int, protocol: str = "pole-balanced") -> list[float]:
+        """C_s (eps) of the lines of one group: the plan's factors times N/812."""
         f = N / N_MAIN
-        return [round(c * f, 6) for c in (self.cs_factors if N <= N_MAIN else self.cs_factors_large)]
+        if N > N_MAIN:
+            facs = self.cs_factors_large
+        elif protocol == "true-minimum" and self.cs_factors_true_minimum is not None:
+            facs = self.cs_factors_true_minimum
+        else:
+            facs = self.cs_factors
+        return [round(c * f, 6) for c in facs]
 
     def cb_range(self, N: int) -> tuple[float, float]:
         f = (N / N_MAIN) ** 1.2
@@ -348,14 +359,12 @@ def study_sweeps(plan: Plan, out: Path) -> StudyResult:
 
 # ---------------------------------------------------------------- study 2
 def transition_keys(plan: Plan) -> list[tuple]:
-    """Lines of the transition study: the groups at ``n_main`` (quick mode: every group) at the
-    publication's C_s values (quick: 100, 500, 900, scaled with N)."""
+    """Lines of the transition study: every line of every group (the critical-point lines,
+    and at ``n_main`` the publication's C_s values), sorted by C_s within a group."""
     out = []
     for pr, ro, n in plan.groups:
-        if plan.quick:
-            out += [(n, cs, ro, pr) for cs in plan.cs_values(n)]
-        elif n == plan.n_main:
-            out += [(n, cs, ro, pr) for cs in plan.cs_main()]
+        out += [(n, cs, ro, pr) for cs in sorted(set(plan.cs_values(n, pr)) | (set(plan.cs_main()) if n == plan.n_main
+                                                                              and not plan.quick else set()))]
     return out
 
 
@@ -371,8 +380,12 @@ def study_transitions(plan: Plan, out: Path) -> StudyResult:
                      "and sphere starts; bisection to 1 % in C_b")
     for (N, ro, pr) in sorted({(k[0], k[2], k[3]) for k in keys}):
         ks = [k for k in keys if k[0] == N and k[2] == ro and k[3] == pr]
-        fig, axes = plt.subplots(1, len(ks), figsize=(3.6 * len(ks), 3.6), squeeze=False)
-        for ax, k in zip(axes[0], ks):
+        ncol = min(len(ks), 6)
+        nrow = -(-len(ks) // ncol)
+        fig, axes = plt.subplots(nrow, ncol, figsize=(3.6 * ncol, 3.4 * nrow), squeeze=False)
+        for ax in axes.flat[len(ks):]:
+            ax.set_visible(False)
+        for ax, k in zip(axes.flat, ks):
             lr = lines[k]
             br = _branches(out, lr)
             _mark(ax, br["sphere"], _over_R("H"), "0.6", "from sphere", ls=":")
@@ -403,7 +416,7 @@ def study_transitions(plan: Plan, out: Path) -> StudyResult:
 def critical_keys(plan: Plan) -> list[tuple]:
     """Lines of the critical-point study, in the plan's priority order (quick: ``n_main`` only)."""
     return [(n, cs, ro, pr) for pr, ro, n in plan.groups if not (plan.quick and n != plan.n_main)
-            for cs in plan.cs_values(n)]
+            for cs in plan.cs_values(n, pr)]
 
 
 def study_critical_points(plan: Plan, out: Path) -> StudyResult:
@@ -446,12 +459,22 @@ def study_critical_points(plan: Plan, out: Path) -> StudyResult:
         t += (f"| {r['N']} | {r['L0']:g} | {r['R']:.4f} | {r['R_over_L0']:.3f} | {pm('Cs_c')} | {pm('Cb_c')} | "
               f"{pm('H_over_R_c')} | {pm('h_over_R_c')} | {pm('H_over_h_c')} | {r['protocol']} | {r['rest_on']} |  |\n")
     sr.tables.append(t)
-    sr.text = ("Estimates per row (critical_points.csv, column `estimates`): zeros of linear fits in C_s of "
-               "(dH/R)^2 of the jump from the sphere, of (dH/R)^2 between the branches at equal energy and of "
-               "(ln Cb_high/Cb_low)^(2/3), over the discontinuous lines of smallest C_s. The error combines half "
-               "the spread of the estimates and their fit errors; when the result falls outside the interval between "
-               "the largest continuous and the smallest discontinuous C_s computed, that interval is the result "
-               "(midpoint, half width).")
+    t = ("| N | protocol | rest_on | bracket (continuous, jump) | estimators used | rejected |\n"
+         "|---|---|---|---|---|---|\n")
+    for r in rows:
+        t += (f"| {r['N']} | {r['protocol']} | {r['rest_on']} | {_fmt(r['Cs_bracket_low'])}, "
+              f"{_fmt(r['Cs_bracket_high'])} | {r['estimates'].replace(';', '; ')} | "
+              f"{r['rejected'].replace(';', '; ')} |\n")
+    sr.tables.append(t)
+    sr.text = ("Estimators of Cs_c: zeros of linear fits in C_s of (dH/R)^2 of the jump from the sphere "
+               "(`jump_sphere`), of (dH/R)^2 between the branches at equal energy (`jump_equal_energy`) and of "
+               "(ln Cb_high/Cb_low)^(2/3) (`loop`), over the four lines with a jump of smallest C_s. An estimator "
+               "is rejected (with its reason) when it rests on fewer than three lines, when its form does not grow "
+               "with C_s, or when its root is negative, below the smallest C_s computed or above the smallest C_s "
+               "with an observed jump. The bracket is the largest continuous and the smallest discontinuous C_s "
+               "computed; when the mean of the valid extrapolations falls outside it, the bracket (midpoint, half "
+               "width) joins the estimators, and without a valid extrapolation it is the result. Cs_c is the mean "
+               "of the estimators used, its error half their spread and their rms error in quadrature.")
     return sr
 
 
@@ -580,7 +603,7 @@ def study_regime_map(plan: Plan, out: Path) -> StudyResult:
     colors = {"small": "C7", "disk": "C0", "isotropic": "C2", "anisotropic": "C1", "multi": "C3"}
     sr = StudyResult("6. Regime map", "per panel")
     for pr in [g[0] for g in plan.groups if g[1] == "five-fold" and g[2] == plan.n_main]:
-        keys = [(plan.n_main, cs, "five-fold", pr) for cs in plan.cs_values(plan.n_main)]
+        keys = [(plan.n_main, cs, "five-fold", pr) for cs in plan.cs_values(plan.n_main, pr)]
         lines = run_lines(plan, out, keys)
         keys = [k for k in keys if k in lines]
         f = plan.n_main / N_MAIN
@@ -768,7 +791,7 @@ def prefetch_keys(plan: Plan, studies: tuple = STUDIES) -> list[tuple]:
         need |= set(critical_keys(plan))
     if "regime-map" in studies:
         need |= {(plan.n_main, cs, "five-fold", pr) for pr, ro, n in plan.groups
-                 if ro == "five-fold" and n == plan.n_main for cs in plan.cs_values(plan.n_main)}
+                 if ro == "five-fold" and n == plan.n_main for cs in plan.cs_values(plan.n_main, pr)}
     order = {g: i for i, g in enumerate(plan.groups)}
     main_cs = plan.cs_main()
     first = (plan.n_main, "pole-balanced")

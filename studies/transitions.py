@@ -24,12 +24,14 @@ nearer. A step *persists* when it does
 not shrink under two further halvings of its bracket (a finite jump keeps its size, a
 continuous rise shrinks with the bracket). A line is ``discontinuous`` when the loop is
 open beyond the bisection precision (``Cb_spinodal_high / Cb_spinodal_low - 1 >
-2 rel_tol``) and a branch ends in a persistent jump; otherwise the two branches cross the
-steep part at the same C_b and it is ``continuous``.
+rel_tol``, :data:`LOOP_RESOLUTION`) and a branch ends in a persistent jump; otherwise
+the two branches cross the steep part at the same C_b and it is ``continuous``.
 
-:func:`critical_point` extrapolates to the end of the discontinuous transitions along
-C_s: the mean-field forms (jump)^2 linear in C_s and (loop width)^(2/3) linear in C_s,
-each extrapolated to zero; their spread is part of the stated error.
+:func:`critical_point` locates the end of the discontinuous transitions along C_s: the
+mean-field forms (jump)^2 linear in C_s and (loop width)^(2/3) linear in C_s, each
+extrapolated to zero and checked (:func:`extrapolate`), and the direct bracket between
+the computed continuous and discontinuous lines (:func:`cs_bracket`); the spread of the
+estimators is part of the stated error.
 """
 from __future__ import annotations
 
@@ -53,6 +55,9 @@ BUCKLED = ("isotropic", "anisotropic", "multi")
 PERSISTENCE = 0.7
 #: extra halvings of the sphere bracket for the persistence test
 PERSISTENCE_HALVINGS = 2
+#: a hysteresis loop is open when Cb_spinodal_high / Cb_spinodal_low - 1 exceeds this many
+#: times the bisection precision rel_tol
+LOOP_RESOLUTION = 1.0
 
 
 def is_buckled(rec: dict) -> bool:
@@ -367,8 +372,10 @@ def analyse_line(out: str | Path, N: int, Cs: float, rest_on: str = "five-fold",
         res.loop_brackets = {"low": [lo.a["Cb"], lo.b["Cb"]], "high": [hi.a["Cb"], hi.b["Cb"]],
                              "dH_low": lo.dH, "dH_high": hi.dH, "low_persists": lo.persists,
                              "high_persists": hi.persists}
+    # each spinodal is known to rel_tol / 8 (its final bracket is rel_tol / 4 wide): a loop
+    # wider than rel_tol is resolved four times over
     open_loop = (lo is not None and hi is not None and (lo.persists or hi.persists)
-                 and res.Cb_spinodal_high / res.Cb_spinodal_low - 1.0 > 2.0 * rel_tol)
+                 and res.Cb_spinodal_high / res.Cb_spinodal_low - 1.0 > LOOP_RESOLUTION * rel_tol)
     # a chained branch that never leaves its regime puts that end of the loop beyond the range
     beyond = (lo is None) != (hi is None) and ((lo or hi).persists or bool(st and st.persists))
     if lo is None and hi is None:
@@ -419,20 +426,48 @@ def line_branches(out: str | Path, res: LineResult) -> dict[str, list[dict]]:
 
 
 # ---------------------------------------------------------------- critical point
-def _linear_root(x: np.ndarray, y: np.ndarray) -> tuple[float, float]:
-    """Root of the least-squares line through (x, y) and its standard error (delta method;
-    zero for two points, where the line is exact)."""
+#: columns of critical_points.csv: Table 1 of the publication, each critical value with its
+#: error, then the direct bracket of C_s_c and the estimators used and rejected
+CRITICAL_COLUMNS = ("N", "L0", "R", "R_over_L0", "Cs_c", "Cs_c_err", "Cb_c", "Cb_c_err", "H_over_R_c",
+                    "H_over_R_c_err", "h_over_R_c", "h_over_R_c_err", "H_over_h_c", "H_over_h_c_err",
+                    "protocol", "rest_on", "n_lines", "Cs_bracket_low", "Cs_bracket_high", "estimates", "rejected")
+
+#: an extrapolation needs at least this many lines: two points fix a line exactly and carry
+#: no fit error, so a two-line extrapolation would enter the average with a false zero error
+MIN_FIT_LINES = 3
+
+
+@dataclass
+class Estimate:
+    """One estimator of C_s_c (eps): its value and error, or the reason it was rejected."""
+
+    name: str
+    value: float
+    err: float
+    n: int
+    reason: str | None = None
+
+    @property
+    def valid(self) -> bool:
+        return self.reason is None
+
+
+def _linear_root(x: np.ndarray, y: np.ndarray) -> tuple[float, float, float]:
+    """Root of the least-squares line through (x, y), its standard error (delta method;
+    zero for two points, where the line is exact) and the slope."""
     A = np.column_stack([np.ones_like(x), x])
-    coef, res, *_ = np.linalg.lstsq(A, y, rcond=None)
+    coef, *_ = np.linalg.lstsq(A, y, rcond=None)
     c0, c1 = coef
+    if c1 == 0.0:
+        return float("nan"), float("nan"), 0.0
     root = -c0 / c1
     if len(x) <= 2:
-        return float(root), 0.0
+        return float(root), 0.0, float(c1)
     dof = len(x) - 2
     s2 = float(np.sum((A @ coef - y) ** 2)) / dof
     cov = s2 * np.linalg.inv(A.T @ A)
     g = np.array([-1.0 / c1, c0 / c1**2])
-    return float(root), float(math.sqrt(max(g @ cov @ g, 0.0)))
+    return float(root), float(math.sqrt(max(g @ cov @ g, 0.0))), float(c1)
 
 
 def _line_at(x: np.ndarray, y: np.ndarray, x0: float, dx0: float) -> tuple[float, float]:
@@ -452,91 +487,147 @@ def _line_at(x: np.ndarray, y: np.ndarray, x0: float, dx0: float) -> tuple[float
     return float(v), float(math.sqrt(fit + (coef[1] * dx0) ** 2))
 
 
-#: columns of critical_points.csv
-CRITICAL_COLUMNS = ("N", "L0", "R", "R_over_L0", "Cs_c", "Cs_c_err", "Cb_c", "Cb_c_err", "H_over_R_c",
-                    "H_over_R_c_err", "h_over_R_c", "h_over_R_c_err", "H_over_h_c", "H_over_h_c_err",
-                    "protocol", "rest_on", "n_lines", "estimates")
+def extrapolate(name: str, cs: list[float], y: list[float | None], power: float, cs_range: tuple[float, float]
+                ) -> Estimate:
+    """The zero of the line through (C_s, y^power), checked.
+
+    Rejected (``reason`` set) when fewer than :data:`MIN_FIT_LINES` values exist, when the
+    fitted y^power does not grow with C_s (no end of the transition towards small C_s),
+    when the root is negative or not finite, or when it falls outside ``cs_range``
+    (:func:`critical_point` passes the smallest computed C_s and the smallest C_s where a
+    jump was seen: an extrapolation beyond the data is not a measurement, and a root above
+    an observed jump is contradicted by it).
+    """
+    ok = [(c, v) for c, v in zip(cs, y) if v is not None and math.isfinite(v) and v > 0]
+    if len(ok) < MIN_FIT_LINES:
+        return Estimate(name, float("nan"), float("nan"), len(ok), f"{len(ok)} lines (need {MIN_FIT_LINES})")
+    x = np.array([c for c, _ in ok])
+    root, err, slope = _linear_root(x, np.array([v for _, v in ok]) ** power)
+    est = Estimate(name, root, err, len(ok))
+    if not slope > 0:
+        est.reason = "does not grow with Cs (slope <= 0)"
+    elif not math.isfinite(root) or root <= 0:
+        est.reason = f"root {root:.4g} is not positive"
+    elif not cs_range[0] <= root <= cs_range[1]:
+        est.reason = f"root {root:.4g} outside the Cs range {cs_range[0]:g}-{cs_range[1]:g}"
+    return est
 
 
-def critical_point(lines: list[LineResult], fit_points: int = 3) -> dict | None:
+def _has_jump(l: LineResult) -> bool:
+    # a line counts as discontinuous when its loop is open or its jump from the sphere
+    # persists under refinement (a narrow loop near the end can be below the loop resolution)
+    return l.kind == "discontinuous" or (l.kind == "continuous" and bool(l.jump_persists))
+
+
+def cs_bracket(lines: list[LineResult]) -> tuple[float | None, float | None]:
+    """The direct bracket of C_s_c: the largest C_s whose transition is continuous below the
+    smallest C_s with a jump, and that smallest C_s (None where missing)."""
+    hi = min((l.Cs for l in lines if _has_jump(l)), default=None)
+    lo = max((l.Cs for l in lines if l.kind == "continuous" and not _has_jump(l) and (hi is None or l.Cs < hi)),
+             default=None)
+    return lo, hi
+
+
+def _transition_cb(l: LineResult) -> float | None:
+    """C_b (eps) of the transition along a line: equal energy where found, else the jump
+    from the sphere (the steepest point of a continuous rise), else the loop's centre."""
+    if l.Cb_equal_energy:
+        return l.Cb_equal_energy
+    if l.Cb_jump_from_sphere:
+        return l.Cb_jump_from_sphere
+    if l.Cb_spinodal_low and l.Cb_spinodal_high:
+        return math.sqrt(l.Cb_spinodal_low * l.Cb_spinodal_high)
+    return None
+
+
+def critical_point(lines: list[LineResult], fit_points: int = 4) -> dict | None:
     """The end (C_s, C_b, H/R)_c of the discontinuous transitions of one (N, protocol, rest_on).
 
-    Uses the ``fit_points`` discontinuous lines of smallest C_s (a line whose loop is below
-    the loop resolution but whose jump from the sphere persists counts). Independent estimates of
-    C_s_c, each the zero of a mean-field form extrapolated linearly in C_s:
+    Estimators of C_s_c over the ``fit_points`` lines with a jump of smallest C_s (a line
+    whose loop is below the loop resolution but whose jump from the sphere persists
+    counts), each the zero of a mean-field form extrapolated linearly in C_s
+    (:func:`extrapolate`, which rejects an estimate below the smallest computed C_s or
+    above the smallest C_s with a jump, a negative one, one from a form that does not
+    grow with C_s, and one from fewer than :data:`MIN_FIT_LINES` lines):
 
     * ``jump_sphere``: (dH/R)^2 of the jump from the sphere;
     * ``jump_equal_energy``: (dH/R)^2 between the branches at equal energy;
     * ``loop``: (ln(Cb_spinodal_high / Cb_spinodal_low))^(2/3) (the spinodals of a cusp
       separate as (C_s - C_s_c)^(3/2)).
 
-    C_s_c is their mean; its error combines (in quadrature) half their spread and their
-    mean fit error. Should it leave the interval between the largest continuous and the
-    smallest discontinuous C_s computed, that interval is the result (midpoint, half width). C_b_c and
-    (H/R)_c are the lines ln C_b(C_s) and H/R(C_s) at the transition (equal energy where
-    found, else the jump from the sphere), fitted over the same lines and evaluated at
-    C_s_c; their errors add the propagated C_s_c error. h = sqrt(8 C_b L0^2 / C_s) (docs/mapping.md).
-    None when fewer than two discontinuous lines are available.
+    The computed lines also bracket C_s_c directly (:func:`cs_bracket`). When the mean of
+    the valid extrapolations falls outside that bracket, the two disagree and the bracket
+    (its midpoint, half its width as error) joins the estimators as ``bracket``; when no
+    extrapolation is valid, the bracket alone is the result. C_s_c is the mean of the
+    estimators used; its error combines in quadrature half their spread and their rms
+    error.
+
+    C_b_c and (H/R)_c are the least-squares lines of ln C_b and H/R at the transition
+    (:func:`_transition_cb`; ``H_over_R_transition``) against C_s over the ``fit_points``
+    lines nearest C_s_c, continuous and discontinuous (the transition line runs through
+    the critical point, so this interpolates where both kinds exist), evaluated at
+    C_s_c; their errors add the propagated C_s_c error. h = sqrt(8 C_b L0^2 / C_s)
+    (docs/mapping.md). None when there is neither a valid estimator nor a bracket.
+
+    Returns
+    -------
+    dict
+        A row of ``critical_points.csv`` (:data:`CRITICAL_COLUMNS`); ``estimates`` lists
+        the estimators used (``name=value+-error``), ``rejected`` the others with their
+        reasons.
     """
-    # a line counts as discontinuous when its loop is open or its jump from the sphere
-    # persists under refinement (a narrow loop near the end can be below the loop resolution)
-    jumps = [l for l in lines if l.kind == "discontinuous" or (l.kind == "continuous" and l.jump_persists)]
-    disc = sorted(jumps, key=lambda l: l.Cs)[:fit_points]
-    cont = [l.Cs for l in lines if l.kind == "continuous" and not l.jump_persists]
-    if len(disc) < 2:
+    lines = [l for l in lines if l.kind != "none"]
+    if not lines:
         return None
-    ref = disc[0]
-    cs = np.array([l.Cs for l in disc])
-    est: dict[str, tuple[float, float]] = {}
-    for name, vals in (("jump_sphere", [l.dH_over_R if l.jump_persists else None for l in disc]),
-                       ("jump_equal_energy", [l.dH_over_R_equal_energy for l in disc]),
-                       ("loop", [math.log(l.Cb_spinodal_high / l.Cb_spinodal_low)
-                                 if l.Cb_spinodal_high and l.Cb_spinodal_low else None for l in disc])):
-        ok = [(c, v) for c, v in zip(cs, vals) if v is not None and v > 0]
-        if len(ok) < 2:
-            continue
-        x = np.array([c for c, _ in ok])
-        p = 2.0 if name != "loop" else 2.0 / 3.0
-        y = np.array([v for _, v in ok]) ** p
-        est[name] = _linear_root(x, y)
-    if not est:
+    disc = sorted((l for l in lines if _has_jump(l)), key=lambda l: l.Cs)[:fit_points]
+    lo, hi = cs_bracket(lines)
+    # from the smallest C_s computed to the smallest C_s with an observed jump
+    cs_range = (min(l.Cs for l in lines), hi if hi is not None else max(l.Cs for l in lines))
+    cs = [l.Cs for l in disc]
+    est = [extrapolate("jump_sphere", cs, [l.dH_over_R if l.jump_persists else None for l in disc], 2.0, cs_range),
+           extrapolate("jump_equal_energy", cs, [l.dH_over_R_equal_energy for l in disc], 2.0, cs_range),
+           extrapolate("loop", cs, [math.log(l.Cb_spinodal_high / l.Cb_spinodal_low)
+                                    if l.Cb_spinodal_high and l.Cb_spinodal_low else None for l in disc],
+                       2.0 / 3.0, cs_range)]
+    used = [e for e in est if e.valid]
+    if lo is not None and hi is not None:
+        bracket = Estimate("bracket", 0.5 * (lo + hi), 0.5 * (hi - lo), 2)
+        mean = float(np.mean([e.value for e in used])) if used else None
+        if mean is None or not lo <= mean <= hi:
+            used.append(bracket)
+    if not used:
         return None
-    roots = np.array([v[0] for v in est.values()])
-    fit_errs = np.array([v[1] for v in est.values()])
+    roots = np.array([e.value for e in used])
+    errs = np.array([e.err for e in used])
     Cs_c = float(roots.mean())
-    err = math.sqrt((0.5 * (roots.max() - roots.min())) ** 2 + float(np.mean(fit_errs**2)))
-    # the computed lines bracket the end directly: continuous at lo, discontinuous at hi; an
-    # extrapolation outside the bracket is replaced by the bracket (midpoint, half width)
-    lo = max([c for c in cont if c < cs.min()], default=None)
-    hi = float(cs.min())
-    if Cs_c > hi or (lo is not None and Cs_c < lo):
-        if lo is not None:
-            Cs_c, err = 0.5 * (lo + hi), 0.5 * (hi - lo)
-        else:
-            err = max(err, Cs_c - hi)
-    # the transition line and H/R on it
-    cb_t = np.array([l.Cb_equal_energy or l.Cb_jump_from_sphere or math.sqrt(l.Cb_spinodal_low * l.Cb_spinodal_high)
-                     for l in disc])
-    lncb, lncb_err = _line_at(cs, np.log(cb_t), Cs_c, err)
-    Cb_c = math.exp(lncb)
-    Cb_err = Cb_c * lncb_err
-    ht = [(l.Cs, l.H_over_R_transition) for l in disc if l.H_over_R_transition is not None]
+    err = math.sqrt((0.5 * (roots.max() - roots.min())) ** 2 + float(np.mean(errs**2)))
+    # the transition line and H/R on it, over the lines nearest the critical point
+    near = sorted((l for l in lines if _transition_cb(l)), key=lambda l: abs(l.Cs - Cs_c))[:max(fit_points, 2)]
+    ref = near[0] if near else lines[0]
+    Cb_c = Cb_err = float("nan")
+    if near:
+        lncb, lncb_err = _line_at(np.array([l.Cs for l in near]), np.log([_transition_cb(l) for l in near]),
+                                  Cs_c, err)
+        Cb_c, Cb_err = math.exp(lncb), math.exp(lncb) * lncb_err
+    ht = sorted(((l.Cs, l.H_over_R_transition) for l in lines if l.H_over_R_transition is not None),
+                key=lambda t: abs(t[0] - Cs_c))[:max(fit_points, 2)]
     HR, HR_err = (_line_at(np.array([a for a, _ in ht]), np.array([b for _, b in ht]), Cs_c, err)
                   if ht else (float("nan"), float("nan")))
     from adhesion_common.mapping import effective_thickness
 
-    if Cs_c > 0 and math.isfinite(Cs_c):
+    if Cs_c > 0 and math.isfinite(Cs_c) and Cb_c > 0:
         h = effective_thickness(Cs_c, Cb_c, ref.L0) / ref.R
         h_err = h * 0.5 * math.hypot(Cb_err / Cb_c, err / Cs_c)
         Hh = HR / h
         Hh_err = abs(Hh) * math.hypot(HR_err / HR if HR else 0.0, h_err / h)
-    else:  # the extrapolation left the physical range: no thickness to compare with
+    else:  # no physical C_s_c or C_b_c: no thickness to compare with
         h = h_err = Hh = Hh_err = float("nan")
     return {"N": ref.N, "L0": ref.L0, "R": ref.R, "R_over_L0": ref.R / ref.L0, "Cs_c": Cs_c, "Cs_c_err": err,
             "Cb_c": Cb_c, "Cb_c_err": Cb_err, "H_over_R_c": HR, "H_over_R_c_err": HR_err, "h_over_R_c": h,
             "h_over_R_c_err": h_err, "H_over_h_c": Hh, "H_over_h_c_err": Hh_err, "protocol": ref.protocol,
-            "rest_on": ref.rest_on, "n_lines": len(disc),
-            "estimates": ";".join(f"{k}={v[0]:.4g}+-{v[1]:.2g}" for k, v in est.items())}
+            "rest_on": ref.rest_on, "n_lines": len(disc), "Cs_bracket_low": lo, "Cs_bracket_high": hi,
+            "estimates": ";".join(f"{e.name}={e.value:.4g}+-{e.err:.2g}" for e in used),
+            "rejected": ";".join(f"{e.name}: {e.reason}" for e in est if not e.valid)}
 
 
 def load_line(out: str | Path) -> LineResult | None:

@@ -72,7 +72,92 @@ def test_critical_point_error_covers_disagreeing_estimates():
     roots = [float(e.split("=")[1].split("+-")[0]) for e in cp["estimates"].split(";")]
     assert min(roots) < cp["Cs_c"] < max(roots)
     assert cp["Cs_c_err"] >= 0.5 * (max(roots) - min(roots)) - 1e-9
-    assert critical_point(lines[:3]) is None        # one discontinuous line is not enough
+    # one discontinuous line: no extrapolation, the direct bracket (150, 200) is the result
+    cp = critical_point(lines[:3])
+    assert (cp["Cs_c"], cp["Cs_c_err"]) == (175.0, 25.0) and cp["estimates"].startswith("bracket=")
+    assert cp["rejected"].count("need 3") == 3
+    # no continuous line below and too few discontinuous ones: nothing to say
+    assert critical_point(lines[2:4]) is None
+
+
+def _noisy(lines, rng, rel=0.03):
+    for lr in lines:
+        if lr.kind == "discontinuous":
+            lr.dH_over_R *= 1 + rel * rng.standard_normal()
+            lr.dH_over_R_equal_energy *= 1 + rel * rng.standard_normal()
+            w = math.log(lr.Cb_spinodal_high / lr.Cb_spinodal_low) * (1 + rel * rng.standard_normal())
+            lr.Cb_spinodal_low, lr.Cb_spinodal_high = lr.Cb_equal_energy * math.exp(-w / 2), lr.Cb_equal_energy * math.exp(w / 2)
+    return lines
+
+
+def _dense_mean_field_lines(Cs_c, cs_values, A=0.02, B=3e-4):
+    out = []
+    for cs in cs_values:
+        lr = LineResult(N=812, Cs=cs, protocol="pole-balanced", rest_on="five-fold", R=0.75, L0=0.1,
+                        kind="continuous" if cs < Cs_c else "discontinuous", jump_persists=False)
+        cb = math.exp(1.8 - 1e-3 * cs)
+        lr.Cb_jump_from_sphere, lr.H_over_R_transition = cb, 0.3 - 4e-4 * cs
+        if cs > Cs_c:
+            w = B * (cs - Cs_c) ** 1.5
+            lr.Cb_spinodal_low, lr.Cb_spinodal_high = cb * math.exp(-w / 2), cb * math.exp(w / 2)
+            lr.dH_over_R = lr.dH_over_R_equal_energy = A * math.sqrt(cs - Cs_c)
+            lr.jump_persists = True
+            lr.Cb_equal_energy = cb
+        out.append(lr)
+    return out
+
+
+@pytest.mark.parametrize("Cs_c", [230.0, 265.0, 290.0])
+def test_critical_point_finds_a_known_end_within_its_error(Cs_c):
+    # mean-field data with 3 % noise on every jump and loop width, sampled like the runs
+    rng = np.random.default_rng(int(Cs_c))
+    cs = (100.0, 150.0, 200.0, 250.0, 300.0, 350.0, 400.0, 500.0, 700.0, 900.0)
+    cp = critical_point(_noisy(_dense_mean_field_lines(Cs_c, cs), rng))
+    assert abs(cp["Cs_c"] - Cs_c) <= cp["Cs_c_err"] < 0.25 * Cs_c, cp
+    assert cp["Cs_bracket_low"] < Cs_c < cp["Cs_bracket_high"]
+    # the transition line is interpolated through the critical point
+    assert cp["Cb_c"] == pytest.approx(math.exp(1.8 - 1e-3 * Cs_c), abs=2 * cp["Cb_c_err"] + 1e-9)
+    assert cp["H_over_R_c"] == pytest.approx(0.3 - 4e-4 * Cs_c, abs=2 * cp["H_over_R_c_err"] + 1e-9)
+
+
+def test_critical_point_rejects_unphysical_extrapolations():
+    lines = _dense_mean_field_lines(265.0, (100.0, 200.0, 250.0, 300.0, 350.0, 400.0, 500.0))
+    disc = [lr for lr in lines if lr.kind == "discontinuous"]
+    for lr in disc:
+        # equal-energy jumps that shrink with Cs (no end towards small Cs), and a loop width
+        # whose extrapolation lies far below every computed line
+        lr.dH_over_R_equal_energy = 0.5 - 1e-3 * lr.Cs
+        w = 1e-3 * (lr.Cs + 400.0) ** 1.5
+        lr.Cb_spinodal_low, lr.Cb_spinodal_high = lr.Cb_equal_energy * math.exp(-w / 2), lr.Cb_equal_energy * math.exp(w / 2)
+    cp = critical_point(lines)
+    rejected = dict(e.split(": ", 1) for e in cp["rejected"].split(";"))
+    assert set(rejected) == {"jump_equal_energy", "loop"}
+    assert "slope" in rejected["jump_equal_energy"] and "not positive" in rejected["loop"]
+    # the valid estimator alone: the exact mean-field jump from the sphere
+    assert cp["estimates"].startswith("jump_sphere=") and ";" not in cp["estimates"]
+    assert cp["Cs_c"] == pytest.approx(265.0, rel=1e-9)
+    # a root above the smallest Cs where a jump is seen is contradicted by that line
+    for lr in disc:
+        lr.dH_over_R = 0.02 * math.sqrt(max(lr.Cs - 320.0, 1.0))
+    cp = critical_point(lines)
+    assert "jump_sphere: root" in cp["rejected"] and "outside" in cp["rejected"]
+    assert cp["estimates"].startswith("bracket=") and (cp["Cs_c"], cp["Cs_c_err"]) == (275.0, 25.0)
+
+
+def test_critical_point_adds_the_bracket_when_the_extrapolation_misses_it():
+    # the data end at 180, but the line at 200 shows no jump: extrapolation and the direct
+    # bracket (200, 300) disagree, and the disagreement enters the error
+    lines = _mean_field_lines()
+    for lr in lines:
+        if lr.Cs == 200.0:
+            lr.kind, lr.jump_persists = "continuous", False
+            lr.dH_over_R = lr.dH_over_R_equal_energy = lr.Cb_spinodal_low = lr.Cb_spinodal_high = None
+    cp = critical_point(lines)
+    assert (cp["Cs_bracket_low"], cp["Cs_bracket_high"]) == (200.0, 300.0)
+    names = [e.split("=")[0] for e in cp["estimates"].split(";")]
+    assert "bracket" in names and len(names) >= 2
+    assert 180.0 < cp["Cs_c"] < 250.0
+    assert cp["Cs_c"] - cp["Cs_c_err"] <= 200.0
 
 
 def test_ring_fit_finds_a_known_exponent():
@@ -176,7 +261,8 @@ def test_cli_rejects_an_unknown_study(tmp_path):
 @pytest.fixture(scope="module")
 def quick_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("quick")
-    report, results, wall = reproduce(out, quick=True, progress=None, workers=2)
+    # one worker process: the quick mode's time budget holds on one core
+    report, results, wall = reproduce(out, quick=True, progress=None, workers=1)
     from studies.reproduce import _LINES
 
     lines = {k: v for (o, k), v in _LINES.items() if o == str(out)}
