@@ -196,6 +196,24 @@ def add_tangent_band(H: np.ndarray, w: np.ndarray, phi: np.ndarray, dphi: np.nda
                 band[ku + i - j, base + j] += K[i, j]
 
 
+@njit(cache=True)
+def element_vectors(G: np.ndarray, w: np.ndarray, phi: np.ndarray, dphi: np.ndarray) -> np.ndarray:
+    """g_e[3 a + f] = sum_q w (phi_a G[2 f] + dphi_a G[2 f + 1]): the element gradients,
+    shape (n_el, 9) node-major, from the pointwise gradient G (6, n_el, n_q) over
+    q = (r, r', z, z', psi, psi'); the companion of :func:`add_tangent_band`."""
+    n_el, n_q = w.shape
+    out = np.zeros((n_el, 9))
+    for e in range(n_el):
+        for q in range(n_q):
+            wq = w[e, q]
+            for a in range(3):
+                pa = phi[e, q, a] * wq
+                da = dphi[e, q, a] * wq
+                for f in range(3):
+                    out[e, 3 * a + f] += pa * G[2 * f, e, q] + da * G[2 * f + 1, e, q]
+    return out
+
+
 class ShellModel:
     """Energy functional of the shell on a :class:`~fem_shell.meridian.Meridian`.
 
@@ -443,10 +461,7 @@ class ShellModel:
     @staticmethod
     def _element_vector(G: np.ndarray, w: np.ndarray, Q) -> np.ndarray:
         """g_e = sum_q w B^T G, shape (n_el, 9) node-major."""
-        Gw = G * w
-        gv = np.swapaxes(Q.phi, 1, 2) @ np.moveaxis(Gw[0::2], 0, 2)    # (e, node, field)
-        gd = np.swapaxes(Q.dphi, 1, 2) @ np.moveaxis(Gw[1::2], 0, 2)
-        return (gv + gd).reshape(G.shape[1], 9)
+        return element_vectors(np.ascontiguousarray(G), w, Q.phi, Q.dphi)
 
     def energy(self, u: np.ndarray, c: Coefficients) -> float:
         return self.assemble(u, c, order=0).energy

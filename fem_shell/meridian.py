@@ -28,6 +28,8 @@ from dataclasses import dataclass
 import numpy as np
 from skfem import CellBasis, ElementLineP2, MeshLine
 
+from adhesion_common.jit import njit
+
 from adhesion_common.errors import ParameterError, check_positive_finite
 
 #: unknowns per node (r, z, psi)
@@ -85,13 +87,29 @@ class Quadrature:
         U : ndarray, shape (n_el, 9)
             Element unknowns (node-major: node, field).
         """
-        Un = U.reshape(U.shape[0], 3, NFIELD)             # (e, node, field)
-        v = self.phi @ Un                                  # (e, q, field)
-        d = self.dphi @ Un
-        out = np.empty((6,) + v.shape[:2])
-        out[0::2] = np.moveaxis(v, 2, 0)
-        out[1::2] = np.moveaxis(d, 2, 0)
-        return out
+        return interpolate_fields(self.phi, self.dphi, np.ascontiguousarray(U, dtype=float))
+
+
+@njit(cache=True)
+def interpolate_fields(phi: np.ndarray, dphi: np.ndarray, U: np.ndarray) -> np.ndarray:
+    """q[2 f] = sum_a phi[e, q, a] U[e, 3 a + f] and q[2 f + 1] the same with dphi: the
+    fields (r, z, psi) and their s-derivatives at the points, shape (6, n_el, n_q).
+
+    Compiled: the numpy form (a batched matmul and two moveaxis) costs more in call
+    overhead than in arithmetic at a few hundred elements, and runs at every assembly.
+    """
+    n_el, n_q, n_node = phi.shape
+    out = np.zeros((2 * NFIELD, n_el, n_q))
+    for e in range(n_el):
+        for q in range(n_q):
+            for a in range(n_node):
+                pa = phi[e, q, a]
+                da = dphi[e, q, a]
+                for f in range(NFIELD):
+                    x = U[e, NFIELD * a + f]
+                    out[2 * f, e, q] += pa * x
+                    out[2 * f + 1, e, q] += da * x
+    return out
 
 
 def graded_vertices(length: float, n_el: int, grading: float) -> np.ndarray:
