@@ -23,18 +23,23 @@ an independent computation:
 :func:`decompose_indentation` returns the ladder and the share of the gap
 ``H(discrete) - H(fem)`` that each step accounts for; :func:`transition_ladder` does the
 same for the flattened -> buckled transition at fixed C_s (discrete jump points from
-chained sweeps, FEM folds and Maxwell point from :func:`fem_shell.api.fold_pair`).
+chained sweeps, FEM folds and Maxwell point from :func:`fem_shell.api.fold_pair`);
+:func:`sweep_comparison` runs both models and every variant along C_b at one C_s and
+:func:`gap_decomposition` splits each transition gap; :func:`fem_critical_series` is the
+FEM's critical point with its mesh-refinement error.
 """
 from __future__ import annotations
 
+import functools
 import math
+import time
 from dataclasses import dataclass, field
 from typing import Any, Iterable, Sequence
 
 import numpy as np
 
 from adhesion_common.errors import ConvergenceError, ParameterError
-from adhesion_common.mapping import DEFAULT_MAPPING, effective_thickness
+from adhesion_common.mapping import DEFAULT_MAPPING, canonical_mapping, discrete_to_continuum
 
 #: columns of comparison.csv, one row per model, mapping, rest_on, N, C_s, C_b and branch
 COMPARISON_COLUMNS = (
@@ -49,11 +54,16 @@ LADDER = ("fem", "fem-bead-sampled", "discrete-no-prestress", "discrete")
 # ------------------------------------------------------------------ discrete side
 def discrete_sphere_bending(N: int, Cb: float, L0: float = 0.1) -> float:
     """E_b (eps) of the undeformed geodesic sphere: ``C_b sum (1 - n.n)`` (7.32 C_b at N = 812)."""
+    return Cb * _sphere_bending_per_cb(int(N), float(L0))
+
+
+@functools.lru_cache(maxsize=32)
+def _sphere_bending_per_cb(N: int, L0: float) -> float:
     from discrete.energy import bending_energy
     from discrete.mesh import geodesic_shell
 
     m = geodesic_shell(N, L0)
-    return bending_energy(np.asarray(m.positions), m.faces, m.hinges, Cb)
+    return bending_energy(np.asarray(m.positions), m.faces, m.hinges, 1.0)
 
 
 def discrete_state(N: int, Cs: float, Cb: float, rest_on: str = "five-fold", *,
@@ -125,14 +135,19 @@ def discrete_state(N: int, Cs: float, Cb: float, rest_on: str = "five-fold", *,
 
 
 def discrete_row(rec: dict, branch: str = "", mapping: str = DEFAULT_MAPPING) -> dict:
-    """A comparison row from a discrete record (adds h, H/R, E_b(sphere), dE_b)."""
+    """A comparison row from a discrete record (adds h under ``mapping``, H/R, E_b(sphere), dE_b).
+
+    The lattice's state does not depend on the mapping; only its thickness h does.
+    """
     N, Cs, Cb = int(rec["N"]), float(rec["Cs"]), float(rec["Cb"])
-    R = float(rec.get("R") or _radius(N))
-    Eb0 = discrete_sphere_bending(N, Cb, float(rec.get("L0", 0.1)))
+    L0 = float(rec.get("L0", 0.1))
+    R = float(rec.get("R") or _radius(N, L0))
+    Eb0 = discrete_sphere_bending(N, Cb, L0)
     row = {k: rec.get(k) for k in COMPARISON_COLUMNS}
-    row.update(model="discrete", variant=rec.get("variant", "discrete"), mapping=mapping, bending="normal-normal",
-               adhesion="beads", rest_on=rec.get("rest_on", "five-fold"), protocol=rec.get("protocol", "pole-balanced"),
-               branch=branch, R=R, h=effective_thickness(Cs, Cb, float(rec.get("L0", 0.1))),
+    row.update(model="discrete", variant=rec.get("variant", "discrete"), mapping=canonical_mapping(mapping),
+               bending="normal-normal", adhesion="beads", rest_on=rec.get("rest_on", "five-fold"),
+               protocol=rec.get("protocol", "pole-balanced"), branch=branch, R=R,
+               h=discrete_to_continuum(Cs, Cb, L0, N=N, R=R, mapping=mapping).h,
                H_over_R=None if rec.get("H") is None else rec["H"] / R, E_b_sphere=Eb0,
                dE_b=None if rec.get("E_b") is None else rec["E_b"] - Eb0,
                morse_index=rec.get("morse_index", rec.get("n_negative_eigenvalues")))
@@ -348,25 +363,18 @@ def jump_points(down: list[dict], up: list[dict]) -> dict:
     return {"Cb_low": lo, "Cb_low_err": lo_err, "Cb_high": hi, "Cb_high_err": hi_err}
 
 
-def fem_folds(setup) -> dict:
-    """Both folds of the hysteresis loop and the Maxwell C_b of a FEM setup at its C_s."""
-    from fem_shell import api
-
-    fp = api.fold_pair(setup)
-    return {"Cb_low": fp.Cb_low, "Cb_high": fp.Cb_high, "H_low": fp.H_low, "H_high": fp.H_high,
-            "maxwell_Cb": api.maxwell_cb(fp) if fp.Cb_low is not None else None,
-            "max_residual_norm": fp.max_residual_norm}
-
-
 def transition_ladder(N: int, Cs: float, Cb_down: Sequence[float], Cb_up: Sequence[float],
                       rest_sites: Iterable[str] = ("five-fold", "six-fold"), n_el: int = 200,
-                      Cb_start: float = 40.0, on_record=None) -> tuple[list[dict], list[dict]]:
+                      Cb_start: float = 40.0, on_record=None,
+                      no_prestress_sites: Iterable[str] | None = None) -> tuple[list[dict], list[dict]]:
     """Transition points of every variant at fixed C_s.
 
     Discrete variants (each rest site, with and without the reference prestress):
     chained sweeps down ``Cb_down`` from the sphere and back up ``Cb_up`` from the last
-    state, jump points by :func:`jump_points`. FEM variants (smeared, and bead-sampled
-    for each rest site): the folds and the Maxwell point of :func:`fem_folds`.
+    state, jump points by :func:`jump_points` (the prestress-free lattice only on
+    ``no_prestress_sites``, default every rest site). FEM variants (smeared, and bead-sampled
+    for each rest site): the folds, the Maxwell point and the steepest point of
+    :func:`fem_transition`.
 
     Returns
     -------
@@ -376,14 +384,13 @@ def transition_ladder(N: int, Cs: float, Cb_down: Sequence[float], Cb_up: Sequen
         Comparison rows of every discrete sweep point (branch ``down`` or ``up``).
     """
     summary, rows = [], []
-    S = fem_setup(N, Cs, Cb_start, n_el=n_el)
-    f = fem_folds(S)
-    summary.append({"model": "fem", "variant": "fem", "rest_on": "", **f})
+    rest_sites = tuple(rest_sites)
+    no_prestress = set(rest_sites if no_prestress_sites is None else no_prestress_sites)
+    summary.append(fem_transition(fem_setup(N, Cs, Cb_start, n_el=n_el)))
     for site in rest_sites:
-        f = fem_folds(fem_setup(N, Cs, Cb_start, adhesion="bead-sampled", rest_on=site, n_el=n_el))
-        summary.append({"model": "fem", "variant": "fem-bead-sampled", "rest_on": site, **f})
+        summary.append(fem_transition(fem_setup(N, Cs, Cb_start, adhesion="bead-sampled", rest_on=site, n_el=n_el)))
     for site in rest_sites:
-        for prestress in (True, False):
+        for prestress in ((True, False) if site in no_prestress else (True,)):
             down, x = chained_sweep(N, Cs, Cb_down, site, prestress=prestress, on_record=on_record)
             up, _ = chained_sweep(N, Cs, Cb_up, site, prestress=prestress, init=x, on_record=on_record)
             variant = "discrete" if prestress else "discrete-no-prestress"
@@ -392,8 +399,10 @@ def transition_ladder(N: int, Cs: float, Cb_down: Sequence[float], Cb_up: Sequen
                     r["variant"] = variant
                     rows.append(discrete_row(r, branch=branch))
             jp = jump_points(down, up)
-            summary.append({"model": "discrete", "variant": variant, "rest_on": site, **jp,
-                            "maxwell_Cb": None, "all_converged": all(r["converged"] for r in down + up)})
+            ci, ci_err = inflection_point(down)
+            summary.append({"model": "discrete", "variant": variant, "mapping": "", "rest_on": site, **jp,
+                            "maxwell_Cb": None, "Cb_inflection": ci, "Cb_inflection_err": ci_err,
+                            "all_converged": all(r["converged"] for r in down + up)})
     return summary, rows
 
 
@@ -460,20 +469,10 @@ def _solve_at_cb(setup, u0: np.ndarray, lam0: float):
     return make_equilibrium(setup, setup.problem("Cb", log=False), r.u, setup.Cb, r)
 
 
-def discrete_sweep_rows(N: int, Cs: float, Cb_down: Sequence[float], Cb_up: Sequence[float],
-                        rest_on: str = "five-fold", on_record=None) -> tuple[list[dict], dict]:
-    """The discrete hysteresis loop at fixed C_s: chained sweep down from the sphere and
-    back up; rows (branch ``down``/``up``) and the jump points (:func:`jump_points`)."""
-    down, x = chained_sweep(N, Cs, Cb_down, rest_on, check=True, on_record=on_record)
-    up, _ = chained_sweep(N, Cs, Cb_up, rest_on, init=x, check=True, on_record=on_record)
-    rows = [discrete_row(r, branch="down") for r in down] + [discrete_row(r, branch="up") for r in up]
-    return rows, jump_points(down, up)
-
-
 # ------------------------------------------------------------------ critical points
 CRITICAL_COLUMNS = ("model", "variant", "mapping", "bending", "rest_on", "N", "Cs_c", "Cs_c_err", "Cb_c", "Cb_c_err",
                     "H_over_R_c", "H_over_R_c_err", "h_over_R_c", "h_over_R_c_err", "H_over_h_c", "H_over_h_c_err",
-                    "converged", "method")
+                    "converged", "method", "n_el")
 
 
 def fem_critical_point(N: int, *, adhesion: str = "smeared", rest_on: str = "five-fold",
@@ -505,42 +504,49 @@ def fem_critical_point(N: int, *, adhesion: str = "smeared", rest_on: str = "fiv
     return row
 
 
-def transition_decomposition(summary: list[dict], rest_on: str = "five-fold") -> list[dict]:
-    """Split the gap in each transition point (Cb_low, Cb_high) between the discrete shell
-    resting on ``rest_on`` and the FEM into the ladder's steps (as
-    :func:`decompose_indentation` does for H), from a :func:`transition_ladder` summary.
+def fem_critical_series(N: int, *, adhesion: str = "smeared", rest_on: str = "five-fold",
+                        bending: str = "zero-spontaneous", mapping: str = DEFAULT_MAPPING,
+                        n_els: Sequence[int] = (100, 200, 400), xtol: float = 1e-5, log=None) -> dict:
+    """The FEM cusp on a series of meshes, as one critical_points.csv row.
 
-    Returns one row per quantity with the values of the four variants, the gap and the
-    contributions ``adhesion sampling``, ``reference prestress``, ``residual``, each with
-    its share of the gap and an error (the discrete jump points' half grid steps).
+    The value is the finest mesh's; ``*_err`` is the largest deviation of a coarser mesh
+    from it (the mesh-refinement spread, an upper bound of the finest mesh's own
+    discretization error when the series converges), or the root tolerance ``xtol``
+    (relative) if larger. The per-mesh values are kept in ``meshes``. A cusp that fails on
+    one mesh is reported with ``converged`` False and its message in ``method``.
     """
-    def pick(model, variant, site):
-        for s in summary:
-            if s["model"] == model and s["variant"] == variant and (s.get("rest_on") or "") == site:
-                return s
-        return None
-
-    f, fb = pick("fem", "fem", ""), pick("fem", "fem-bead-sampled", rest_on)
-    dn, d = pick("discrete", "discrete-no-prestress", rest_on), pick("discrete", "discrete", rest_on)
-    out = []
-    if not all((f, fb, dn, d)):
+    say = log or (lambda m: None)
+    per = []
+    for n_el in sorted(n_els):
+        say(f"FEM cusp N={N} {adhesion} {rest_on if adhesion != 'smeared' else ''} mapping={mapping} n_el={n_el}")
+        t0 = time.perf_counter()
+        try:
+            r = fem_critical_point(N, adhesion=adhesion, rest_on=rest_on, bending=bending, n_el=n_el, xtol=xtol,
+                                   mapping=mapping)
+        except Exception as exc:  # a failed cusp is reported, not hidden
+            r = {"model": "fem", "variant": "fem-bead-sampled" if adhesion == "bead-sampled" else "fem",
+                 "mapping": canonical_mapping(mapping), "bending": bending,
+                 "rest_on": rest_on if adhesion == "bead-sampled" else "", "N": N, "converged": False,
+                 "method": f"cusp failed at n_el={n_el}: {exc}"}
+        r["n_el"] = n_el
+        r["seconds"] = time.perf_counter() - t0
+        per.append(r)
+    ok = [r for r in per if r.get("converged") and r.get("Cs_c") is not None]
+    if not ok:
+        out = dict(per[-1])
+        out["meshes"] = per
         return out
-    for q in ("Cb_low", "Cb_high"):
-        v = [f.get(q), fb.get(q), dn.get(q), d.get(q)]
-        if any(x is None for x in v):
-            continue
-        e_dn, e_d = dn.get(q + "_err") or 0.0, d.get(q + "_err") or 0.0
-        gap = v[3] - v[0]
-        contrib = {"adhesion sampling": (v[1] - v[0], 0.0), "reference prestress": (v[3] - v[2], math.hypot(e_d, e_dn)),
-                   "residual": (v[2] - v[1], e_dn)}
-        row = {"quantity": q, "rest_on": rest_on, "Cs": d.get("Cs"), "N": d.get("N"), "fem": v[0],
-               "fem-bead-sampled": v[1], "discrete-no-prestress": v[2], "discrete": v[3], "gap": gap,
-               "gap_err": e_d}
-        for k, (c, e) in contrib.items():
-            row[k] = c
-            row[k + "_err"] = e
-            row[k + " share"] = c / gap if gap else None
-        out.append(row)
+    best = ok[-1]
+    out = {k: best.get(k) for k in CRITICAL_COLUMNS}
+    for q in ("Cs_c", "Cb_c", "H_over_R_c", "h_over_R_c", "H_over_h_c"):
+        spread = max((abs(r[q] - best[q]) for r in ok[:-1]), default=0.0)
+        out[q + "_err"] = max(spread, xtol * abs(best[q]))
+    out["converged"] = len(ok) == len(per)
+    out["method"] = (f"cusp (fold merger), n_el = {', '.join(str(r['n_el']) for r in per)}; "
+                     "error = mesh spread")
+    out["n_el"] = best["n_el"]
+    out["meshes"] = [{k: r.get(k) for k in ("n_el", "Cs_c", "Cb_c", "H_over_R_c", "h_over_R_c", "H_over_h_c",
+                                             "converged", "seconds", "method")} for r in per]
     return out
 
 
@@ -568,4 +574,207 @@ def sphere_adhesion(N: int, rest_on: str = "five-fold", L0: float = 0.1, n_el: i
         g = model.assemble(u, type(c)(adhesion=c.adhesion), order=1, apply_bc=False).grad
         out[f"W_{label}"] = float(a.parts["W"])
         out[f"F_{label}"] = float(-np.sum(g[1::3]))
+    return out
+
+
+# ------------------------------------------------------------------ C_b sweeps at one C_s, every variant
+def inflection_point(recs: Sequence[dict]) -> tuple[float | None, float | None]:
+    """Where a sweep's H changes fastest: the midpoint (in ln C_b) of the pair of
+    neighbouring records with the largest ``|dH / d ln C_b|``, and half that interval
+    (C_b). Defined for a continuous transition as for a jump (there it brackets the jump)."""
+    pts = sorted((float(r["Cb"]), float(r["H"])) for r in recs if r.get("H") is not None)
+    if len(pts) < 2:
+        return None, None
+    best, where = -1.0, None
+    for (c1, h1), (c2, h2) in zip(pts[:-1], pts[1:]):
+        if c2 <= c1:
+            continue
+        slope = abs(h2 - h1) / (math.log(c2) - math.log(c1))
+        if slope > best:
+            best, where = slope, (c1, c2)
+    c1, c2 = where
+    return math.sqrt(c1 * c2), 0.5 * (c2 - c1)
+
+
+def fem_transition(setup, Cb_start: float | None = None) -> dict:
+    """Both folds of the hysteresis loop (None below the cusp), the Maxwell C_b and the
+    steepest point of the S-curve (``Cb_inflection``, ``H_inflection``: the transition
+    point also where it is continuous) of a FEM setup at its C_s, with the setup's labels."""
+    from fem_shell import api
+
+    fp = api.fold_pair(setup, Cb_start=Cb_start)
+    sampled = hasattr(setup, "bead_s")
+    return {"model": "fem", "variant": "fem-bead-sampled" if sampled else "fem", "mapping": setup.mapping,
+            "rest_on": setup.site if sampled else "", "N": setup.N, "Cs": setup.Cs,
+            "Cb_low": fp.Cb_low, "Cb_high": fp.Cb_high, "H_low": fp.H_low, "H_high": fp.H_high,
+            "maxwell_Cb": api.maxwell_cb(fp) if fp.Cb_low is not None else None,
+            "Cb_inflection": fp.Cb_inflection, "H_inflection": fp.H_inflection,
+            "max_residual_norm": fp.max_residual_norm}
+
+
+def sweep_comparison(N: int, Cs: float, Cb_down: Sequence[float], Cb_up: Sequence[float], *,
+                     rest_sites: Sequence[str] = ("five-fold", "six-fold"),
+                     no_prestress_sites: Sequence[str] = ("five-fold",),
+                     mappings: Sequence[str] = ("lattice", "measured"), n_el: int = 200,
+                     Cb_start: float = 40.0, on_record=None, log=None) -> tuple[list[dict], list[dict]]:
+    """Both models along C_b at one C_s, every variant of the discrepancy ladder.
+
+    Discrete (chained pole-balanced sweeps down from the sphere and back up, no
+    stability check): the lattice on every rest site, and the prestress-free lattice on
+    ``no_prestress_sites``. FEM: the traced branch under every mapping (rows at the
+    sweep's C_b on each of its segments), the folds, Maxwell point and steepest point
+    under every mapping, and the bead-sampled FEM's for every rest site (lattice mapping).
+
+    Returns
+    -------
+    summary : list of dict
+        One row per variant: model, variant, mapping, rest_on, Cs, Cb_low, Cb_high (+
+        ``*_err`` for the discrete grid), maxwell_Cb, Cb_inflection (+ err), all_converged.
+    rows : list of dict
+        Comparison rows (:data:`COMPARISON_COLUMNS`); discrete rows once per mapping
+        (only h differs).
+    """
+    say = log or (lambda m: None)
+    summary, rows = [], []
+    for mp in mappings:
+        S = fem_setup(N, Cs, Cb_start, n_el=n_el, mapping=mp)
+        say(f"  FEM branch Cs={Cs:g} mapping={mp}")
+        frows, _ = fem_branch_rows(S, sorted(set(Cb_down) | set(Cb_up)), Cb_start=Cb_start)
+        rows += frows
+        t = fem_transition(S.with_(Cb=Cb_start))
+        t.update(all_converged=all(r["converged"] for r in frows))
+        summary.append(t)
+    for site in rest_sites:
+        say(f"  FEM bead-sampled folds Cs={Cs:g} {site}")
+        t = fem_transition(fem_setup(N, Cs, Cb_start, adhesion="bead-sampled", rest_on=site, n_el=n_el))
+        t.update(all_converged=True)
+        summary.append(t)
+    runs = [(site, True) for site in rest_sites] + [(site, False) for site in no_prestress_sites]
+    for site, prestress in runs:
+        variant = "discrete" if prestress else "discrete-no-prestress"
+        say(f"  discrete sweep Cs={Cs:g} {site} {variant}")
+        down, x = chained_sweep(N, Cs, Cb_down, site, prestress=prestress, on_record=on_record)
+        up, _ = chained_sweep(N, Cs, Cb_up, site, prestress=prestress, init=x, on_record=on_record)
+        for branch, recs in (("down", down), ("up", up)):
+            for r in recs:
+                r["variant"] = variant
+                for mp in mappings:
+                    rows.append(discrete_row(r, branch=branch, mapping=mp))
+        jp = jump_points(down, up)
+        ci, ci_err = inflection_point(down)
+        summary.append({"model": "discrete", "variant": variant, "mapping": "", "rest_on": site, "N": N, "Cs": Cs,
+                        **jp, "maxwell_Cb": None, "Cb_inflection": ci, "Cb_inflection_err": ci_err,
+                        "all_converged": all(r["converged"] for r in down + up)})
+    return summary, rows
+
+
+#: the transition quantities :func:`gap_decomposition` splits
+GAP_QUANTITIES = ("Cb_low", "Cb_high", "Cb_inflection")
+
+
+def gap_decomposition(summary: list[dict], rest_on: str, quantities: Sequence[str] = GAP_QUANTITIES) -> list[dict]:
+    """Split the gap discrete - FEM (lattice mapping) of each transition quantity into the
+    ladder's steps at one C_s: ``adhesion sampling`` (bead-sampled FEM on ``rest_on`` -
+    FEM), ``reference prestress`` (lattice - prestress-free lattice), ``residual`` (the
+    rest); and, beside the ladder, ``mapping`` (FEM measured - FEM lattice). Without the
+    prestress-free lattice on that site, ``reference prestress`` is empty and the
+    residual is everything the sampling does not explain. Errors: the discrete half grid
+    steps (the FEM's are far smaller)."""
+    def pick(model, variant, site, mapping=None):
+        for s in summary:
+            if (s["model"] == model and s["variant"] == variant and (s.get("rest_on") or "") == site
+                    and (mapping is None or s.get("mapping") == mapping)):
+                return s
+        return None
+
+    f, fm = pick("fem", "fem", "", "lattice"), pick("fem", "fem", "", "measured")
+    fb = pick("fem", "fem-bead-sampled", rest_on)
+    dn, d = pick("discrete", "discrete-no-prestress", rest_on), pick("discrete", "discrete", rest_on)
+    out = []
+    if f is None or d is None:
+        return out
+    for q in quantities:
+        vf, vd = f.get(q), d.get(q)
+        if vf is None or vd is None:
+            continue
+        e_d = d.get(q + "_err") or 0.0
+        row = {"quantity": q, "rest_on": rest_on, "Cs": d.get("Cs"), "N": d.get("N"), "fem": vf,
+               "fem-measured": None if fm is None else fm.get(q), "fem-bead-sampled": None if fb is None else fb.get(q),
+               "discrete-no-prestress": None if dn is None else dn.get(q), "discrete": vd, "gap": vd - vf,
+               "gap_err": e_d}
+        vb = row["fem-bead-sampled"]
+        vn = row["discrete-no-prestress"]
+        e_n = (dn.get(q + "_err") or 0.0) if dn is not None else 0.0
+        contrib = {"adhesion sampling": (None if vb is None else vb - vf, 0.0),
+                   "reference prestress": (None if vn is None else vd - vn, math.hypot(e_d, e_n)),
+                   "residual": ((vn if vn is not None else vd) - (vb if vb is not None else vf),
+                                e_n if vn is not None else e_d),
+                   "mapping": (None if row["fem-measured"] is None else row["fem-measured"] - vf, 0.0)}
+        gap = row["gap"]
+        for k, (c, e) in contrib.items():
+            row[k] = c
+            row[k + "_err"] = e if c is not None else None
+            row[k + " share"] = (c / gap) if (c is not None and gap) else None
+        out.append(row)
+    return out
+
+
+# ------------------------------------------------------------------ the FEM's shape on the lattice
+def lattice_from_meridian(setup, u: np.ndarray, rest_on: str = "five-fold", L0: float = 0.1) -> np.ndarray:
+    """Bead positions (N, 3) of the lattice deformed into the axisymmetric FEM state ``u``.
+
+    Every bead keeps its azimuth about the axis through ``rest_on`` and is placed at the
+    point of the FEM's meridian at its reference arclength ``R theta`` from the site
+    (the map the bead-sampled adhesion uses): the continuum's state, sampled by the
+    lattice, as a start for the discrete minimizer.
+    """
+    from discrete.mesh import geodesic_shell
+    from discrete.sites import resting_positions
+    from fem_shell.bead_adhesion import bead_arclengths
+
+    mesh = geodesic_shell(setup.N, L0)
+    x0 = resting_positions(mesh, rest_on)
+    c = x0.mean(axis=0)
+    s = bead_arclengths(x0, mesh.R)
+    phi = np.arctan2(x0[:, 1] - c[1], x0[:, 0] - c[0])
+    ss, X = setup.meridian().sample(u, per_element=8)
+    r = np.interp(s, ss, X[:, 0])
+    z = np.interp(s, ss, X[:, 1])
+    return np.column_stack([c[0] + r * np.cos(phi), c[1] + r * np.sin(phi), z])
+
+
+def buckled_branch_check(N: int, Cs: float, Cb: float, rest_on: str = "five-fold", *,
+                         init: np.ndarray | None = None, n_el: int = 200) -> dict:
+    """Is the lattice's buckled state at (C_s, C_b) the FEM's, or a different branch?
+
+    The FEM's buckled equilibrium there (:func:`fem_shell.api.reach_buckled`) is mapped onto
+    the lattice (:func:`lattice_from_meridian`) and minimized (pole-balanced); the result is
+    compared, in H and E_tot, with the lattice's own buckled state (``init``: e.g. the end
+    of a chained sweep; default: also from the FEM's shape, so only the FEM-started state is
+    reported).
+
+    Returns
+    -------
+    dict
+        ``fem`` (H/R, E_tot of the FEM state), ``from_fem`` (the lattice minimized from the
+        FEM's shape: H/R, E_tot, regime, converged, grad_norm), ``from_init`` (the same
+        from ``init``, when given), and ``start_H_over_R`` (the mapped start's H/R).
+    """
+    from discrete.mesh import geodesic_shell
+    from discrete.relax import site_observables
+
+    eq = fem_state(fem_setup(N, Cs, Cb, n_el=n_el), "buckled")
+    R = _radius(N)
+    x_start = lattice_from_meridian(eq.setup, eq.u, rest_on)
+    start_obs = site_observables(x_start, geodesic_shell(N), Cs, Cb, rest_on)
+    out = {"N": N, "Cs": Cs, "Cb": Cb, "rest_on": rest_on,
+           "fem": {"H_over_R": eq.observables["H"] / R, "E_tot": eq.observables["E_tot"],
+                   "E_b": eq.observables["E_b"], "converged": eq.converged},
+           "start_H_over_R": start_obs["H"] / R}
+    starts = [("from_fem", x_start)] + ([("from_init", init)] if init is not None else [])
+    for name, x0 in starts:
+        rec, _ = discrete_state(N, Cs, Cb, rest_on, init=x0, check=False)
+        out[name] = {k: rec.get(k) for k in ("H", "E_tot", "E_s", "E_b", "W", "regime", "converged", "grad_norm",
+                                             "stop_reason")}
+        out[name]["H_over_R"] = rec["H"] / R
     return out

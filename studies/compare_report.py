@@ -1,18 +1,27 @@
 """``shell-adhesion compare``: run the model comparison and write its tables, figures and report.
 
-:func:`run_comparison` computes (:mod:`studies.compare`) and writes into ``out``:
+:func:`run_comparison` computes (:mod:`studies.compare`, :mod:`studies.imperfection`,
+:mod:`studies.continuum_limit`) and writes into ``out``:
 
 * ``comparison.csv``      one row per model, variant, mapping, rest_on, N, C_s, C_b, branch;
 * ``decomposition.csv``   the indentation ladder at the reference points, with the share
   of the gap each cause accounts for;
-* ``transitions.csv``     the transition points of every variant at the swept C_s;
-* ``critical_points.csv`` the critical point of each model and mapping;
+* ``transitions.csv``     the transition points of every variant at every swept C_s;
+* ``transition_decomposition.csv`` each transition gap split into its causes;
+* ``critical_points.csv`` the critical point of each model and mapping (FEM cusps with
+  their mesh-refinement error; the reproduction's discrete points when present);
+* ``imperfection.csv``    the FEM's transition and cusp against a pole dimple's depth;
+* ``continuum_limit.csv`` both models at fixed R as the lattice is refined;
 * ``comparison.md``       the report, with the figures ``hysteresis_Cs*.png``,
-  ``profiles.png``, ``ladder.png``.
+  ``profiles.png``, ``ladder.png``, ``imperfection.png``.
 
-``quick`` keeps N = 812, one C_s and coarse C_b grids (minutes on two cores); the full run
-sweeps C_s in {100, 300, 500, 900} on finer grids and the critical point for N = 92 ...
-2432. Records are appended to ``progress.jsonl`` as they finish.
+Every part is stored in ``out/cache`` as it finishes; ``resume`` reuses them, so an
+interrupted run continues and a run can be assembled part by part. ``quick`` (minutes on
+two cores): N = 812, the ladder at (900, 5), the transition at C_s = 900 on a coarse grid
+(the lattice with its prestress only), the FEM cusp at N = 812 on one mesh. The full run
+adds the sweeps at C_s = 500, 300 and 100 with the prestress-free lattice and both
+mappings, the cusps at N = 92 ... 2432 on two meshes, the imperfection study and the
+continuum limit. Records are appended to ``progress.jsonl`` as they finish.
 """
 from __future__ import annotations
 
@@ -29,25 +38,63 @@ import numpy as np
 
 from . import compare as C
 
-#: the reference points of the issue's table (C_s, C_b)
+#: the reference points of the indentation table (C_s, C_b)
 REFERENCE_POINTS = ((1000.0, 1000.0), (150.0, 9.0), (900.0, 5.0))
+#: the reproduction's discrete critical points, relative to the repository root
+DISCRETE_CRITICAL_CSV = "docs/validation/reproduction/critical_points.csv"
+REPO_ROOT = Path(__file__).resolve().parents[1]
 
 
 @dataclass(frozen=True)
 class ComparisonPlan:
-    """What one comparison run computes."""
+    """What one comparison run computes (an empty tuple or None skips a part).
+
+    Attributes
+    ----------
+    N : int
+        Bead number of the comparison (812).
+    points : tuple of (C_s, C_b)
+        Reference points of the indentation ladder (:func:`studies.compare.decompose_indentation`).
+    rest_sites : tuple of str
+        Sites the discrete shell rests on.
+    ladder_Cs : float or None
+        C_s of the transition ladder (:func:`studies.compare.transition_ladder`, four
+        discrete sweeps on the grid ``Cb_down``).
+    sweeps : tuple of (C_s, Cb_down, Cb_up)
+        C_b sweeps of both models and every variant (:func:`studies.compare.sweep_comparison`).
+    no_prestress_sites : tuple of str
+        Rest sites of the prestress-free lattice in ``sweeps``.
+    mappings : tuple of str
+        Mappings of the FEM in ``sweeps`` and of the critical points.
+    critical_N, critical_n_el : tuple of int
+        FEM cusps at these N, each on these meshes (the spread is the mesh error).
+    critical_bead_sampled : tuple of str
+        Rest sites of the bead-sampled FEM cusps (at the finest mesh of ``critical_n_el``).
+    discrete_critical_csv : str or None
+        The reproduction's discrete critical points (relative to the repository), read when present.
+    imperfection : dict or None
+        Keywords of :func:`studies.imperfection.imperfection_study`.
+    continuum : dict or None
+        Keywords of :func:`studies.continuum_limit.continuum_limit_rows`.
+    """
 
     N: int = 812
-    Cs_sweeps: tuple = (900.0,)
-    Cb_down: tuple = (6.0, 5.0, 4.5, 4.0, 3.6, 3.3, 3.0, 2.7, 2.4, 2.0, 1.6, 1.4, 1.2)
     points: tuple = REFERENCE_POINTS
     rest_sites: tuple = ("five-fold", "six-fold")
-    ladder_Cs: float = 900.0
-    critical_N: tuple = (812,)
+    ladder_Cs: float | None = 900.0
+    Cb_down: tuple = (6.0, 5.0, 4.5, 4.0, 3.6, 3.3, 3.0, 2.7, 2.4, 2.0, 1.6, 1.4, 1.2)
+    sweeps: tuple = ()
+    no_prestress_sites: tuple = ("five-fold",)
     mappings: tuple = ("lattice",)
+    critical_N: tuple = (812,)
+    critical_n_el: tuple = (100,)
+    critical_bead_sampled: tuple = ()
+    discrete_critical_csv: str | None = DISCRETE_CRITICAL_CSV
     cusp_xtol: float = 1e-3
     n_el: int = 100
     fem_Cb_start: float = 8.0
+    imperfection: dict | None = None
+    continuum: dict | None = None
     quick: bool = True
 
     @property
@@ -55,11 +102,28 @@ class ComparisonPlan:
         return tuple(reversed(self.Cb_down))[1:]
 
 
-QUICK = ComparisonPlan()
+def _grid(*values: float) -> tuple:
+    return tuple(float(v) for v in values)
+
+
+#: the C_b grids of the full run's sweeps: dense where the reproduction and the FEM put
+#: the transitions at each C_s, coarse elsewhere
+FULL_SWEEPS = (
+    (500.0, _grid(8, 7, 6, 5.5, 5.25, 5, 4.75, 4.5, 4.25, 4, 3.75, 3.5, 3.25, 3, 2.75, 2.5, 2),
+     _grid(2.5, 3, 3.5, 4, 4.5, 4.75, 5, 5.25, 5.5, 6, 7)),
+    (300.0, _grid(8, 7, 6.5, 6, 5.75, 5.5, 5.25, 5, 4.5, 4, 3.5, 3, 2.5, 2),
+     _grid(2.5, 3, 4, 5, 5.25, 5.5, 5.75, 6, 6.5, 7)),
+    (100.0, _grid(9, 8, 7.5, 7, 6.75, 6.5, 6.25, 6, 5.75, 5.5, 5, 4.5, 4, 3, 2),
+     _grid(3, 4, 5, 5.5, 6, 6.5, 7, 8)),
+)
+
+QUICK = ComparisonPlan(points=((900.0, 5.0),), Cb_down=(5.0, 4.0, 3.3, 2.7, 2.0, 1.4), no_prestress_sites=(),
+                       critical_n_el=(100,))
 FULL = ComparisonPlan(
-    Cs_sweeps=(100.0, 300.0, 500.0, 900.0),
     Cb_down=tuple([8.0, 7.0, 6.0, 5.5, 5.0] + [round(v, 2) for v in np.arange(4.8, 0.95, -0.1)]),
-    critical_N=(92, 272, 812, 2432), mappings=("lattice", "measured"), cusp_xtol=1e-5, n_el=200, fem_Cb_start=40.0, quick=False)
+    sweeps=FULL_SWEEPS, mappings=("lattice", "measured"), critical_N=(92, 272, 812, 2432),
+    critical_n_el=(100, 200), critical_bead_sampled=("five-fold",), cusp_xtol=1e-4, n_el=200,
+    fem_Cb_start=40.0, imperfection={}, continuum={}, quick=False)
 
 
 def _fmt(v: Any) -> Any:
@@ -98,8 +162,95 @@ class _Progress:
             fh.write(json.dumps(keep, default=float) + "\n")
 
 
+def _jsonable(v: Any) -> Any:
+    if isinstance(v, dict):
+        return {str(k): _jsonable(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [_jsonable(x) for x in v]
+    if isinstance(v, np.ndarray):
+        return _jsonable(v.tolist())
+    if isinstance(v, (bool, np.bool_)):
+        return bool(v)
+    if isinstance(v, np.integer):
+        return int(v)
+    if isinstance(v, (float, np.floating)):
+        return float(v) if math.isfinite(float(v)) else None
+    return v
+
+
+def cached(out: Path, key: str, compute, resume: bool = False):
+    """``compute()`` once per output directory: its (JSON-able) result is stored in
+    ``out/cache/<key>.json``, and with ``resume`` a stored result is read back instead of
+    recomputed (an interrupted run continues where it stopped)."""
+    path = Path(out) / "cache" / f"{key}.json"
+    if resume and path.exists():
+        return json.loads(path.read_text(encoding="utf-8"))
+    value = _jsonable(compute())
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(".tmp")
+    tmp.write_text(json.dumps(value), encoding="utf-8")
+    tmp.replace(path)
+    return value
+
+
+def _decomposition_to_dict(d: C.Decomposition) -> dict:
+    return {"N": d.N, "Cs": d.Cs, "Cb": d.Cb, "rest_on": d.rest_on, "H": d.H, "contributions": d.contributions,
+            "records": d.records, "profiles": {k: [list(a), list(b)] for k, (a, b) in d.profiles.items()}}
+
+
+def _decomposition_from_dict(x: dict) -> C.Decomposition:
+    return C.Decomposition(N=x["N"], Cs=x["Cs"], Cb=x["Cb"], rest_on=x["rest_on"], H=x["H"],
+                           contributions=x["contributions"], records=x["records"],
+                           profiles={k: (np.asarray(a, dtype=float), np.asarray(b, dtype=float))
+                                     for k, (a, b) in x["profiles"].items()})
+
+
+def discrete_critical_rows(path: str | Path, mappings=("lattice",)) -> list[dict]:
+    """The reproduction's discrete critical points as critical_points.csv rows, one per
+    rest site and mapping (the mapping changes h, hence h/R and H/h, not the point).
+
+    Returns [] when the file does not exist. Errors: the file's, propagated to h/R and
+    H/h under the other mapping by their ratio to the lattice thickness.
+    """
+    from adhesion_common.mapping import discrete_to_continuum
+
+    path = Path(path)
+    if not path.is_absolute():
+        path = REPO_ROOT / path
+    if not path.exists():
+        return []
+    rows = []
+    with open(path, newline="", encoding="utf-8") as fh:
+        for r in csv.DictReader(fh):
+            def f(k):
+                v = r.get(k, "")
+                return float(v) if v not in ("", None) else None
+
+            N, L0 = int(float(r["N"])), f("L0") or 0.1
+            if f("Cs_c") is None or f("Cb_c") is None:
+                continue
+            R = f("R") or C._radius(N, L0)
+            h_lat = discrete_to_continuum(f("Cs_c"), f("Cb_c"), L0, N=N, R=R, mapping="lattice").h
+            for mp in mappings:
+                h = discrete_to_continuum(f("Cs_c"), f("Cb_c"), L0, N=N, R=R, mapping=mp).h
+                k = h / h_lat
+                row = {"model": "discrete", "variant": "discrete", "mapping": mp, "bending": "normal-normal",
+                       "rest_on": r.get("rest_on", ""), "N": N, "converged": True,
+                       "method": f"reproduction ({r.get('protocol', '')}, {r.get('n_lines', '?')} lines)"}
+                for q in ("Cs_c", "Cb_c", "H_over_R_c"):
+                    row[q], row[q + "_err"] = f(q), f(q + "_err")
+                hr, hre = f("h_over_R_c"), f("h_over_R_c_err")
+                Hh, Hhe = f("H_over_h_c"), f("H_over_h_c_err")
+                row["h_over_R_c"] = None if hr is None else hr * k
+                row["h_over_R_c_err"] = None if hre is None else hre * k
+                row["H_over_h_c"] = None if Hh is None else Hh / k
+                row["H_over_h_c_err"] = None if Hhe is None else Hhe / k
+                rows.append(row)
+    return rows
+
+
 def run_comparison(out: str | Path, plan: ComparisonPlan = QUICK, docs: str | Path | None = None,
-                   log=print) -> dict:
+                   log=print, resume: bool = False) -> dict:
     """Compute everything of ``plan`` and write the files listed in the module docstring.
 
     Parameters
@@ -111,79 +262,133 @@ def run_comparison(out: str | Path, plan: ComparisonPlan = QUICK, docs: str | Pa
         Directory that also receives the report and its figures (docs/validation).
     log : callable
         Progress messages.
+    resume : bool
+        Reuse the parts already computed into ``out/cache`` (:func:`cached`).
 
     Returns
     -------
     dict
-        The computed pieces (decompositions, transitions, rows, critical points) and the
-        paths written.
+        The computed pieces (decompositions, transitions, rows, critical points,
+        imperfection, continuum limit) and the paths written.
     """
     t0 = time.perf_counter()
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     progress = _Progress(out / "progress.jsonl")
     N = plan.N
+    start = max(plan.fem_Cb_start, 2 * max(plan.Cb_down))
 
     decomps = []
     for Cs, Cb in plan.points:
         for site in plan.rest_sites:
-            log(f"indentation ladder N={N} Cs={Cs:g} Cb={Cb:g} {site}")
-            decomps.append(C.decompose_indentation(N, Cs, Cb, site, n_el=plan.n_el))
+            def ladder(Cs=Cs, Cb=Cb, site=site):
+                log(f"indentation ladder N={N} Cs={Cs:g} Cb={Cb:g} {site}")
+                return _decomposition_to_dict(C.decompose_indentation(N, Cs, Cb, site, n_el=plan.n_el))
+            decomps.append(_decomposition_from_dict(cached(out, f"ladder_N{N}_Cs{Cs:g}_Cb{Cb:g}_{site}", ladder,
+                                                           resume)))
     rows = [r for d in decomps for r in d.records]
 
-    transitions, sweep_fem = [], {}
-    for Cs in plan.Cs_sweeps:
-        log(f"C_b sweeps at Cs={Cs:g}")
-        if Cs == plan.ladder_Cs:
-            summ, drows = C.transition_ladder(N, Cs, plan.Cb_down, plan.Cb_up, plan.rest_sites, n_el=plan.n_el,
-                                              Cb_start=max(plan.fem_Cb_start, 2 * max(plan.Cb_down)),
-                                              on_record=progress)
-        else:
-            summ, drows = [], []
-            for site in plan.rest_sites:
-                r, jp = C.discrete_sweep_rows(N, Cs, plan.Cb_down, plan.Cb_up, site, on_record=progress)
-                drows += r
-                summ.append({"model": "discrete", "variant": "discrete", "rest_on": site, **jp})
-        frows, ffolds = C.fem_branch_rows(C.fem_setup(N, Cs, 40.0, n_el=plan.n_el), plan.Cb_down,
-                                          Cb_start=max(plan.fem_Cb_start, 2 * max(plan.Cb_down)))
-        if Cs != plan.ladder_Cs:
-            summ.insert(0, {"model": "fem", "variant": "fem", "rest_on": "", **ffolds})
-        for s in summ:
-            s["Cs"] = Cs
-            s["N"] = N
-        transitions += summ
-        sweep_fem[Cs] = frows
-        rows += drows + frows
+    transitions, tdec = [], []
+    if plan.ladder_Cs is not None:
+        Cs = plan.ladder_Cs
 
-    tdec = [row for site in plan.rest_sites for row in
-            C.transition_decomposition([t for t in transitions if t["Cs"] == plan.ladder_Cs], site)]
-    spheres = [C.sphere_adhesion(N, site, n_el=plan.n_el) for site in plan.rest_sites]
+        def tl():
+            log(f"transition ladder at Cs={Cs:g}")
+            summ, drows = C.transition_ladder(N, Cs, plan.Cb_down, plan.Cb_up, plan.rest_sites, n_el=plan.n_el,
+                                              Cb_start=start, on_record=progress,
+                                              no_prestress_sites=plan.no_prestress_sites)
+            frows, _ = C.fem_branch_rows(C.fem_setup(N, Cs, 40.0, n_el=plan.n_el), plan.Cb_down, Cb_start=start)
+            for s_ in summ:
+                s_.update(Cs=Cs, N=N, mapping=s_.get("mapping") or ("lattice" if s_["model"] == "fem" else ""))
+            return {"summary": summ, "rows": drows + frows}
+        part = cached(out, f"transition_ladder_N{N}_Cs{Cs:g}", tl, resume)
+        transitions += part["summary"]
+        rows += part["rows"]
+    for Cs, down, up in plan.sweeps:
+        def sw(Cs=Cs, down=down, up=up):
+            log(f"C_b sweeps of every variant at Cs={Cs:g}")
+            summ, srows = C.sweep_comparison(N, Cs, down, up, rest_sites=plan.rest_sites,
+                                             no_prestress_sites=plan.no_prestress_sites, mappings=plan.mappings,
+                                             n_el=plan.n_el, Cb_start=max(plan.fem_Cb_start, 2 * max(down)),
+                                             on_record=progress, log=log)
+            return {"summary": summ, "rows": srows}
+        part = cached(out, f"sweep_N{N}_Cs{Cs:g}", sw, resume)
+        transitions += part["summary"]
+        rows += part["rows"]
+    for Cs in sorted({t["Cs"] for t in transitions}):
+        for site in plan.rest_sites:
+            tdec += C.gap_decomposition([t for t in transitions if t["Cs"] == Cs], site)
+    spheres = [cached(out, f"sphere_adhesion_N{N}_{site}", lambda site=site: C.sphere_adhesion(N, site, n_el=plan.n_el),
+                      resume) for site in plan.rest_sites] if plan.points else []
 
     crit = []
     for n in plan.critical_N:
-        for mapping in plan.mappings:
-            log(f"FEM critical point N={n} mapping={mapping}")
-            try:
-                crit.append(C.fem_critical_point(n, n_el=plan.n_el, xtol=plan.cusp_xtol, mapping=mapping))
-            except Exception as exc:  # a failed cusp is reported, not hidden
-                crit.append({"model": "fem", "variant": "fem", "mapping": mapping, "N": n, "converged": False,
-                             "method": f"cusp failed: {exc}"})
+        for k, mapping in enumerate(plan.mappings):
+            # the mesh series for the first mapping; the others change the constants, not the
+            # discretization, and run on the finest mesh (their error: the first mapping's spread)
+            n_els = plan.critical_n_el if k == 0 else plan.critical_n_el[-1:]
+            row = cached(out, f"cusp_N{n}_{mapping}",
+                         lambda n=n, mapping=mapping, n_els=n_els: C.fem_critical_series(
+                             n, mapping=mapping, n_els=n_els, xtol=plan.cusp_xtol, log=log), resume)
+            if k == 0:
+                first = row
+            elif first.get("converged") and row.get("converged"):
+                for q in ("Cs_c", "Cb_c", "H_over_R_c", "h_over_R_c", "H_over_h_c"):
+                    rel = (first.get(q + "_err") or 0.0) / abs(first[q]) if first.get(q) else 0.0
+                    row[q + "_err"] = max(row.get(q + "_err") or 0.0, rel * abs(row[q]))
+                row["method"] = row["method"] + f"; mesh error of the {plan.mappings[0]} mapping's series"
+            crit.append(row)
+        for site in plan.critical_bead_sampled:
+            crit.append(cached(out, f"cusp_N{n}_bead-sampled_{site}",
+                               lambda n=n, site=site: C.fem_critical_series(
+                                   n, adhesion="bead-sampled", rest_on=site, n_els=plan.critical_n_el[-1:],
+                                   xtol=plan.cusp_xtol, log=log),
+                               resume))
+    discrete_crit = discrete_critical_rows(plan.discrete_critical_csv, plan.mappings) \
+        if plan.discrete_critical_csv else []
+    crit_all = sorted(crit + discrete_crit, key=lambda c: (c.get("N") or 0, c.get("mapping") or "",
+                                                         c["model"], c.get("variant") or "", c.get("rest_on") or ""))
+
+    imperf = None
+    if plan.imperfection is not None:
+        from .imperfection import imperfection_study
+
+        kw = dict(plan.imperfection)
+        kw.setdefault("n_el", plan.n_el)
+        imperf = cached(out, f"imperfection_N{N}", lambda: imperfection_study(N, log=log, **kw), resume)
+    climit = None
+    if plan.continuum is not None:
+        from .continuum_limit import continuum_limit_rows
+
+        climit = []
+        for item in continuum_items(plan.continuum):
+            climit += cached(out, "continuum_" + item["key"],
+                             lambda item=item: continuum_limit_rows(log=log, **item["kwargs"]), resume)
 
     paths = {
         "comparison.csv": write_csv(out / "comparison.csv", rows, C.COMPARISON_COLUMNS),
         "decomposition.csv": write_csv(out / "decomposition.csv", [_decomp_row(d) for d in decomps]),
         "transitions.csv": write_csv(out / "transitions.csv", transitions),
         "transition_decomposition.csv": write_csv(out / "transition_decomposition.csv", tdec),
-        "critical_points.csv": write_csv(out / "critical_points.csv", crit, C.CRITICAL_COLUMNS),
+        "critical_points.csv": write_csv(out / "critical_points.csv", crit_all, C.CRITICAL_COLUMNS),
     }
+    if imperf is not None:
+        paths["imperfection.csv"] = write_csv(out / "imperfection.csv", imperf["rows"])
+    if climit is not None:
+        from .continuum_limit import CONTINUUM_COLUMNS
+
+        paths["continuum_limit.csv"] = write_csv(out / "continuum_limit.csv", climit, CONTINUUM_COLUMNS)
     figs = {}
-    for Cs in plan.Cs_sweeps:
+    for Cs in sorted({t["Cs"] for t in transitions}):
         figs[f"hysteresis_Cs{Cs:g}.png"] = plot_hysteresis(out / f"hysteresis_Cs{Cs:g}.png", rows, transitions, Cs, N)
-    figs["profiles.png"] = plot_profiles(out / "profiles.png", decomps)
-    figs["ladder.png"] = plot_ladder(out / "ladder.png", decomps)
+    if decomps:
+        figs["profiles.png"] = plot_profiles(out / "profiles.png", decomps)
+        figs["ladder.png"] = plot_ladder(out / "ladder.png", decomps)
+    if imperf is not None and imperf.get("rows"):
+        figs["imperfection.png"] = plot_imperfection(out / "imperfection.png", imperf)
     result = {"decompositions": decomps, "transitions": transitions, "transition_decomposition": tdec,
-              "spheres": spheres, "rows": rows, "critical": crit,
-              "seconds": time.perf_counter() - t0, "plan": plan}
+              "spheres": spheres, "rows": rows, "critical": crit_all, "imperfection": imperf,
+              "continuum": climit, "seconds": time.perf_counter() - t0, "plan": plan}
     report = render_report(result)
     paths["comparison.md"] = out / "comparison.md"
     paths["comparison.md"].write_text(report, encoding="utf-8")
@@ -195,6 +400,23 @@ def run_comparison(out: str | Path, plan: ComparisonPlan = QUICK, docs: str | Pa
             shutil.copy(p, docs / name)
     result["paths"] = {**paths, **figs}
     return result
+
+
+def continuum_items(spec: dict) -> list[dict]:
+    """The continuum-limit computations of a plan, one cache entry per (N, site, point)."""
+    from .continuum_limit import CONTINUUM_DEFAULTS
+
+    cfg = {**CONTINUUM_DEFAULTS, **spec}
+    items = []
+    for N in cfg["N_values"]:
+        for site in cfg["rest_sites"]:
+            for Cs, Cb in cfg["points"]:
+                discrete = (N, site, Cs, Cb) in set(map(tuple, cfg["discrete"])) if cfg.get("discrete") is not None \
+                    else N <= cfg["discrete_max_N"]
+                items.append({"key": f"N{N}_{site}_Cs{Cs:g}_Cb{Cb:g}" + ("" if discrete else "_fem"),
+                              "kwargs": {"N": N, "rest_on": site, "Cs_ref": Cs, "Cb_ref": Cb,
+                                         "discrete": discrete, "n_el": cfg["n_el"]}})
+    return items
 
 
 def _decomp_row(d: C.Decomposition) -> dict:
@@ -224,7 +446,9 @@ def plot_hysteresis(path: Path, rows: list[dict], transitions: list[dict], Cs: f
     plt = _plt()
     fig, ax = plt.subplots(figsize=(7, 4.6))
     colours = {"five-fold": "C0", "six-fold": "C1", "face": "C2"}
-    sel = [r for r in rows if r["Cs"] == Cs and r["N"] == N and r.get("branch")]
+    # discrete rows repeat per mapping (only h differs): draw them once
+    sel = [r for r in rows if r["Cs"] == Cs and r["N"] == N and r.get("branch")
+           and (r["model"] == "fem" or r.get("mapping") in ("lattice", "", None))]
     for r_on, col in colours.items():
         for variant, ls in (("discrete", "-"), ("discrete-no-prestress", ":")):
             for branch, mk in (("down", "o"), ("up", "s")):
@@ -237,13 +461,16 @@ def plot_hysteresis(path: Path, rows: list[dict], transitions: list[dict], Cs: f
                 ax.plot(x, y, ls, marker=mk, ms=3.5, color=col, lw=1 if variant == "discrete" else 0.8,
                         mfc=col if branch == "down" else "none", alpha=1 if variant == "discrete" else 0.6,
                         label=f"discrete {r_on}{'' if variant == 'discrete' else ', no prestress'} ({branch})")
-    for branch, ls in (("flattened", "-"), ("unstable", "--"), ("buckled", "-")):
-        pts = sorted((r["Cb"], r["H_over_R"]) for r in sel if r["model"] == "fem" and r["branch"] == branch)
-        if pts:
-            x, y = zip(*pts)
-            ax.plot(x, y, ls, color="k", lw=1.4, label=f"FEM {branch}")
+    for mapping, col, lw in (("lattice", "k", 1.4), ("measured", "0.55", 0.9)):
+        for branch, ls in (("flattened", "-"), ("unstable", "--"), ("buckled", "-")):
+            pts = sorted((r["Cb"], r["H_over_R"]) for r in sel if r["model"] == "fem" and r["branch"] == branch
+                         and r.get("mapping", "lattice") == mapping and r.get("variant", "fem") == "fem")
+            if pts:
+                x, y = zip(*pts)
+                ax.plot(x, y, ls, color=col, lw=lw, label=f"FEM {branch}" + (f" ({mapping})" if mapping != "lattice"
+                                                                            else ""))
     for t in transitions:
-        if t.get("Cs") != Cs or t["model"] != "fem":
+        if t.get("Cs") != Cs or t["model"] != "fem" or t.get("mapping", "lattice") not in ("lattice", None):
             continue
         col = "k" if t["variant"] == "fem" else colours.get(t["rest_on"], "C3")
         lab = "FEM" if t["variant"] == "fem" else f"FEM bead-sampled {t['rest_on']}"
@@ -342,6 +569,21 @@ def render_report(res: dict) -> str:
              f"({res['seconds'] / 60:.1f} min). N = {N} (R = {R:.4f} sigma), lattice mapping "
              "(docs/mapping.md) unless stated, zero-spontaneous bending unless stated, pole-balanced "
              "discrete states (the publication's protocol). Lengths sigma, energies eps.\n")
+    if decomps:
+        _render_ladder(L, res, R)
+    else:
+        L.append("(The indentation ladder at the reference points was not part of this run.)\n")
+    _render_transitions(L, res)
+    _render_critical(L, res)
+    if res.get("imperfection"):
+        _render_imperfection(L, res)
+    if res.get("continuum"):
+        _render_continuum(L, res)
+    return "\n".join(L) + "\n"
+
+
+def _render_ladder(L: list, res: dict, R: float) -> None:
+    decomps = res["decompositions"]
     L.append("## 1. The indentation H at the reference points, one cause at a time\n")
     L.append("Variants, each a separate computation (studies/compare.py): `fem` the FEM as it is; "
              "`fem-bead-sampled` the same continuum shell with the adhesion summed over the lattice's "
@@ -385,40 +627,111 @@ def render_report(res: dict) -> str:
                 L.append(f"| {d.Cs:g}, {d.Cb:g} | {d.rest_on} | {r['variant']} | {_n(r['E_s'])} | {_n(r['dE_b'])} | "
                          f"{_n(r['E_b_sphere'])} | {_n(r['W'])} |")
     L.append("")
+
+
+def _render_transitions(L: list, res: dict) -> None:
     L.append("## 3. The transition\n")
     L.append("Discrete: chained pole-balanced sweeps down from the sphere and back up; `Cb_low` is where "
              "the flattened branch ends (midpoint of the bracketing grid values, error half the step), "
-             "`Cb_high` where the buckled one ends. FEM: the folds of the S-curve and the Maxwell point.\n")
-    L.append("| C_s | model | variant | rest on | Cb_low | Cb_high | Maxwell C_b |")
-    L.append("|---|---|---|---|---|---|---|")
+             "`Cb_high` where the buckled one ends, `Cb_steep` where H changes fastest on the way down "
+             "(the transition point also where it is continuous). FEM: the folds of the S-curve, the "
+             "Maxwell point and the S-curve's steepest point.\n")
+    L.append("| C_s | model | variant | mapping | rest on | Cb_low | Cb_high | Maxwell C_b | Cb_steep |")
+    L.append("|---|---|---|---|---|---|---|---|---|")
     for t in res["transitions"]:
-        L.append(f"| {t['Cs']:g} | {t['model']} | {t['variant']} | {t.get('rest_on') or ''} | "
-                 f"{_pm(t, 'Cb_low', '.3f')} | {_pm(t, 'Cb_high', '.3f')} | {_n(t.get('maxwell_Cb'))} |")
+        L.append(f"| {t['Cs']:g} | {t['model']} | {t['variant']} | {t.get('mapping') or ''} | {t.get('rest_on') or ''} | "
+                 f"{_pm(t, 'Cb_low', '.3f')} | {_pm(t, 'Cb_high', '.3f')} | {_n(t.get('maxwell_Cb'))} | "
+                 f"{_pm(t, 'Cb_inflection', '.3f')} |")
     L.append("")
     if res.get("transition_decomposition"):
-        L.append(f"The transition gaps at C_s = {plan.ladder_Cs:g} split like the indentation's "
-                 "(contributions in C_b, share of the gap in brackets):\n")
-        L.append("| quantity | rest on | FEM | FEM bead-sampled | discrete no prestress | discrete | gap | "
-                 "adhesion sampling | reference prestress | residual |")
-        L.append("|---|---|---|---|---|---|---|---|---|---|")
+        L.append("Each gap discrete - FEM split into the ladder's steps (contributions in C_b, share of the gap "
+                 "in brackets; `mapping` = FEM measured - FEM lattice, beside the ladder; without the "
+                 "prestress-free lattice on a site its residual includes the prestress):\n")
+        L.append("| C_s | quantity | rest on | FEM | FEM bead-sampled | discrete no prestress | discrete | gap | "
+                 "adhesion sampling | reference prestress | residual | mapping |")
+        L.append("|---|---|---|---|---|---|---|---|---|---|---|---|")
         for t in res["transition_decomposition"]:
             def cc(k):
-                return f"{t[k]:+.2f} +- {t[k + '_err']:.2f} ({_pct(t[k + ' share'])})"
-            L.append(f"| {t['quantity']} | {t['rest_on']} | {t['fem']:.3f} | {t['fem-bead-sampled']:.3f} | "
-                     f"{t['discrete-no-prestress']:.2f} | {t['discrete']:.2f} | {t['gap']:+.2f} | "
-                     f"{cc('adhesion sampling')} | {cc('reference prestress')} | {cc('residual')} |")
+                if t.get(k) is None:
+                    return "-"
+                e = t.get(k + "_err")
+                return f"{t[k]:+.2f}" + (f" +- {e:.2f}" if e else "") + f" ({_pct(t.get(k + ' share'))})"
+            L.append(f"| {t['Cs']:g} | {t['quantity']} | {t['rest_on']} | {_n(t['fem'])} | {_n(t['fem-bead-sampled'])} | "
+                     f"{_n(t['discrete-no-prestress'])} | {_n(t['discrete'])} | {t['gap']:+.2f} | "
+                     f"{cc('adhesion sampling')} | {cc('reference prestress')} | {cc('residual')} | {cc('mapping')} |")
         L.append("")
-    for Cs in plan.Cs_sweeps:
+    for Cs in sorted({t["Cs"] for t in res["transitions"]}):
         L.append(f"![hysteresis at Cs={Cs:g}](hysteresis_Cs{Cs:g}.png)\n")
+
+
+def _render_critical(L: list, res: dict) -> None:
     L.append("## 4. Critical points\n")
-    L.append("| model | variant | mapping | rest on | N | Cs_c | Cb_c | H/R_c | h/R_c | H/h_c |")
-    L.append("|---|---|---|---|---|---|---|---|---|---|")
+    L.append("FEM: the cusp (fold merger); value on the finest mesh, error the largest deviation of the "
+             "coarser meshes (or the root tolerance). Discrete: the reproduction's critical points "
+             "(docs/validation/reproduction.md), when present; under the `measured` mapping only h (so h/R "
+             "and H/h) changes.\n")
+    L.append("| model | variant | mapping | rest on | N | Cs_c | Cb_c | H/R_c | h/R_c | H/h_c | method |")
+    L.append("|---|---|---|---|---|---|---|---|---|---|---|")
     for c in res["critical"]:
         vals = " | ".join(_pm(c, k, ".4g") for k in ("Cs_c", "Cb_c", "H_over_R_c", "h_over_R_c", "H_over_h_c"))
-        L.append(f"| {c['model']} | {c['variant']} | {c.get('mapping', '')} | {c.get('rest_on', '')} | {c['N']} | "
-                 f"{vals} |")
+        L.append(f"| {c['model']} | {c.get('variant', '')} | {c.get('mapping', '')} | {c.get('rest_on') or ''} | "
+                 f"{c['N']} | {vals} | {c.get('method', '')} |")
     L.append("")
-    return "\n".join(L) + "\n"
+
+
+def _render_imperfection(L: list, res: dict) -> None:
+    im = res["imperfection"]
+    L.append("## 5. A pole dimple in the continuum, and the five-fold vertex as one\n")
+    L.append("The FEM's reference shape with a stress-free dimple `-delta exp(-(s/ell)^2)` at both poles "
+             "(fem_shell/imperfection.py). The five-fold dimple is measured on the free lattice (no wall): "
+             "radial displacement of the beads against their arclength from the vertex, fitted by the same "
+             "Gaussian.\n")
+    L.append("| C_s | C_b | delta (sigma) | ell (sigma) | delta / h | free-shell H | fit rms |")
+    L.append("|---|---|---|---|---|---|---|")
+    for d in im["dimples"]:
+        L.append(f"| {d['Cs']:g} | {d['Cb']:g} | {d['delta']:.3g} +- {d['delta_err']:.1g} | {d['ell']:.3g} | "
+                 f"{d['delta'] / d['h']:.3f} | {d['H_free']:.3g} | {d['rms_residual']:.1g} |")
+    L.append("")
+    L.append("| kind | label | delta / h | Cb_low | Cb_high | Maxwell C_b | Cb_steep | Cs_c | Cb_c | H/h_c |")
+    L.append("|---|---|---|---|---|---|---|---|---|---|")
+    for r in im["rows"]:
+        if r["kind"] == "indentation":
+            continue
+        L.append(f"| {r['kind']} | {r['label']} | {_n(r.get('delta_over_h'), 3)} | {_n(r.get('Cb_low'))} | "
+                 f"{_n(r.get('Cb_high'))} | {_n(r.get('maxwell_Cb'))} | {_n(r.get('Cb_inflection'))} | "
+                 f"{_n(r.get('Cs_c'))} | {_n(r.get('Cb_c'))} | {_n(r.get('H_over_h_c'))} |")
+    L.append("")
+    L.append("| C_s, C_b | label | delta / h | H/R |")
+    L.append("|---|---|---|---|")
+    for r in im["rows"]:
+        if r["kind"] == "indentation":
+            L.append(f"| {r['Cs']:g}, {r['Cb']:g} | {r['label']} | {r['delta_over_h']:.3f} | {r['H_over_R']:.5f} |")
+    L.append("")
+    L.append("![imperfection](imperfection.png)\n")
+
+
+def _render_continuum(L: list, res: dict) -> None:
+    L.append("## 6. Continuum limit at fixed R\n")
+    L.append("The N-bead shell with the N = 812 shell's R, Yh, kappa and adhesion per area "
+             "(studies/continuum_limit.py; in the model's units C_s fixed, C_b times N/812, L0 ~ N^(-1/2)). "
+             "`local bond` is the mean rest length of the bonds within 0.4 R of the rest site over the mean, "
+             "`local density` the number of beads there over the smeared count.\n")
+    L.append("| C_s, C_b (N = 812) | rest on | N | local bond | local density | FEM | FEM measured | "
+             "FEM bead-sampled | discrete | discrete no prestress |")
+    L.append("|---|---|---|---|---|---|---|---|---|---|")
+    keyed: dict = {}
+    for r in res["continuum"]:
+        k = (r["Cs_ref"], r["Cb_ref"], r["rest_on"], r["N"])
+        keyed.setdefault(k, {"row": r})[(r["variant"], r.get("mapping") or "")] = r
+    for (Cs, Cb, site, N), d in sorted(keyed.items(), key=lambda kv: (kv[0][2], kv[0][0], kv[0][1], kv[0][3])):
+        def v(key):
+            r = d.get(key)
+            return "-" if r is None else f"{r['H_over_R']:.5f}" + ("" if r.get("converged") else " (not converged)")
+        base = d["row"]
+        L.append(f"| {Cs:g}, {Cb:g} | {site} | {N} | {base['local_bond_over_L0']:.4f} | "
+                 f"{base['local_density_ratio']:.3f} | {v(('fem', 'lattice'))} | {v(('fem', 'measured'))} | "
+                 f"{v(('fem-bead-sampled', 'lattice'))} | {v(('discrete', ''))} | {v(('discrete-no-prestress', ''))} |")
+    L.append("\nAll values H/R.\n")
 
 
 def _pm(row: dict, key: str, fmt: str) -> str:
@@ -431,3 +744,40 @@ def _pm(row: dict, key: str, fmt: str) -> str:
 
 def _pct(v: float | None) -> str:
     return "-" if v is None else f"{100 * v:.0f} %"
+
+
+def plot_imperfection(path: Path, imperf: dict) -> Path:
+    """Folds, Maxwell point and steepest point of the FEM against the dimple depth (smeared
+    adhesion), with the five-fold dimple's depth marked; the cusp's H/h and C_s beside."""
+    plt = _plt()
+    scan = sorted((r for r in imperf["rows"] if r["kind"] == "transition" and r["label"] == "smeared"),
+                  key=lambda r: r["delta_over_h"])
+    cusps = sorted((r for r in imperf["rows"] if r["kind"] == "cusp" and r.get("converged")),
+                   key=lambda r: (r["label"], r["delta"]))
+    fig, axes = plt.subplots(1, 2, figsize=(9, 3.8))
+    ax = axes[0]
+    x = [r["delta_over_h"] for r in scan]
+    for key, mk, lab in (("Cb_low", "v", "flattened branch ends"), ("Cb_high", "^", "buckled branch ends"),
+                         ("maxwell_Cb", "o", "Maxwell"), ("Cb_inflection", "x", "steepest point")):
+        pts = [(a, r.get(key)) for a, r in zip(x, scan) if r.get(key) is not None]
+        if pts:
+            ax.plot(*zip(*pts), marker=mk, ls="-", lw=0.8, label=lab)
+    d5 = imperf["dimples"][0]
+    ax.axvline(d5["delta"] / d5["h"], color="C3", ls=":", label="five-fold dimple")
+    ax.set_xscale("symlog", linthresh=0.02)
+    ax.set_xlabel("dimple depth delta / h")
+    ax.set_ylabel("C_b (eps)")
+    ax.set_title(f"FEM transition at C_s = {scan[0]['Cs']:g}" if scan else "", fontsize=9)
+    ax.legend(fontsize=7)
+    ax = axes[1]
+    for label, mk in (("smeared", "o"), ("bead-sampled", "s")):
+        pts = [(r["delta"], r["Cs_c"]) for r in cusps if r["label"] == label]
+        if pts:
+            ax.plot(*zip(*pts), marker=mk, label=f"Cs_c ({label})")
+    ax.set_xlabel("dimple depth delta (sigma)")
+    ax.set_ylabel("critical C_s")
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+    return path

@@ -94,3 +94,96 @@ def sphere_energies_per_area(spec: RescaledSpec, strain: float = 1e-3) -> dict:
         "E_s_inflated": stretching_energy(x * (1.0 + strain), m.edges, m.rest_lengths, spec.Cs) / A,
         "W": spec.eps * adhesion_energy(initial_positions(m)) / A,
     }
+
+
+#: columns of continuum_limit.csv
+CONTINUUM_COLUMNS = ("N", "L0", "R", "Cs_ref", "Cb_ref", "Cs", "Cb", "rest_on", "model", "variant", "mapping",
+                     "H", "H_over_R", "d", "E_s", "E_b", "W", "converged", "stop_reason", "grad_norm",
+                     "pole_offset", "on_site", "local_bond_over_L0", "local_density_ratio", "seconds")
+#: what the full comparison computes: the FEM at every N, the lattice where affordable
+CONTINUUM_DEFAULTS = {
+    "N_values": (812, 2432, 7292),
+    "rest_sites": ("six-fold", "five-fold"),
+    "points": ((900.0, 5.0), (150.0, 9.0), (1000.0, 1000.0)),
+    "discrete_max_N": 812,
+    "discrete": None,
+    "n_el": 200,
+}
+
+
+def code_units(spec: RescaledSpec) -> tuple[float, float]:
+    """(C_s, C_b) of ``spec`` in units of its own per-bead well depth, the discrete model's
+    energy unit: C_s unchanged from the reference, C_b times N / N_ref."""
+    return spec.Cs / spec.eps, spec.Cb / spec.eps
+
+
+def local_lattice(N: int, L0: float, rest_on: str, radius_in_R: float = 0.4) -> dict:
+    """The lattice around a rest site: mean bond length of the bonds within
+    ``radius_in_R`` R (arclength) of the site over the mean bond length, and the number of
+    beads there over the smeared count N A_cap / (4 pi R^2) (1 = the continuum's density)."""
+    import numpy as np
+
+    from discrete.mesh import geodesic_shell
+    from discrete.sites import resting_positions
+
+    m = geodesic_shell(N, L0)
+    x = resting_positions(m, rest_on)
+    d = x - x.mean(axis=0)
+    theta = np.arctan2(np.hypot(d[:, 0], d[:, 1]), -d[:, 2])
+    t0 = radius_in_R
+    edges = np.asarray(m.edges)
+    mid = 0.5 * (theta[edges[:, 0]] + theta[edges[:, 1]])
+    bl = np.asarray(m.rest_lengths)
+    near = mid < t0
+    n_in = int(np.sum(theta < t0))
+    expected = N * (1.0 - math.cos(t0)) / 2.0
+    return {"local_bond_over_L0": float(bl[near].mean() / bl.mean()), "local_density_ratio": n_in / expected}
+
+
+def continuum_limit_rows(N: int, rest_on: str, Cs_ref: float, Cb_ref: float, *, N_ref: int = 812,
+                         discrete: bool = True, n_el: int = 200, log=None) -> list[dict]:
+    """One continuum-limit point: the N-bead shell with the reference shell's R, Yh,
+    kappa and adhesion per area (:func:`rescaled_spec`, lattice mapping), resting on
+    ``rest_on``, from the FEM (smeared adhesion under the ``lattice`` and ``measured``
+    mappings, and bead-sampled on the rest site) and, with ``discrete``, from the lattice
+    (as published and without its reference prestress).
+
+    The FEM at fixed continuum constants is the same shell for every N (its H is
+    invariant); the ``measured`` FEM carries the N-bead lattice's actual constants, and the
+    bead-sampled FEM its adhesion at the beads' positions, the two ways the lattice
+    differs from its continuum image before its elasticity is involved.
+    """
+    import time
+
+    from . import compare as C
+
+    say = log or (lambda m: None)
+    spec = rescaled_spec(N, Cs_ref, Cb_ref, N_ref=N_ref)
+    Cs, Cb = code_units(spec)
+    base = {"N": N, "L0": spec.L0, "R": spec.R, "Cs_ref": Cs_ref, "Cb_ref": Cb_ref, "Cs": Cs, "Cb": Cb,
+            "rest_on": rest_on, **local_lattice(N, spec.L0, rest_on)}
+    rows = []
+    for variant, adhesion, mapping in (("fem", "smeared", "lattice"), ("fem", "smeared", "measured"),
+                                       ("fem-bead-sampled", "bead-sampled", "lattice")):
+        t0 = time.perf_counter()
+        say(f"continuum limit N={N} {rest_on} ({Cs_ref:g}, {Cb_ref:g}): {variant} {mapping}")
+        eq = C.fem_state(C.fem_setup(N, Cs, Cb, adhesion=adhesion, rest_on=rest_on, n_el=n_el, L0=spec.L0,
+                                     mapping=mapping))
+        o = eq.observables
+        rows.append({**base, "model": "fem", "variant": variant, "mapping": mapping, "H": o["H"],
+                     "H_over_R": o["H"] / spec.R, "d": o.get("d"), "E_s": o["E_s"], "E_b": o["E_b"], "W": o["W"],
+                     "converged": eq.converged, "stop_reason": eq.reason, "grad_norm": eq.residual_norm,
+                     "seconds": time.perf_counter() - t0})
+    if discrete:
+        for prestress in (True, False):
+            t0 = time.perf_counter()
+            variant = "discrete" if prestress else "discrete-no-prestress"
+            say(f"continuum limit N={N} {rest_on} ({Cs_ref:g}, {Cb_ref:g}): {variant}")
+            rec, _ = C.discrete_state(N, Cs, Cb, rest_on, L0=spec.L0, prestress=prestress, check=False)
+            rows.append({**base, "model": "discrete", "variant": variant, "mapping": "", "H": rec["H"],
+                         "H_over_R": rec["H"] / spec.R, "d": rec.get("d"), "E_s": rec.get("E_s"),
+                         "E_b": rec.get("E_b"), "W": rec.get("W"), "converged": rec["converged"],
+                         "stop_reason": rec["stop_reason"], "grad_norm": rec["grad_norm"],
+                         "pole_offset": rec.get("pole_offset"), "on_site": rec.get("on_site"),
+                         "seconds": time.perf_counter() - t0})
+    return rows

@@ -186,3 +186,70 @@ def test_compare_quick_cli(tmp_path):
     assert {r["model"] for r in rows} == {"discrete", "fem"}
     crit = list(csv.DictReader(open(out / "critical_points.csv")))
     assert crit and all(float(c["H_over_h_c"]) > 0 for c in crit if c["H_over_h_c"])
+
+
+def test_inflection_point_brackets_the_steepest_change():
+    recs = [{"Cb": c, "H": 0.01 if c > 3.1 else 0.2} for c in (5.0, 4.0, 3.5, 3.2, 3.0, 2.5)]
+    c, e = C.inflection_point(recs)
+    assert 3.0 < c < 3.2 and e == pytest.approx(0.1)
+    smooth = [{"Cb": c, "H": math.tanh(4.0 - c)} for c in np.linspace(2.0, 6.0, 21)]
+    c, e = C.inflection_point(smooth)
+    assert abs(c - 4.0) <= e + 1e-12
+
+
+def test_gap_decomposition_adds_up_to_the_gap():
+    summ = [{"model": "fem", "variant": "fem", "mapping": "lattice", "rest_on": "", "Cs": 900.0, "N": 812,
+             "Cb_low": 1.5, "Cb_high": 3.8, "Cb_inflection": 2.9},
+            {"model": "fem", "variant": "fem", "mapping": "measured", "rest_on": "", "Cs": 900.0, "N": 812,
+             "Cb_low": 1.53, "Cb_high": 3.83, "Cb_inflection": 2.95},
+            {"model": "fem", "variant": "fem-bead-sampled", "mapping": "lattice", "rest_on": "five-fold",
+             "Cs": 900.0, "N": 812, "Cb_low": 2.8, "Cb_high": 4.1, "Cb_inflection": 3.3},
+            {"model": "discrete", "variant": "discrete-no-prestress", "rest_on": "five-fold", "Cs": 900.0,
+             "N": 812, "Cb_low": 2.75, "Cb_low_err": 0.05, "Cb_high": 4.55, "Cb_high_err": 0.05,
+             "Cb_inflection": 2.8, "Cb_inflection_err": 0.05},
+            {"model": "discrete", "variant": "discrete", "rest_on": "five-fold", "Cs": 900.0, "N": 812,
+             "Cb_low": 3.25, "Cb_low_err": 0.05, "Cb_high": 4.65, "Cb_high_err": 0.05, "Cb_inflection": 3.3,
+             "Cb_inflection_err": 0.05},
+            {"model": "discrete", "variant": "discrete", "rest_on": "six-fold", "Cs": 900.0, "N": 812,
+             "Cb_low": 1.55, "Cb_low_err": 0.05, "Cb_high": None, "Cb_inflection": 1.6, "Cb_inflection_err": 0.1}]
+    five = C.gap_decomposition(summ, "five-fold")
+    assert [r["quantity"] for r in five] == list(C.GAP_QUANTITIES)
+    for r in five:
+        parts = r["adhesion sampling"] + r["reference prestress"] + r["residual"]
+        assert parts == pytest.approx(r["gap"], abs=1e-12)
+        assert r["mapping"] == pytest.approx(r["fem-measured"] - r["fem"])
+    six = C.gap_decomposition(summ, "six-fold")
+    # no bead-sampled FEM and no prestress-free lattice on the six-fold site: the residual is the gap
+    assert [r["quantity"] for r in six] == ["Cb_low", "Cb_inflection"]
+    assert all(r["reference prestress"] is None and r["residual"] == pytest.approx(r["gap"]) for r in six)
+
+
+def test_discrete_critical_rows_change_only_h_with_the_mapping(tmp_path):
+    from studies.compare_report import discrete_critical_rows
+
+    assert discrete_critical_rows(tmp_path / "absent.csv") == []
+    p = tmp_path / "critical_points.csv"
+    p.write_text("N,L0,Cs_c,Cs_c_err,Cb_c,Cb_c_err,H_over_R_c,H_over_R_c_err,h_over_R_c,h_over_R_c_err,"
+                 "H_over_h_c,H_over_h_c_err,protocol,rest_on\n"
+                 "92,0.1,30,3,5.5,0.1,0.15,0.01,0.055,0.002,2.7,0.2,pole-balanced,five-fold\n")
+    lat, mea = discrete_critical_rows(p, ("lattice", "measured"))
+    assert (lat["Cs_c"], lat["Cb_c"], lat["H_over_R_c"]) == (mea["Cs_c"], mea["Cb_c"], mea["H_over_R_c"])
+    assert lat["h_over_R_c"] == pytest.approx(0.055) and lat["H_over_h_c"] == pytest.approx(2.7)
+    # H/h times h/R is H/R under either mapping
+    assert mea["H_over_h_c"] * mea["h_over_R_c"] == pytest.approx(lat["H_over_h_c"] * lat["h_over_R_c"])
+    assert mea["h_over_R_c"] != pytest.approx(lat["h_over_R_c"], rel=1e-4)
+
+
+def test_cached_parts_are_reused_only_on_resume(tmp_path):
+    from studies.compare_report import cached
+
+    calls = []
+
+    def compute():
+        calls.append(1)
+        return {"x": np.float64(1.5), "ok": np.bool_(True), "a": np.arange(2)}
+
+    assert cached(tmp_path, "k", compute) == {"x": 1.5, "ok": True, "a": [0, 1]}
+    assert cached(tmp_path, "k", compute, resume=True) == {"x": 1.5, "ok": True, "a": [0, 1]}
+    cached(tmp_path, "k", compute)
+    assert len(calls) == 2

@@ -13,7 +13,10 @@ def register(sub: argparse._SubParsersAction) -> None:
                                    "transitions.csv, critical_points.csv, comparison.md and figures.")
     p.add_argument("--out", required=True, help="output directory")
     p.add_argument("--quick", action="store_true",
-                   help="N = 812, one C_s (900), coarse C_b grids, the FEM critical point at N = 812 only")
+                   help="N = 812: the indentation ladder at (900, 5), the transition at C_s = 900 on a coarse "
+                        "C_b grid, the FEM critical point at N = 812 on one mesh (minutes)")
+    p.add_argument("--resume", action="store_true",
+                   help="reuse the parts already computed into OUT/cache (continue an interrupted run)")
     p.add_argument("--docs", help="also write the report and figures into this directory "
                                   "(e.g. docs/validation)")
     p.set_defaults(func=run)
@@ -25,7 +28,8 @@ def run(args: argparse.Namespace) -> int:
 
     check_writable(args.out)
     plan = QUICK if args.quick else FULL
-    res = run_comparison(args.out, plan, docs=args.docs, log=lambda m: print(m, file=sys.stderr, flush=True))
+    res = run_comparison(args.out, plan, docs=args.docs, log=lambda m: print(m, file=sys.stderr, flush=True),
+                         resume=args.resume)
     bad = [r for r in res["rows"] if not r.get("converged")]
     for name, path in res["paths"].items():
         print(f"wrote {path}")
