@@ -678,8 +678,9 @@ def gap_decomposition(summary: list[dict], rest_on: str, quantities: Sequence[st
     FEM), ``reference prestress`` (lattice - prestress-free lattice), ``residual`` (the
     rest); and, beside the ladder, ``mapping`` (FEM measured - FEM lattice). Without the
     prestress-free lattice on that site, ``reference prestress`` is empty and the
-    residual is everything the sampling does not explain. Errors: the discrete half grid
-    steps (the FEM's are far smaller)."""
+    residual is everything the sampling does not explain. ``Cb_inflection`` (the steepest
+    point) is split only where the FEM has no hysteresis loop (a continuous transition).
+    Errors: the discrete half grid steps (the FEM's are far smaller)."""
     def pick(model, variant, site, mapping=None):
         for s in summary:
             if (s["model"] == model and s["variant"] == variant and (s.get("rest_on") or "") == site
@@ -697,6 +698,8 @@ def gap_decomposition(summary: list[dict], rest_on: str, quantities: Sequence[st
         vf, vd = f.get(q), d.get(q)
         if vf is None or vd is None:
             continue
+        if q == "Cb_inflection" and f.get("Cb_low") is not None:
+            continue  # with a hysteresis loop the transition points are the folds, not the S-curve's steepest point
         e_d = d.get(q + "_err") or 0.0
         row = {"quantity": q, "rest_on": rest_on, "Cs": d.get("Cs"), "N": d.get("N"), "fem": vf,
                "fem-measured": None if fm is None else fm.get(q), "fem-bead-sampled": None if fb is None else fb.get(q),

@@ -20,7 +20,7 @@ interrupted run continues and a run can be assembled part by part. ``quick`` (mi
 two cores): N = 812, the ladder at (900, 5), the transition at C_s = 900 on a coarse grid
 (the lattice with its prestress only), the FEM cusp at N = 812 on one mesh. The full run
 adds the sweeps at C_s = 500, 300 and 100 with the prestress-free lattice and both
-mappings, the cusps at N = 92 ... 2432 on two meshes, the imperfection study and the
+mappings, the cusps at N = 92 ... 2432 on two meshes (n_el = 60, 100), the imperfection study and the
 continuum limit. Records are appended to ``progress.jsonl`` as they finish.
 """
 from __future__ import annotations
@@ -122,7 +122,7 @@ QUICK = ComparisonPlan(points=((900.0, 5.0),), Cb_down=(5.0, 4.0, 3.3, 2.7, 2.0,
 FULL = ComparisonPlan(
     Cb_down=tuple([8.0, 7.0, 6.0, 5.5, 5.0] + [round(v, 2) for v in np.arange(4.8, 0.95, -0.1)]),
     sweeps=FULL_SWEEPS, mappings=("lattice", "measured"), critical_N=(92, 272, 812, 2432),
-    critical_n_el=(100, 200), critical_bead_sampled=("five-fold",), cusp_xtol=1e-4, n_el=200,
+    critical_n_el=(60, 100), critical_bead_sampled=("five-fold",), cusp_xtol=1e-3, n_el=200,
     fem_Cb_start=40.0, imperfection={}, continuum={}, quick=False)
 
 

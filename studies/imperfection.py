@@ -106,11 +106,12 @@ def _transition_row(setup, label: str, **extra) -> dict:
 
 
 def imperfection_study(N: int = 812, Cs: float = 900.0, Cb_dimple: float = 3.3,
-                       delta_over_h: Sequence[float] = (0.0, 0.02, 0.05, 0.1, 0.2, 0.5, 1.0),
-                       cusp_delta_factors: Sequence[float] = (0.0, 1.0, 3.0),
+                       delta_over_h: Sequence[float] = (0.0, 0.05, 0.2, 0.5, 1.0),
+                       cusp_delta_factors: Sequence[float] = (1.0, 3.0),
                        cusp_dimple: tuple = (275.0, 5.7),
                        points: Sequence[tuple] = ((1000.0, 1000.0), (150.0, 9.0), (900.0, 5.0)),
-                       n_el: int = 200, Cb_start: float = 40.0, log=None) -> dict:
+                       n_el: int = 200, cusp_n_el: int = 100, cusp_xtol: float = 1e-3, Cb_start: float = 40.0,
+                       log=None) -> dict:
     """The FEM's transition and cusp against the depth of a pole dimple, and the FEM with
     the five-fold vertex's own dimple.
 
@@ -126,7 +127,11 @@ def imperfection_study(N: int = 812, Cs: float = 900.0, Cb_dimple: float = 3.3,
         measured five-fold width.
     cusp_delta_factors : floats
         Dimple depths of the cusp scan in units of the five-fold dimple measured at
-        ``cusp_dimple`` (C_s, C_b near the lattice's critical point).
+        ``cusp_dimple`` (C_s, C_b near the lattice's critical point); the perfect shell's
+        cusp is the comparison's (critical_points.csv). The bead-sampled cusp is computed
+        with the five-fold dimple itself (factor 1).
+    cusp_n_el, cusp_xtol : int, float
+        Mesh and ln C_s root tolerance of the cusps.
     points : (C_s, C_b) pairs
         Where the indentation H of the FEM with the five-fold dimple of that point is
         compared with the lattice's.
@@ -162,12 +167,12 @@ def imperfection_study(N: int = 812, Cs: float = 900.0, Cb_dimple: float = 3.3,
     dimples.append(dimc)
     for fct in cusp_delta_factors:
         for adh in ("smeared", "bead-sampled"):
-            if adh == "bead-sampled" and fct not in (0.0, 1.0):
+            if adh == "bead-sampled" and fct != 1.0:
                 continue
-            S = imperfect_setup(N, 900.0, 40.0, fct * dimc["delta"], dimc["ell"], adhesion=adh, n_el=n_el)
+            S = imperfect_setup(N, 900.0, 40.0, fct * dimc["delta"], dimc["ell"], adhesion=adh, n_el=cusp_n_el)
             say(f"  FEM cusp with {fct:g} x the five-fold dimple ({adh})")
             try:
-                c = api.locate_cusp(S, Cs_bracket=(0.35 * 162.4 * N / 812, 3.0 * 162.4 * N / 812), xtol=1e-4)
+                c = api.locate_cusp(S, Cs_bracket=(0.35 * 162.4 * N / 812, 3.0 * 162.4 * N / 812), xtol=cusp_xtol)
                 rows.append({"kind": "cusp", "label": adh, "delta": S.delta, "ell": S.ell, "dimple_factor": fct,
                              "delta_over_h": S.delta / effective_thickness(c.Cs_c, c.Cb_c, S.L0),
                              "Cs_c": c.Cs_c, "Cb_c": c.Cb_c, "H_over_R_c": c.H_over_R_c, "h_over_R_c": c.h_over_R_c,

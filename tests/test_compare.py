@@ -213,14 +213,19 @@ def test_gap_decomposition_adds_up_to_the_gap():
             {"model": "discrete", "variant": "discrete", "rest_on": "six-fold", "Cs": 900.0, "N": 812,
              "Cb_low": 1.55, "Cb_low_err": 0.05, "Cb_high": None, "Cb_inflection": 1.6, "Cb_inflection_err": 0.1}]
     five = C.gap_decomposition(summ, "five-fold")
-    assert [r["quantity"] for r in five] == list(C.GAP_QUANTITIES)
+    # with the FEM's hysteresis loop the folds are the transition points, not the steepest point
+    assert [r["quantity"] for r in five] == ["Cb_low", "Cb_high"]
     for r in five:
         parts = r["adhesion sampling"] + r["reference prestress"] + r["residual"]
         assert parts == pytest.approx(r["gap"], abs=1e-12)
         assert r["mapping"] == pytest.approx(r["fem-measured"] - r["fem"])
+    for r in summ:
+        if r["model"] == "fem":
+            r["Cb_low"] = r["Cb_high"] = None   # below the cusp: a continuous transition
+    assert [r["quantity"] for r in C.gap_decomposition(summ, "five-fold")] == ["Cb_inflection"]
     six = C.gap_decomposition(summ, "six-fold")
     # no bead-sampled FEM and no prestress-free lattice on the six-fold site: the residual is the gap
-    assert [r["quantity"] for r in six] == ["Cb_low", "Cb_inflection"]
+    assert [r["quantity"] for r in six] == ["Cb_inflection"]
     assert all(r["reference prestress"] is None and r["residual"] == pytest.approx(r["gap"]) for r in six)
 
 
