@@ -123,7 +123,7 @@ FULL = ComparisonPlan(
     Cb_down=tuple([8.0, 7.0, 6.0, 5.5, 5.0] + [round(v, 2) for v in np.arange(4.8, 0.95, -0.1)]),
     sweeps=FULL_SWEEPS, mappings=("lattice", "measured"), critical_N=(92, 272, 812, 2432),
     critical_n_el=(60, 100), critical_bead_sampled=("five-fold",), cusp_xtol=1e-3, n_el=200,
-    fem_Cb_start=40.0, imperfection={}, continuum={}, quick=False)
+    fem_Cb_start=40.0, imperfection={"n_el": 100}, continuum={}, quick=False)
 
 
 def _fmt(v: Any) -> Any:

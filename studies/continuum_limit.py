@@ -106,7 +106,11 @@ CONTINUUM_DEFAULTS = {
     "rest_sites": ("six-fold", "five-fold"),
     "points": ((900.0, 5.0), (150.0, 9.0), (1000.0, 1000.0)),
     "discrete_max_N": 812,
-    "discrete": None,
+    # the lattice at every point on both sites at N = 812, and where a relaxation takes
+    # minutes rather than hours at N = 2432 (None: every point up to discrete_max_N)
+    "discrete": [(812, s, Cs, Cb) for s in ("six-fold", "five-fold")
+                 for Cs, Cb in ((900.0, 5.0), (150.0, 9.0), (1000.0, 1000.0))]
+    + [(2432, "six-fold", 900.0, 5.0), (2432, "six-fold", 150.0, 9.0), (2432, "five-fold", 150.0, 9.0)],
     "n_el": 200,
 }
 
