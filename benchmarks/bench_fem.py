@@ -12,7 +12,8 @@
    located (target < 5 s), and its cost per continuation step;
 4. ``cusp``: the critical point by two-parameter fold continuation (target < 60 s);
 5. ``fourier``: the stability of one equilibrium against harmonics m = 0..12, as a ratio to
-   a Newton iteration measured in the same run (target: a few).
+   a Newton iteration measured in the same run (target: a few), with the default
+   eigensolver and with ARPACK on the same blocks, and their agreement.
 
 Timings are wall-clock medians on a shared machine; the load average is recorded beside
 them. Nothing here is asserted in the tests.
@@ -56,7 +57,7 @@ def bench_tangent(n_el: int = 200) -> dict:
     ours = _median_time(lambda: model.assemble(u, c, order=2))
     # baseline: pointwise Hessian (same code) assembled by scikit-fem's generic form path
     qf = m.full.fields(u[m.elem_dofs])
-    _, _, Hf = model._full_point(qf, c, 2)
+    _, _, Hf = model.pointwise_full(qf, c, 2)
     basis = CellBasis(m.mesh, ElementVector(ElementLineP2(), 3), intorder=7)
     fields = {f"H{i}{j}": np.ascontiguousarray(Hf[i, j]) for i in range(6) for j in range(6)}
 
@@ -72,7 +73,7 @@ def bench_tangent(n_el: int = 200) -> dict:
 
     def baseline():
         qf2 = m.full.fields(u[m.elem_dofs])
-        _, _, H2 = model._full_point(qf2, c, 2)
+        _, _, H2 = model.pointwise_full(qf2, c, 2)
         return form.assemble(basis, **{f"H{i}{j}": H2[i, j] for i in range(6) for j in range(6)})
 
     K = form.assemble(basis, **fields)
@@ -109,27 +110,63 @@ def bench_newton(n_el: int = 200) -> dict:
 
 def bench_fourier(n_el: int = 200, modes: int = 12) -> dict:
     """Fourier stability (m = 0..modes) of one equilibrium, as a ratio to a Newton iteration
-    of the same run (issue target: a few Newton iterations)."""
+    of the same run (target: a few Newton iterations).
+
+    Two flattened states at N = 812, C_s = 900: C_b = 50 and 3.
+    Reported: the time of the analysis with the default eigensolver (shift-refined
+    subspace iteration) and with shift-invert Lanczos (ARPACK) on the same blocks, the
+    m-independent parts (pointwise Hessians, element matrices), and the largest relative
+    difference of the lowest eigenvalues between the two solvers against the round-off
+    floor of the eigenvalues (their change under a relative 1e-15 perturbation of K).
+    """
     from adhesion_common.potential import Z_MIN
-    from fem_shell import fourier
+    from fem_shell import api, fourier
     from fem_shell.newton import newton
     from fem_shell.shell_setup import ShellSetup
 
     S = ShellSetup(N=812, Cs=900.0, Cb=50.0, n_el=n_el)
     P = S.problem("Cb", log=False)
     r = newton(P, S.meridian().reference_state(Z_MIN), 50.0)
-    model, c = S.model(), S.coefficients()
-    fourier.analyze(model, r.u, c, modes=modes)  # warm-up (numba compilation)
     res = {}
 
     def newton_run():
         res["n"] = newton(P, S.meridian().reference_state(Z_MIN), 50.0)
 
-    t_newton = _median_time(newton_run, repeat=3) / max(res.get("n", r).iterations, 1)
-    t_hess = _median_time(lambda: fourier.pointwise_hessians(model, r.u, c), repeat=3)
-    t_all = _median_time(lambda: fourier.analyze(model, r.u, c, modes=modes), repeat=3)
-    return {"n_el": n_el, "modes": modes, "analysis_s": t_all, "pointwise_hessians_s": t_hess,
-            "newton_iteration_s": t_newton, "ratio_to_newton_iteration": t_all / t_newton}
+    t_newton = _median_time(newton_run, repeat=3) / max(res["n"].iterations, 1)
+    out = {"n_el": n_el, "modes": modes, "newton_iteration_s": t_newton, "states": []}
+    model = S.model()
+    for Cb, u in ((50.0, r.u), (3.0, None)):
+        St = S.with_(Cb=Cb)
+        if u is None:
+            u = api.solve_equilibrium(St).u
+        c = St.coefficients()
+        fourier.analyze(model, u, c, modes=modes)  # warm-up (numba compilation)
+        t_all = _median_time(lambda: fourier.analyze(model, u, c, modes=modes), repeat=3)
+        t_arp = _median_time(lambda: fourier.analyze(model, u, c, modes=modes, method="arpack"), repeat=3)
+        t_hess = _median_time(lambda: fourier.pointwise_hessians(model, u, c), repeat=3)
+        t_parts = _median_time(lambda: fourier.harmonic_parts(model, u, c), repeat=3)
+        a = fourier.analyze(model, u, c, modes=modes)
+        b = fourier.analyze(model, u, c, modes=modes, method="arpack")
+        diff = float(np.max(np.abs(a.lowest - b.lowest) / np.abs(b.lowest)))
+        # round-off floor: the lowest eigenvalues after a relative 1e-15 perturbation of K
+        parts = fourier.harmonic_parts(model, u, c)
+        rng = np.random.default_rng(1)
+        floor = 0.0
+        for m in range(modes + 1):
+            blk = fourier.harmonic_block(model, u, c, m, "A", parts=parts)
+            lam0 = fourier.block_spectrum(blk, k=1).values[0]
+            blk.Kb = blk.Kb * (1.0 + 1e-15 * rng.standard_normal(blk.Kb.shape))
+            lam1 = fourier.block_spectrum(blk, k=1).values[0]
+            floor = max(floor, abs(lam1 - lam0) / abs(lam0))
+        out["states"].append({
+            "Cb": Cb, "analysis_s": t_all, "analysis_arpack_s": t_arp, "pointwise_hessians_s": t_hess,
+            "harmonic_parts_s": t_parts, "ratio_to_newton_iteration": t_all / t_newton,
+            "ratio_arpack_to_newton_iteration": t_arp / t_newton,
+            "max_rel_diff_lowest_subspace_vs_arpack": diff, "roundoff_floor_1e-15_perturbation": floor,
+            "same_eigenvalues": bool(diff <= max(1e-10, 10 * floor)),
+            "iterations_per_block": [s.info.get("iterations") for s in a.spectra],
+            "first_unstable_m": a.first_unstable_m})
+    return out
 
 
 def bench_branch(n_el: int = 200) -> dict:
@@ -162,12 +199,16 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m benchmarks.bench_fem", description=__doc__.split("\n")[0])
     p.add_argument("--quick", action="store_true", help="100 elements instead of 200")
     p.add_argument("--out", default="bench-out", help="directory for bench_fem.json")
+    p.add_argument("--only", choices=("tangent", "newton", "fourier", "branch", "cusp"), action="append",
+                   help="run only these sections (repeatable)")
     args = p.parse_args(argv)
     n = 100 if args.quick else 200
     out = {"load_average_start": os.getloadavg(), "cpu_count": os.cpu_count()}
     for name, f in (("tangent", bench_tangent), ("newton", bench_newton), ("fourier", bench_fourier),
                     ("branch", bench_branch),
                     ("cusp", bench_cusp)):
+        if args.only and name not in args.only:
+            continue
         out[name] = f(n)
         print(name, json.dumps(out[name], default=float), flush=True)
     out["load_average_end"] = os.getloadavg()

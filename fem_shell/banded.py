@@ -232,3 +232,57 @@ def band_ldlt_solve(W: np.ndarray, b: np.ndarray) -> np.ndarray:
             acc -= W[i, a] * y[i + a]
         y[i] = acc
     return y
+
+
+@njit(cache=True)
+def _sym_band_matvec_t(ab: np.ndarray, Xt: np.ndarray) -> np.ndarray:
+    ku = ab.shape[0] - 1
+    k, n = Xt.shape
+    Yt = np.zeros((k, n))
+    for c in range(k):
+        x = Xt[c]
+        y = Yt[c]
+        d = ab[ku]
+        for j in range(n):
+            y[j] += d[j] * x[j]
+        for a in range(1, ku + 1):
+            v = ab[ku - a]
+            for j in range(a, n):
+                y[j - a] += v[j] * x[j]
+                y[j] += v[j] * x[j - a]
+    return Yt
+
+
+def sym_band_matvec(ab: np.ndarray, X: np.ndarray) -> np.ndarray:
+    """A X for the symmetric matrix of an upper band storage ``ab[ku + i - j, j] = A[i, j]``
+    (i <= j); X of shape (n, k)."""
+    return _sym_band_matvec_t(np.ascontiguousarray(ab), np.ascontiguousarray(np.asarray(X, dtype=float).T)).T
+
+
+@njit(cache=True)
+def band_ldlt_solve_block(W: np.ndarray, B: np.ndarray) -> np.ndarray:
+    """Solve A X = B (B of shape (n, k)) with the factors of :func:`band_ldlt_factor`."""
+    n, kp = W.shape
+    ku = kp - 1
+    k = B.shape[1]
+    Y = B.copy()
+    for i in range(n):
+        for a in range(1, ku + 1):
+            if i - a < 0:
+                break
+            l = W[i - a, a]
+            if l != 0.0:
+                for c in range(k):
+                    Y[i, c] -= l * Y[i - a, c]
+    for i in range(n):
+        for c in range(k):
+            Y[i, c] /= W[i, 0]
+    for i in range(n - 1, -1, -1):
+        for a in range(1, ku + 1):
+            if i + a >= n:
+                break
+            l = W[i, a]
+            if l != 0.0:
+                for c in range(k):
+                    Y[i, c] -= l * Y[i + a, c]
+    return Y

@@ -248,6 +248,25 @@ class ShellModel:
         return ShellModel(self.m, replace(self.opt, **kw))
 
     # ------------------------------------------------------------------ pointwise
+    def pointwise_full(self, q: np.ndarray, c: Coefficients, order: int = 2):
+        """Energy densities per ds of the full-rule terms at the points ``q`` and their derivatives.
+
+        Parameters
+        ----------
+        q : ndarray, shape (6, ...)
+            ``(r, r', z, z', psi, psi')`` at the points (``Meridian.full.fields``).
+        c : Coefficients
+        order : int
+            0: densities only; 1: and the gradient; 2: and the Hessian.
+
+        Returns
+        -------
+        (dict, ndarray or None, ndarray or None)
+            The densities per term (``E_s``, ``E_b``, ``W``, ``E_ext``; eps/sigma), the
+            gradient (6, ...) and the Hessian (6, 6, ...) with respect to q.
+        """
+        return self._full_point(q, c, order)
+
     def _full_point(self, q: np.ndarray, c: Coefficients, order: int):
         """Energy density per ds (and its q-derivatives) of all terms on the full rule."""
         Q = self.m.full

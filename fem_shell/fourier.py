@@ -1,43 +1,9 @@
 """Second variation of an axisymmetric equilibrium for Fourier harmonics cos/sin(m theta).
 
 The axisymmetric Reissner model of :mod:`fem_shell.energy` is the restriction of a 3-D
-Cosserat (Reissner-type) shell: a position ``X(s, theta)`` and a rotation ``Q(s, theta)``
-in SO(3) of the director frame ``(a1, a2, n)`` (reference: the meridian tangent, the hoop
-direction ``e_theta``, the normal).  With ``Gamma_b = Q^T dX/dxi_b`` and
-``K_b = axial(Q^T dQ/dxi_b)`` per reference length (``xi_1 = s``, ``xi_2 = r0 theta``)
-the strains are, in frame components,
-
-====================  =========================================  ===================
-membrane              ``E11 = Gamma_1.a1 - a0``, ``E22 = Gamma_2.a2 - 1``,
-                      ``g12 = Gamma_2.a1 + Gamma_1.a2`` (engineering shear)
-drilling              ``wd = Gamma_2.a1 - Gamma_1.a2``               0 for axisymmetry
-transverse shear      ``g1 = Gamma_1.n - g0``, ``g2 = Gamma_2.n``
-bending               ``b11 = -K_1.a2``, ``b22 = K_2.a1``, twist ``t = (K_1.a1 - K_2.a2)/2``
-====================  =========================================  ===================
-
-and the energy per reference area ``dA = r0 ds dtheta`` is
-
-* membrane ``Yh/(2(1-nu^2)) (E11^2 + 2 nu E11 E22 + E22^2 + (1-nu)/2 g12^2)``;
-* drilling ``mu/2 wd^2`` with the shear modulus ``mu = Yh/(2(1+nu))`` (full rule; it
-  ties the frame's in-plane rotation to the surface's, Hughes-Brezzi; a stiff penalty on
-  the reduced rule would leave a spurious drilling mode that the bending prestress of the
-  zero-spontaneous model drives negative);
-* transverse shear ``alpha Yh/2 (g1^2 + g2^2)`` on the reduced (2-point) rule, as the
-  axisymmetric shear penalty;
-* bending with ``B11 = b11 - psi0'``, ``B22 = b22 - sin(psi0)/r0``:
-  classical ``kappa/2 (B11 + B22)^2 + kappa_bar (B11 B22 - t^2)``;
-  zero-spontaneous ``kappa/2 (B11 + B22)^2 + (2 kappa/R)(B11 + B22)``, i.e.
-  ``kappa/2 (b11 + b22)^2`` up to a constant (the Gaussian term is left out, as in the
-  axisymmetric model);
-* adhesion ``rho W(z)`` at the height of each material point, loads as in
-  :mod:`fem_shell.energy` (pressure times the enclosed volume
-  ``V = -(1/3) int X . (X_s x X_theta) ds dtheta``, the rigid plate penalty).
-
-For an axisymmetric state (``Q = R_z(theta) R_a2(-psi)``) these are exactly the strains
-of :mod:`fem_shell.energy`, so the m = 0 block of the second variation restricted to
-(r, z, psi) IS the axisymmetric tangent (test).  For the zero-spontaneous model the
-linear term differs from the axisymmetric code's integrated-by-parts form only by a
-functional linear in psi, which changes no second derivative.
+Cosserat (Reissner-type) shell, whose density and pointwise Hessians are in
+:mod:`fem_shell.fourier_density` (strains, energy terms, the check that the m = 0 block
+is the axisymmetric tangent).
 
 Perturbation of harmonic m (class "A"; for m >= 1 class "B" is the same problem turned
 by pi/(2m)): in the local cylindrical basis ``(e_r, e_theta, e_z)``
@@ -50,386 +16,37 @@ the unknowns are ``(u_r, u_z, dpsi, u_th, w_r, w_z)`` on the meridian's P2 nodes
 m = 0 class A is the axisymmetric problem (r, z, psi) and class B the torsion
 ``(u_th, w_r, w_z)``.  The pointwise Hessian of the 3-D density in the 18 local
 quantities (the six fields, their s- and theta-derivatives) is m-independent and is
-computed once per equilibrium by exact second-order Taylor arithmetic; each harmonic
-block integrates it over theta analytically (cos^2, sin^2 -> pi, or 2 pi at m = 0).
+computed once per equilibrium; the theta integral of harmonic m (cos^2, sin^2 -> pi, or
+2 pi at m = 0) is quadratic in m, so the element matrices of every m >= 1 are
+``pi (K0 + m K1 + m^2 K2)`` with three m-independent ones (:func:`harmonic_parts`).
 
 Eigenvalues are generalized ones, ``K x = lambda M x`` with the mass-like metric
 ``M = int (|dX|^2 + l^2 |w|^2) dA`` and ``l^2 = h^2/12`` (h the mapped thickness; the
 rotary inertia of a plate), so ``lambda`` (eps/sigma^4) converges under mesh refinement.
 Zero modes are removed exactly by an M-orthogonal projection inside the shift-invert
-operator (translations parallel to the wall at m = 1, the rotation about the axis at
+operator (one band factorization near the lowest eigenvalue per harmonic) (translations parallel to the wall at m = 1, the rotation about the axis at
 m = 0, and without a wall the remaining rigid motions).
 """
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from functools import lru_cache
 
 import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.linalg import LinearOperator, eigsh
 
 from adhesion_common.errors import ParameterError
-from adhesion_common.potential import wall_curvature_per_bead, wall_energy_per_bead, wall_force_per_bead
 
 from .banded import band_ldlt_factor as _band_ldlt, band_ldlt_solve as _band_ldlt_solve
+from .banded import band_ldlt_solve_block, sym_band_matvec
 from .energy import Coefficients, ShellModel
+from .fourier_density import (FIELD_NAMES, NF, NLOC, _FIELD_MAP, energy_3d,  # noqa: F401  (re-exported)
+                              pointwise_hessians, pointwise_hessians_reference)
 
-#: local quantities of the pointwise Hessian: 6 fields, 6 s-derivatives, 6 theta-derivatives
-NLOC = 18
-#: unknowns per node of a harmonic block: (u_r, u_z, dpsi, u_th, w_r, w_z)
-NF = 6
-FIELD_NAMES = ("u_r", "u_z", "dpsi", "u_theta", "w_r", "w_z")
 #: half-bandwidth of a harmonic block (three nodes of six unknowns per element)
 KU6 = 3 * NF - 1
-#: field -> (index of its value among the local (U_r, U_th, U_z, W_r, W_th, W_z), sign, cos?)
-_FIELD_MAP = ((0, 1.0, True), (2, 1.0, True), (4, -1.0, True), (1, 1.0, False), (3, 1.0, False),
-              (5, 1.0, False))
-
-
-# ---------------------------------------------------------------------------- second-order jets
-class Jet:
-    """Second-order Taylor expansion ``c + g.x + x.h.x/2`` at P points in NLOC variables.
-
-    Only the variables a jet depends on are stored (``idx``; ``g`` (P, len(idx)), ``h``
-    (P, len(idx), len(idx)), None when zero), which keeps the products cheap; products
-    keep the exact second-order terms, all a Hessian at x = 0 needs.
-    """
-
-    __slots__ = ("c", "idx", "g", "h")
-    __array_ufunc__ = None  # numpy arrays defer to the jet's operators
-
-    def __init__(self, c, idx=(), g=None, h=None):
-        self.c = c
-        self.idx = tuple(idx)
-        self.g = g
-        self.h = h
-
-    @staticmethod
-    def var(i: int, P: int) -> "Jet":
-        return Jet(np.zeros(P), (i,), np.ones((P, 1)))
-
-    def _coerce(self, o):
-        return o if isinstance(o, Jet) else Jet(np.broadcast_to(np.asarray(o, dtype=float), self.c.shape))
-
-    @staticmethod
-    def _union(a: "Jet", b: "Jet"):
-        if a.idx == b.idx:
-            return a.idx, None, None
-        U = tuple(sorted(set(a.idx) | set(b.idx)))
-        pos = {v: k for k, v in enumerate(U)}
-        return U, [pos[v] for v in a.idx], [pos[v] for v in b.idx]
-
-    @staticmethod
-    def _lift_g(g, sel, n, P):
-        if g is None or sel is None:
-            return g
-        out = np.zeros((P, n))
-        out[:, sel] = g
-        return out
-
-    @staticmethod
-    def _lift_h(h, sel, n, P):
-        if h is None or sel is None:
-            return h
-        out = np.zeros((P, n, n))
-        out[:, np.array(sel)[:, None], np.array(sel)[None, :]] = h
-        return out
-
-    @staticmethod
-    def _sum(x, y, sign=1.0):
-        if x is None:
-            return None if y is None else sign * y
-        if y is None:
-            return x
-        return x + sign * y
-
-    def _binary(self, o, sign):
-        U, sa, sb = self._union(self, o)
-        P, n = self.c.shape[0], len(U)
-        g = self._sum(self._lift_g(self.g, sa, n, P), self._lift_g(o.g, sb, n, P), sign)
-        h = self._sum(self._lift_h(self.h, sa, n, P), self._lift_h(o.h, sb, n, P), sign)
-        return Jet(self.c + sign * o.c, U, g, h)
-
-    def __add__(self, o):
-        return self._binary(self._coerce(o), 1.0)
-
-    __radd__ = __add__
-
-    def __sub__(self, o):
-        return self._binary(self._coerce(o), -1.0)
-
-    def __rsub__(self, o):
-        return self._coerce(o) - self
-
-    def __neg__(self):
-        return Jet(-self.c, self.idx, None if self.g is None else -self.g, None if self.h is None else -self.h)
-
-    def __mul__(self, o):
-        if not isinstance(o, Jet):
-            o = np.asarray(o, dtype=float)
-            if o.ndim:
-                g = None if self.g is None else self.g * o[:, None]
-                h = None if self.h is None else self.h * o[:, None, None]
-            else:
-                g = None if self.g is None else self.g * o
-                h = None if self.h is None else self.h * o
-            return Jet(self.c * o, self.idx, g, h)
-        a, b = self, o
-        U, sa, sb = self._union(a, b)
-        P, n = a.c.shape[0], len(U)
-        ag, bg = self._lift_g(a.g, sa, n, P), self._lift_g(b.g, sb, n, P)
-        ah, bh = self._lift_h(a.h, sa, n, P), self._lift_h(b.h, sb, n, P)
-        g = self._sum(None if ag is None else ag * b.c[:, None], None if bg is None else bg * a.c[:, None])
-        h = None
-        if ah is not None:
-            h = ah * b.c[:, None, None]
-        if bh is not None:
-            h = self._sum(h, bh * a.c[:, None, None])
-        if ag is not None and bg is not None:
-            gg = ag[:, :, None] * bg[:, None, :]
-            h = self._sum(h, gg + np.swapaxes(gg, 1, 2))
-        return Jet(a.c * b.c, U, g, h)
-
-    __rmul__ = __mul__
-
-    def hessian(self) -> np.ndarray:
-        """The full (P, NLOC, NLOC) Hessian."""
-        P = self.c.shape[0]
-        H = np.zeros((P, NLOC, NLOC))
-        if self.h is not None:
-            sel = np.array(self.idx)
-            H[:, sel[:, None], sel[None, :]] = self.h
-        return H
-
-
-def _cross(a, b):
-    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
-
-
-def _sq(x):
-    return x * x
-
-
-# ---------------------------------------------------------------------------- the 3-D density
-@dataclass
-class _Base:
-    """Axisymmetric state and reference at the points of one quadrature rule (arrays (P,))."""
-
-    r: np.ndarray
-    dr: np.ndarray
-    z: np.ndarray
-    dz: np.ndarray
-    psi: np.ndarray
-    dpsi: np.ndarray
-    r0: np.ndarray
-    a0: np.ndarray
-    g0: np.ndarray
-    psi0: np.ndarray
-    dpsi0: np.ndarray
-
-
-def _base(model: ShellModel, u: np.ndarray, rule: str) -> _Base:
-    Q = getattr(model.m, rule)
-    q = Q.fields(np.asarray(u, dtype=float)[model.m.elem_dofs])
-    f = lambda a: np.ascontiguousarray(a).ravel()  # noqa: E731
-    return _Base(*(f(x) for x in q), r0=f(Q.r0), a0=f(Q.a0), g0=f(Q.g0), psi0=f(Q.psi0), dpsi0=f(Q.dpsi0))
-
-
-def _frame_T(psi_c, psi_s, v):
-    """Components of a local-basis vector v in the frame (a1, a2, n) of the meridian angle."""
-    return (psi_c * v[0] + psi_s * v[2], v[1], -psi_s * v[0] + psi_c * v[2])
-
-
-def _strains(b: _Base, ETxs, ETxt, ETez, d_s, d_t) -> dict:
-    """Frame strains from E^T x_s, E^T x_theta, E^T e_z and the rotation rates d_s, d_t.
-
-    ``E = exp([w]x)`` is the perturbation rotation (local basis); ``d = axial(E^T dE)``.
-    Works on arrays and on :class:`Jet` alike.
-    """
-    c, s = np.cos(b.psi), np.sin(b.psi)
-    inv_r0 = 1.0 / b.r0
-    G1 = _frame_T(c, s, ETxs)
-    G2 = [x * inv_r0 for x in _frame_T(c, s, ETxt)]
-    K1 = list(_frame_T(c, s, d_s))
-    K1[1] = K1[1] - b.dpsi
-    K2 = [x * inv_r0 for x in _frame_T(c, s, tuple(ETez[i] + d_t[i] for i in range(3)))]
-    return {
-        "E11": G1[0] - b.a0, "E22": G2[1] - 1.0, "g12": G2[0] + G1[1], "wd": G2[0] - G1[1],
-        "g1": G1[2] - b.g0, "g2": G2[2],
-        "B11": -K1[1] - b.dpsi0, "B22": K2[0] - np.sin(b.psi0) * inv_r0, "tw": 0.5 * (K1[0] - K2[1]),
-    }
-
-
-def _density_full(model: ShellModel, c: Coefficients, b: _Base, eps: dict, z, X=None, xs=None, xt=None):
-    """Energy per ds dtheta of the full-rule terms (membrane, bending, adhesion, loads)."""
-    nu = model.opt.nu
-    Cm = c.Yh / (1.0 - nu * nu)
-    E11, E22, g12 = eps["E11"], eps["E22"], eps["g12"]
-    f = 0.5 * Cm * (_sq(E11) + 2.0 * nu * E11 * E22 + _sq(E22) + 0.5 * (1.0 - nu) * _sq(g12)
-                    + 0.5 * (1.0 - nu) * _sq(eps["wd"]))
-    tr = eps["B11"] + eps["B22"]
-    if model.opt.bending == "zero-spontaneous":
-        f = f + 0.5 * c.kappa * _sq(tr) + (2.0 * c.kappa / model.R) * tr
-    else:
-        f = f + 0.5 * c.kappa * _sq(tr) + c.kappa_bar * (eps["B11"] * eps["B22"] - _sq(eps["tw"]))
-    f = f * b.r0
-    if c.adhesion != 0.0:
-        f = f + _adhesion(z, c.adhesion * b.r0)
-    zp = model.opt.plate_height
-    if c.plate_stiffness != 0.0 and zp is not None:
-        f = f + _plate(z, zp, c.plate_stiffness * b.r0)
-    if c.pressure != 0.0:
-        # p V with V = -(1/3) int X . (X_s x X_theta) ds dtheta (= int pi r^2 z' ds when axisymmetric)
-        cr = _cross(xs, xt)
-        f = f + (-c.pressure / 3.0) * (X[0] * cr[0] + X[1] * cr[1] + X[2] * cr[2])
-    return f
-
-
-def _adhesion(z, weight):
-    """weight * W(z) for arrays or for a jet z (W, W', W'' of the shared 12-3 potential)."""
-    if isinstance(z, Jet):
-        W, dW, d2W = wall_energy_per_bead(z.c), wall_force_per_bead(z.c), wall_curvature_per_bead(z.c)
-        g = None if z.g is None else z.g * (weight * dW)[:, None]
-        h = None
-        if z.g is not None:
-            h = (weight * d2W)[:, None, None] * z.g[:, :, None] * z.g[:, None, :]
-        if z.h is not None:
-            h = Jet._sum(h, z.h * (weight * dW)[:, None, None])
-        return Jet(weight * W, z.idx, g, h)
-    if np.min(z) <= 0.0:
-        raise ParameterError("a point of the shell is at z <= 0 (inside the substrate)")
-    return weight * wall_energy_per_bead(z)
-
-
-def _plate(z, zp, weight):
-    if isinstance(z, Jet):
-        over = np.maximum(z.c - zp, 0.0)
-        act = (z.c > zp).astype(float)
-        d = Jet(over * act, z.idx, None if z.g is None else z.g * act[:, None],
-                None if z.h is None else z.h * act[:, None, None])
-        return 0.5 * weight * (d * d)
-    over = np.maximum(z - zp, 0.0)
-    return 0.5 * weight * over * over
-
-
-def _density_reduced(model: ShellModel, c: Coefficients, b: _Base, eps: dict):
-    """Energy per ds dtheta of the transverse-shear penalty on the reduced rule."""
-    k = model.opt.shear_penalty * c.Yh
-    return (0.5 * k * (_sq(eps["g1"]) + _sq(eps["g2"]))) * b.r0
-
-
-def _local_vectors(b: _Base, xi):
-    """Local-basis vectors of the perturbed state from the 18 local quantities ``xi``."""
-    X = (b.r + xi[0], xi[1], b.z + xi[2])
-    xs = (b.dr + xi[6], xi[7], b.dz + xi[8])
-    xt = (xi[12] - xi[1], b.r + xi[0] + xi[13], xi[14])
-    w, ws, wt = (xi[3], xi[4], xi[5]), (xi[9], xi[10], xi[11]), (xi[15], xi[16], xi[17])
-    return X, xs, xt, w, ws, wt
-
-
-def _jet_rotated(w, v):
-    """E^T v = v - w x v + w x (w x v)/2 to second order."""
-    a = _cross(w, v)
-    bb = _cross(w, a)
-    return tuple(v[i] - a[i] + 0.5 * bb[i] for i in range(3))
-
-
-def pointwise_hessians(model: ShellModel, u: np.ndarray, c: Coefficients) -> tuple[np.ndarray, np.ndarray]:
-    """Hessians of the 3-D density per ds dtheta in the 18 local quantities at every point.
-
-    Returns (H_full, H_reduced) of shapes (n_el, 4, 18, 18) and (n_el, 2, 18, 18).
-    The local quantities are (U_r, U_th, U_z, W_r, W_th, W_z), their s-derivatives and
-    their theta-derivatives, in the local cylindrical basis.
-    """
-    out = []
-    for rule, dens in (("full", _density_full), ("reduced", _density_reduced)):
-        b = _base(model, u, rule)
-        P = b.r.size
-        xi = [Jet.var(i, P) for i in range(NLOC)]
-        X, xs, xt, w, ws, wt = _local_vectors(b, xi)
-        zero = np.zeros(P)
-        ez = (zero, zero, zero + 1.0)
-        d_s = tuple(ws[i] - 0.5 * _cross(w, ws)[i] for i in range(3))
-        d_t = tuple(wt[i] - 0.5 * _cross(w, wt)[i] for i in range(3))
-        eps = _strains(b, _jet_rotated(w, xs), _jet_rotated(w, xt), _jet_rotated(w, ez), d_s, d_t)
-        if rule == "full":
-            f = dens(model, c, b, eps, X[2], X=X, xs=xs, xt=xt)
-        else:
-            f = dens(model, c, b, eps)
-        H = f.hessian()
-        Q = getattr(model.m, rule)
-        out.append(H.reshape(Q.w.shape + (NLOC, NLOC)))
-    return out[0], out[1]
-
-
-# ---------------------------------------------------------------------------- 3-D energy (checks)
-def _rodrigues(w):
-    """exp([w]x) for (3, P) rotation vectors, shape (P, 3, 3)."""
-    w = np.asarray(w).T
-    a = np.linalg.norm(w, axis=1)
-    small = a < 1e-8
-    a_s = np.where(small, 1.0, a)
-    A = np.where(small, 1.0 - a * a / 6.0, np.sin(a_s) / a_s)
-    B = np.where(small, 0.5 - a * a / 24.0, (1.0 - np.cos(a_s)) / (a_s * a_s))
-    W = np.zeros((len(a), 3, 3))
-    W[:, 0, 1], W[:, 0, 2], W[:, 1, 2] = -w[:, 2], w[:, 1], -w[:, 0]
-    W[:, 1, 0], W[:, 2, 0], W[:, 2, 1] = w[:, 2], -w[:, 1], w[:, 0]
-    return np.eye(3) + A[:, None, None] * W + B[:, None, None] * (W @ W), W, a
-
-
-def _right_jacobian(W, a):
-    """T(w) with axial(E^T dE) = T(w) dw: I - (1-cos a)/a^2 [w] + (a - sin a)/a^3 [w]^2."""
-    small = a < 1e-5
-    a_s = np.where(small, 1.0, a)
-    C1 = np.where(small, 0.5 - a * a / 24.0, (1.0 - np.cos(a_s)) / (a_s * a_s))
-    C2 = np.where(small, 1.0 / 6.0 - a * a / 120.0, (a_s - np.sin(a_s)) / a_s ** 3)
-    return np.eye(3) - C1[:, None, None] * W + C2[:, None, None] * (W @ W)
-
-
-def energy_3d(model: ShellModel, u: np.ndarray, c: Coefficients, amplitudes: np.ndarray, m: int,
-              n_theta: int | None = None) -> float:
-    """Energy (eps) of the 3-D state perturbed by the class-A harmonic ``amplitudes`` (finite).
-
-    ``amplitudes`` has shape (n_nodes, 6) in the order of FIELD_NAMES; the state is
-    evaluated exactly (finite rotations by the Rodrigues formula) on ``n_theta`` equally
-    spaced meridians (trapezoidal rule in theta).  Independent of the second-order
-    expansion used for the Hessian; for checks by finite differences.
-    """
-    a = np.asarray(amplitudes, dtype=float).reshape(-1, NF)
-    n_theta = n_theta or 4 * max(m, 1) + 8
-    th = 2.0 * np.pi * np.arange(n_theta) / n_theta
-    total = 0.0
-    mm = model.m
-    for rule in ("full", "reduced"):
-        b = _base(model, u, rule)
-        Q = getattr(mm, rule)
-        wq = Q.w.ravel()
-        Ua = a[2 * np.arange(mm.n_el)[:, None] + np.arange(3)[None, :]]   # (e, node, field)
-        val = np.einsum("eqa,eaf->eqf", Q.phi, Ua).reshape(-1, NF)
-        der = np.einsum("eqa,eaf->eqf", Q.dphi, Ua).reshape(-1, NF)
-        for t in th:
-            co, si = math.cos(m * t), math.sin(m * t)
-            xi = np.zeros((NLOC, b.r.size))
-            for k, (j, sgn, is_cos) in enumerate(_FIELD_MAP):
-                tv, dtv = (co, -m * si) if is_cos else (si, m * co)
-                xi[j] = sgn * tv * val[:, k]
-                xi[6 + j] = sgn * tv * der[:, k]
-                xi[12 + j] = sgn * dtv * val[:, k]
-            X, xs, xt, w, ws, wt = _local_vectors(b, xi)
-            E, W, ang = _rodrigues(np.array(w))
-            Tm = _right_jacobian(W, ang)
-            rot = lambda v: tuple(np.einsum("pji,jp->ip", E, np.array(v)))  # noqa: E731  E^T v
-            d_s = tuple(np.einsum("pij,jp->ip", Tm, np.array(ws)))
-            d_t = tuple(np.einsum("pij,jp->ip", Tm, np.array(wt)))
-            ez = (np.zeros_like(b.r), np.zeros_like(b.r), np.ones_like(b.r))
-            eps = _strains(b, rot(xs), rot(xt), rot(ez), d_s, d_t)
-            if rule == "full":
-                f = _density_full(model, c, b, eps, X[2], X=X, xs=xs, xt=xt)
-            else:
-                f = _density_reduced(model, c, b, eps)
-            total += float(np.sum(f * wq)) * (2.0 * np.pi / n_theta)
-    return total
 
 
 # ---------------------------------------------------------------------------- harmonic blocks
@@ -475,58 +92,6 @@ def _mass_pointwise(Q, m: int, cls: str, ell2: float) -> np.ndarray:
         weight = (wc if is_cos else ws) * (1.0 if j < 3 else ell2)
         Mq[:, :, 2 * k, 2 * k] = weight * Q.r0
     return Mq
-
-
-@dataclass
-class HarmonicBlock:
-    """Second variation of one harmonic on the free unknowns.
-
-    ``K``, ``M`` are sparse (n_free, n_free); ``T`` (n_full, n_free) maps free to nodal
-    unknowns (orthonormal columns: pole conditions); ``zero_modes`` (n_free, k) are the
-    exact zero modes removed from the spectrum, ``names`` their labels.
-    """
-
-    m: int
-    cls: str
-    K: sp.csr_matrix
-    M: sp.csr_matrix
-    T: sp.csr_matrix
-    zero_modes: np.ndarray
-    zero_names: list
-    rolling: np.ndarray | None = None
-
-
-def _pole_transform(n_nodes: int, m: int, cls: str, fix_bottom_z: bool) -> sp.csr_matrix:
-    """Free -> nodal map with the regularity conditions at both poles (on the axis)."""
-    n = NF * n_nodes
-    cols = []  # list of (dict row->value)
-    active = range(NF)
-    if m == 0:
-        active = (0, 1, 2) if cls == "A" else (3, 4, 5)
-    for node in range(n_nodes):
-        pole = node in (0, n_nodes - 1)
-        base = NF * node
-        if not pole:
-            for f in active:
-                cols.append({base + f: 1.0})
-            continue
-        if m == 0 and cls == "A":
-            if not (fix_bottom_z and node == 0):
-                cols.append({base + 1: 1.0})         # u_z free (r = 0, psi fixed)
-        elif m == 0:
-            cols.append({base + 5: 1.0})             # drilling about the axis free
-        elif m == 1:
-            q = 1.0 / math.sqrt(2.0)
-            cols.append({base + 0: q, base + 3: -q})  # u_r = -u_th: translation across the axis
-            cols.append({base + 4: q, base + 2: -q})  # w_r = -dpsi: rotation about a horizontal axis
-        # m >= 2: everything vanishes on the axis
-    rows, cc, vals = [], [], []
-    for j, col in enumerate(cols):
-        for i, v in col.items():
-            rows.append(i)
-            cc.append(j)
-            vals.append(v)
-    return sp.csr_matrix((vals, (rows, cc)), shape=(n, len(cols)))
 
 
 def rigid_modes(model: ShellModel, u: np.ndarray, m: int, cls: str = "A") -> dict:
@@ -616,38 +181,215 @@ def metric_length2(c: Coefficients, nu: float, R: float) -> float:
     return 1e-4 * R * R
 
 
-def _to_full(model: ShellModel, Ke: np.ndarray) -> sp.csr_matrix:
-    n = NF * model.m.n_nodes
-    dofs = (2 * NF * np.arange(model.m.n_el))[:, None] + np.arange(3 * NF)[None, :]
-    I = np.repeat(dofs, 3 * NF, axis=1).ravel()
-    J = np.tile(dofs, (1, 3 * NF)).ravel()
-    return sp.csr_matrix((Ke.ravel(), (I, J)), shape=(n, n))
+@dataclass
+class HarmonicBlock:
+    """Second variation of one harmonic on the free unknowns.
+
+    ``Kb``, ``Mb`` are the matrices in upper symmetric band storage
+    (``Kb[KU6 + i - j, j] = K[i, j]``, i <= j; half-bandwidth :data:`KU6`), ``K``, ``M``
+    the same as sparse (n_free, n_free) matrices (built on first use); ``T``
+    (n_full, n_free) maps free to nodal unknowns (orthonormal columns: pole conditions);
+    ``zero_modes`` (n_free, k) are the exact zero modes removed from the spectrum,
+    ``zero_names`` their labels.
+    """
+
+    m: int
+    cls: str
+    Kb: np.ndarray
+    Mb: np.ndarray
+    T: sp.csr_matrix
+    zero_modes: np.ndarray
+    zero_names: list
+    rolling: np.ndarray | None = None
+    _sparse: dict = field(default_factory=dict, repr=False)
+
+    @property
+    def K(self) -> sp.csr_matrix:
+        if "K" not in self._sparse:
+            self._sparse["K"] = _band_to_sparse(self.Kb)
+        return self._sparse["K"]
+
+    @property
+    def M(self) -> sp.csr_matrix:
+        if "M" not in self._sparse:
+            self._sparse["M"] = _band_to_sparse(self.Mb)
+        return self._sparse["M"]
+
+
+@lru_cache(maxsize=32)
+def _pole_transform(n_nodes: int, m: int, cls: str, fix_bottom_z: bool) -> sp.csr_matrix:
+    """Free -> nodal map with the regularity conditions at both poles (on the axis)."""
+    n = NF * n_nodes
+    cols = []  # list of (dict row->value)
+    active = range(NF)
+    if m == 0:
+        active = (0, 1, 2) if cls == "A" else (3, 4, 5)
+    for node in range(n_nodes):
+        pole = node in (0, n_nodes - 1)
+        base = NF * node
+        if not pole:
+            for f in active:
+                cols.append({base + f: 1.0})
+            continue
+        if m == 0 and cls == "A":
+            if not (fix_bottom_z and node == 0):
+                cols.append({base + 1: 1.0})         # u_z free (r = 0, psi fixed)
+        elif m == 0:
+            cols.append({base + 5: 1.0})             # drilling about the axis free
+        elif m == 1:
+            q = 1.0 / math.sqrt(2.0)
+            cols.append({base + 0: q, base + 3: -q})  # u_r = -u_th: translation across the axis
+            cols.append({base + 4: q, base + 2: -q})  # w_r = -dpsi: rotation about a horizontal axis
+        # m >= 2: everything vanishes on the axis
+    rows, cc, vals = [], [], []
+    for j, col in enumerate(cols):
+        for i, v in col.items():
+            rows.append(i)
+            cc.append(j)
+            vals.append(v)
+    return sp.csr_matrix((vals, (rows, cc)), shape=(n, len(cols)))
+
+
+def _transform_key(m: int, cls: str) -> tuple[int, str]:
+    """The pole transform depends on m only through m = 0 (and its class), 1, >= 2."""
+    return (0, cls) if m == 0 else (min(int(m), 2), "A")
+
+
+@lru_cache(maxsize=32)
+def _scatter_plan(n_nodes: int, mk: int, cls: str, fix_bottom_z: bool):
+    """Element-to-band map of the free unknowns of a harmonic block.
+
+    On every element the free unknowns are either a selection of the nodal ones (the
+    element matrix on them is a gather, ``Ke[e, rs[a], rs[b]]``) or, on the two pole
+    elements, combinations (``Te^T Ke Te``).  Returns (rs (n_el, 18), dense element
+    indices, their Te (k, 18, 18), the upper-triangle selection (e, a, b), the flat band
+    positions, n_free): entry ``[sel]`` of the free element matrices adds into
+    ``band.ravel()[flat]``.
+    """
+    T = _pole_transform(n_nodes, mk, cls, fix_bottom_z).tocsr()
+    n_el = (n_nodes - 1) // 2
+    n_free = T.shape[1]
+    rs = np.zeros((n_el, 3 * NF), dtype=np.int64)
+    c0 = np.zeros(n_el, dtype=np.int64)
+    nc = np.zeros(n_el, dtype=np.int64)
+    dense, Tdense = [], []
+    for e in range(n_el):
+        blk = T[2 * NF * e: 2 * NF * e + 3 * NF].tocoo()
+        lo, hi = int(blk.col.min()), int(blk.col.max()) + 1
+        c0[e], nc[e] = lo, hi - lo
+        Te = np.zeros((3 * NF, 3 * NF))
+        Te[blk.row, blk.col - lo] = blk.data
+        if np.all(blk.data == 1.0) and np.all(np.bincount(blk.col - lo, minlength=hi - lo) == 1):
+            rs[e, blk.col - lo] = blk.row
+        else:
+            dense.append(e)
+            Tdense.append(Te)
+    E, A, B = np.meshgrid(np.arange(n_el), np.arange(3 * NF), np.arange(3 * NF), indexing="ij")
+    gi, gj = c0[E] + A, c0[E] + B
+    keep = (A < nc[E]) & (B < nc[E]) & (gi <= gj)
+    sel = (E[keep], A[keep], B[keep])
+    flat = (KU6 + gi[keep] - gj[keep]) * n_free + gj[keep]
+    return rs, np.array(dense, dtype=np.int64), np.array(Tdense).reshape(-1, 3 * NF, 3 * NF), sel, flat, n_free
+
+
+def _scatter_band(Ke: np.ndarray, plan) -> np.ndarray:
+    """Upper band storage (KU6+1, n_free) of the sum of the element matrices on the free unknowns."""
+    rs, dense, Td, sel, flat, n_free = plan
+    Ks = 0.5 * (Ke + np.swapaxes(Ke, 1, 2))
+    Kf = Ks[np.arange(Ke.shape[0])[:, None, None], rs[:, :, None], rs[:, None, :]]
+    if len(dense):
+        Kf[dense] = np.swapaxes(Td, 1, 2) @ Ks[dense] @ Td
+    band = np.bincount(flat, weights=Kf[sel], minlength=(KU6 + 1) * n_free)
+    return band.reshape(KU6 + 1, n_free)
+
+
+def _band_to_sparse(ab: np.ndarray) -> sp.csr_matrix:
+    """The symmetric matrix of an upper band storage as CSR."""
+    ku, n = ab.shape[0] - 1, ab.shape[1]
+    U = sp.diags([ab[ku - d, d:] for d in range(ku + 1)], list(range(ku + 1)), shape=(n, n), format="csr")
+    return (U + sp.triu(U, 1, format="csr").T).tocsr()
+
+
+def _band_matvec(ab: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """A x for the symmetric matrix of an upper band storage; x (n,) or (n, k)."""
+    x = np.asarray(x, dtype=float)
+    if x.ndim == 1:
+        return sym_band_matvec(ab, np.ascontiguousarray(x[:, None]))[:, 0]
+    return sym_band_matvec(ab, np.ascontiguousarray(x))
+
+
+def _band_abs_rowsum_max(ab: np.ndarray) -> float:
+    """max_i sum_j |A_ij| (the infinity norm) of the symmetric matrix of an upper band storage."""
+    return float(np.max(_band_matvec(np.abs(ab), np.ones(ab.shape[1]))))
+
+
+@dataclass
+class HarmonicParts:
+    """The m-independent pieces of every harmonic block of one equilibrium.
+
+    Element matrices (n_el, 18, 18) of the nodal unknowns: ``K(m) = pi (K0 + m K1 + m^2 K2)``
+    for m >= 1 (the theta-derivatives bring one factor m each), ``K(0) = 2 pi K0`` on
+    the axisymmetric class and ``2 pi K0B`` on the torsion class; the metric
+    ``M(m) = pi M1`` (m >= 1), ``2 pi M1`` (m = 0).
+    """
+
+    K0: np.ndarray
+    K1: np.ndarray
+    K2: np.ndarray
+    K0B: np.ndarray
+    M1: np.ndarray
+
+    def element_matrices(self, m: int, cls: str) -> tuple[np.ndarray, np.ndarray]:
+        if m == 0:
+            return 2.0 * math.pi * (self.K0 if cls == "A" else self.K0B), 2.0 * math.pi * self.M1
+        return math.pi * (self.K0 + m * self.K1 + (m * m) * self.K2), math.pi * self.M1
+
+
+def harmonic_parts(model: ShellModel, u: np.ndarray, c: Coefficients, hessians: tuple | None = None) -> HarmonicParts:
+    """The m-independent element matrices of :class:`HarmonicParts` at the state ``u``."""
+    Hf, Hr = hessians if hessians is not None else pointwise_hessians(model, u, c)
+    out = {}
+    for cls in ("A", "B"):
+        Tc0, Ts0, _, _ = _theta_maps(0, cls)
+        Tc1, Ts1, _, _ = _theta_maps(1, cls)
+        Tc1, Ts1 = Tc1 - Tc0, Ts1 - Ts0
+        parts = [0.0, 0.0, 0.0]
+        for H, Q in ((Hf, model.m.full), (Hr, model.m.reduced)):
+            HTc0, HTs0 = H @ Tc0, H @ Ts0
+            A0 = Tc0.T @ HTc0 + Ts0.T @ HTs0
+            parts[0] = parts[0] + _element_matrices(A0, Q)
+            if cls == "A":
+                HTc1, HTs1 = H @ Tc1, H @ Ts1
+                A1 = Tc0.T @ HTc1 + Tc1.T @ HTc0 + Ts0.T @ HTs1 + Ts1.T @ HTs0
+                A2 = Tc1.T @ HTc1 + Ts1.T @ HTs1
+                parts[1] = parts[1] + _element_matrices(A1, Q)
+                parts[2] = parts[2] + _element_matrices(A2, Q)
+        out[cls] = parts
+    ell2 = metric_length2(c, model.opt.nu, model.R)
+    M1 = _element_matrices(_mass_pointwise(model.m.full, 1, "A", ell2), model.m.full) / math.pi
+    return HarmonicParts(K0=out["A"][0], K1=out["A"][1], K2=out["A"][2], K0B=out["B"][0], M1=M1)
 
 
 def harmonic_block(model: ShellModel, u: np.ndarray, c: Coefficients, m: int, cls: str = "A",
-                   hessians: tuple | None = None) -> HarmonicBlock:
+                   hessians: tuple | None = None, parts: HarmonicParts | None = None) -> HarmonicBlock:
     """Assemble the second variation of harmonic ``m`` (class ``cls``) at the state ``u``.
 
-    ``hessians`` (from :func:`pointwise_hessians`) may be passed to share them between m.
+    ``hessians`` (from :func:`pointwise_hessians`) or ``parts`` (from
+    :func:`harmonic_parts`) may be passed to share them between m.
     """
     if int(m) != m or m < 0:
         raise ParameterError(f"harmonic m must be an integer >= 0, got {m!r}")
     if cls not in ("A", "B"):
         raise ParameterError(f"class must be 'A' or 'B', got {cls!r}")
-    Hf, Hr = hessians if hessians is not None else pointwise_hessians(model, u, c)
-    Ke = 0.0
-    for H, Q in ((Hf, model.m.full), (Hr, model.m.reduced)):
-        Tc, Ts, wc, ws = _theta_maps(m, cls)
-        Hq = wc * (Tc.T @ H @ Tc)
-        if ws:
-            Hq = Hq + ws * (Ts.T @ H @ Ts)
-        Ke = Ke + _element_matrices(Hq, Q)
-    ell2 = metric_length2(c, model.opt.nu, model.R)
-    Me = _element_matrices(_mass_pointwise(model.m.full, m, cls, ell2), model.m.full)
-    T = _pole_transform(model.m.n_nodes, m, cls, model.opt.fix_bottom_z)
-    Kf = (T.T @ _to_full(model, Ke) @ T).tocsr()
-    Mf = (T.T @ _to_full(model, Me) @ T).tocsr()
-    Kf = 0.5 * (Kf + Kf.T)
+    m = int(m)
+    if parts is None:
+        parts = harmonic_parts(model, u, c, hessians)
+    Ke, Me = parts.element_matrices(m, cls)
+    mk, kc = _transform_key(m, cls)
+    T = _pole_transform(model.m.n_nodes, mk, kc, model.opt.fix_bottom_z)
+    plan = _scatter_plan(model.m.n_nodes, mk, kc, model.opt.fix_bottom_z)
+    Kb = _scatter_band(Ke, plan)
+    Mb = _scatter_band(Me, plan)
     modes = rigid_modes(model, u, m, cls)
     wall = c.adhesion != 0.0 or (c.plate_stiffness != 0.0 and model.opt.plate_height is not None)
     names = []
@@ -662,53 +404,74 @@ def harmonic_block(model: ShellModel, u: np.ndarray, c: Coefficients, m: int, cl
     for k in names:
         v = T.T @ modes[k]
         if k == "rolling":
-            v = _near_null(Kf, Mf, v, [T.T @ modes[j] for j in names if j != "rolling"])
+            v = _near_null(Kb, Mb, v, [T.T @ modes[j] for j in names if j != "rolling"])
         cols.append(v)
     V = np.column_stack(cols) if cols else np.zeros((T.shape[1], 0))
-    return HarmonicBlock(m=m, cls=cls, K=Kf, M=Mf, T=T, zero_modes=V, zero_names=names, rolling=roll)
+    return HarmonicBlock(m=m, cls=cls, Kb=Kb, Mb=Mb, T=T, zero_modes=V, zero_names=names, rolling=roll)
 
 
 # ---------------------------------------------------------------------------- spectra
-def _near_null(K, M, v, exact: list, iterations: int = 3) -> np.ndarray:
+def _general_band(ab: np.ndarray, kl_extra: int = 0) -> np.ndarray:
+    """General band storage (LAPACK gb*, ``kl_extra`` leading rows for the LU fill-in) of
+    the symmetric matrix of an upper band storage: ``G[kl_extra + ku + i - j, j] = A[i, j]``."""
+    ku, n = ab.shape[0] - 1, ab.shape[1]
+    G = np.zeros((kl_extra + 2 * ku + 1, n))
+    G[kl_extra: kl_extra + ku + 1] = ab
+    for d in range(1, ku + 1):
+        G[kl_extra + ku + d, : n - d] = ab[ku - d, d:]
+    return G
+
+
+class _BandLU:
+    """LU with partial pivoting (LAPACK gbtrf/gbtrs) of a symmetric band matrix (any inertia)."""
+
+    def __init__(self, ab: np.ndarray):
+        from scipy.linalg.lapack import dgbtrf
+
+        self.ku = ab.shape[0] - 1
+        self.lu, self.piv, info = dgbtrf(_general_band(ab, self.ku), self.ku, self.ku)
+        if info < 0:
+            raise RuntimeError(f"dgbtrf: illegal argument {-info}")
+        self.singular = info > 0
+
+    def solve(self, b: np.ndarray) -> np.ndarray:
+        from scipy.linalg.lapack import dgbtrs
+
+        x, info = dgbtrs(self.lu, self.ku, self.ku, b, self.piv)
+        if info != 0:
+            raise RuntimeError(f"dgbtrs: illegal argument {-info}")
+        return x
+
+
+def _near_null(Kb, Mb, v, exact: list, iterations: int = 3) -> np.ndarray:
     """The discrete near-null mode closest to the continuum symmetry field ``v``.
 
     Inverse iteration about zero (the symmetry's eigenvalue), M-orthogonal to the exact
     zero modes ``exact``: the interpolated field is only O(h^2) close to the discrete
     mode, whose eigenvalue is smaller by many orders.
     """
-    from scipy.sparse.linalg import splu
-
-    scale = float(np.max(np.abs(K.diagonal())) / np.max(M.diagonal()))
-    lu = splu((K + 1e-9 * scale * M).tocsc())
+    scale = float(np.max(np.abs(Kb[KU6])) / np.max(Mb[KU6]))
+    lu = _BandLU(Kb + 1e-9 * scale * Mb)
     E = np.column_stack(exact) if exact else np.zeros((len(v), 0))
+    Mv = lambda x: _band_matvec(Mb, x)  # noqa: E731
 
     def orth(x):
         if E.shape[1]:
-            ME = M @ E
+            ME = Mv(E)
             x = x - E @ np.linalg.solve(E.T @ ME, ME.T @ x)
-        return x / math.sqrt(float(x @ (M @ x)))
+        return x / math.sqrt(float(x @ Mv(x)))
 
     x = orth(np.asarray(v, dtype=float))
     for _ in range(iterations):
-        x = orth(lu.solve(M @ x))
-    if x @ (M @ v) < 0:
+        x = orth(lu.solve(Mv(x)))
+    if x @ Mv(v) < 0:
         x = -x
     return x
 
 
-def _upper_band(A: sp.spmatrix, ku: int) -> np.ndarray:
-    """Upper band storage ab[ku + i - j, j] = A[i, j] (i <= j) of a symmetric matrix."""
-    C = sp.triu(A).tocoo()
-    if C.nnz and np.max(C.col - C.row) > ku:
-        raise RuntimeError("matrix bandwidth exceeds the harmonic block's")
-    ab = np.zeros((ku + 1, A.shape[0]))
-    ab[ku + C.row - C.col, C.col] = C.data
-    return ab
-
-
-def _negatives(K: sp.spmatrix, M: sp.spmatrix, shift: float) -> int:
-    """Number of eigenvalues of (K, M) below ``shift`` (inertia of K - shift M)."""
-    return int(_band_ldlt(_upper_band((K - shift * M).tocsr(), KU6), KU6)[1])
+def _negatives_band(Kb: np.ndarray, Mb: np.ndarray, shift: float) -> int:
+    """Number of eigenvalues of (K, M) below ``shift`` (inertia of K - shift M, band LDL^T)."""
+    return int(_band_ldlt(np.ascontiguousarray(Kb - shift * Mb), KU6)[1])
 
 
 @dataclass
@@ -737,25 +500,26 @@ class Spectrum:
         return max([v for k, v in self.zero_residuals.items() if k != "rolling"], default=0.0)
 
 
-def _shift_below(K, M, neg0: int, tau0: float):
-    """A shift sigma < lambda_min with K - sigma M factorized, within about 2x of lambda_min."""
+def _shift_below(Kb, Mb, tau0: float):
+    """A shift sigma < lambda_min with K - sigma M factorized (band LDL^T without negative
+    pivots: the proof), within about 2x of lambda_min when that is negative."""
     tau = tau0
-    W, nneg = _band_ldlt(_upper_band((K + tau * M).tocsr(), KU6), KU6)
+    W, nneg = _band_ldlt(np.ascontiguousarray(Kb + tau * Mb), KU6)
     if nneg == 0:
         return -tau, W
     lo = tau
     for _ in range(80):
         tau *= 4.0
-        W, nneg = _band_ldlt(_upper_band((K + tau * M).tocsr(), KU6), KU6)
+        W, nneg = _band_ldlt(np.ascontiguousarray(Kb + tau * Mb), KU6)
         if nneg == 0:
             break
         lo = tau
     else:
         raise RuntimeError("no shift below the spectrum found")
     hi, Whi = tau, W
-    for _ in range(3):   # log-bisection: a shift close to lambda_min speeds up Lanczos
+    for _ in range(3):   # log-bisection: a shift close to lambda_min speeds up the iteration
         mid = math.sqrt(lo * hi)
-        W, nneg = _band_ldlt(_upper_band((K + mid * M).tocsr(), KU6), KU6)
+        W, nneg = _band_ldlt(np.ascontiguousarray(Kb + mid * Mb), KU6)
         if nneg == 0:
             hi, Whi = mid, W
         else:
@@ -763,34 +527,119 @@ def _shift_below(K, M, neg0: int, tau0: float):
     return -hi, Whi
 
 
-def block_spectrum(block: HarmonicBlock, k: int = 3) -> Spectrum:
-    """The ``k`` lowest eigenvalues of ``K x = lambda M x`` with the symmetry modes removed.
+def _zero_mode_basis(block: HarmonicBlock):
+    """M-orthonormal basis Vo of the symmetry modes' span and M Vo (rolling = rotation on an
+    undeformed sphere, hence the rank test)."""
+    V = block.zero_modes
+    if not V.shape[1]:
+        return V, V
+    MV = _band_matvec(block.Mb, V)
+    ev, U = np.linalg.eigh(V.T @ MV)
+    keep = ev > 1e-10 * ev.max()
+    Vo = V @ (U[:, keep] / np.sqrt(ev[keep]))
+    return Vo, _band_matvec(block.Mb, Vo)
 
-    Shift-invert Lanczos (ARPACK) about a shift below the spectrum (a band LDL^T of
-    ``K - sigma M`` without negative pivots proves it is below every eigenvalue), with
-    the symmetry modes projected out M-orthogonally inside the operator.
+
+def _rayleigh_ritz(Kb, Mb, Y):
+    """Ritz values (ascending) and M-orthonormal Ritz vectors of (K, M) on span(Y)."""
+    import scipy.linalg as sl
+
+    KY, MY = _band_matvec(Kb, Y), _band_matvec(Mb, Y)
+    A, B = Y.T @ KY, Y.T @ MY
+    A, B = 0.5 * (A + A.T), 0.5 * (B + B.T)
+    theta, C = sl.eigh(A, B)
+    return theta, Y @ C, KY @ C, MY @ C
+
+
+def _subspace_eigs(block: HarmonicBlock, k: int, start: np.ndarray | None = None, tol: float = 1e-13,
+                   maxit: int = 60):
+    """The k lowest eigenpairs of (K, M) on the M-complement of the symmetry modes.
+
+    Shift-invert subspace iteration with Rayleigh-Ritz on a block of 2k + 2 vectors
+    (``start``: initial vectors on the free unknowns, e.g. the modes of the neighbouring
+    harmonic; random otherwise): first about a shift proven below the whole spectrum
+    (band LDL^T without negative pivots), then, once the lowest Ritz value has settled to
+    1 %, about a shift just below it (LU with pivoting; the inertia of that shift, its
+    negative count equal to the number of symmetry modes below it, proves that no
+    eigenvalue of the complement lies below it).  Converged when every wanted Ritz pair
+    has ``|K x - theta M x| <= tol |K x|``, or once below 1e-8 relative, at
+    ``30 eps ||K| |x||`` or no longer halving per iteration (the residual of a stiff block
+    has a round-off floor of order eps |K| |x|, far above eps |K x|).
+    Returns (values, vectors, info), or None if not converged.
     """
-    K, M, V = block.K, block.M, block.zero_modes
-    n = K.shape[0]
-    kn = float(np.max(np.abs(K).sum(axis=1)))
-    zres = {name: float(np.linalg.norm(K @ V[:, j]) / (kn * np.linalg.norm(V[:, j])))
-            for j, name in enumerate(block.zero_names)}
-    if V.shape[1]:
-        # M-orthonormal basis of the span (rolling = rotation on an undeformed sphere)
-        G = V.T @ (M @ V)
-        ev, U = np.linalg.eigh(G)
-        keep = ev > 1e-10 * ev.max()
-        Vo = V @ (U[:, keep] / np.sqrt(ev[keep]))
-        MVo = M @ Vo
-        proj = lambda x: x - Vo @ (MVo.T @ x)     # noqa: E731  P = I - Vo Vo^T M
-        proj_t = lambda b: b - MVo @ (Vo.T @ b)   # noqa: E731  P^T (acts on M x)
-        nz = Vo.shape[1]
-    else:
-        proj = proj_t = lambda x: x  # noqa: E731
-        nz = 0
-    k = min(k, n - nz - 1)
-    scale = float(np.max(np.abs(K.diagonal())) / np.max(M.diagonal()))
-    sigma, W = _shift_below(K, M, 0, 1e-9 * scale)
+    Kb, Mb = block.Kb, block.Mb
+    n = Kb.shape[1]
+    Vo, MVo = _zero_mode_basis(block)
+    nz = Vo.shape[1]
+    proj = (lambda X: X - Vo @ (MVo.T @ X)) if nz else (lambda X: X)     # noqa: E731
+    proj_t = (lambda X: X - MVo @ (Vo.T @ X)) if nz else (lambda X: X)   # noqa: E731
+    scale = float(np.max(np.abs(Kb[KU6])) / np.max(Mb[KU6]))
+    sigma, W = _shift_below(Kb, Mb, 1e-9 * scale)
+    b = min(2 * k + 2, n - nz)
+    X = np.random.default_rng(0).standard_normal((n, b))
+    if start is not None:
+        S0 = np.asarray(start, dtype=float).reshape(n, -1)[:, :b]
+        X[:, :S0.shape[1]] = S0
+    X = proj(X)
+    solve = lambda B: band_ldlt_solve_block(W, np.ascontiguousarray(B))  # noqa: E731
+    # Rayleigh quotients of the symmetry modes: a shift above them counts them as negatives
+    zray = [float(v @ _band_matvec(Kb, v)) for v in Vo.T]
+    zmax = max([abs(z) for z in zray], default=0.0)
+    shifted = False
+    theta_old = None
+    absK, floor, res_old = np.abs(Kb), None, None
+    info = {"shift": sigma, "iterations": 0, "shift_refined": False, "factorizations": 1}
+    MX = _band_matvec(Mb, X)
+    for it in range(1, maxit + 1):
+        X = proj(solve(proj_t(MX)))
+        theta, X, KX, MX = _rayleigh_ritz(Kb, Mb, X)
+        R = KX[:, :k] - MX[:, :k] * theta[None, :k]
+        res = np.linalg.norm(R, axis=0) / np.maximum(np.linalg.norm(KX[:, :k], axis=0), 1e-300)
+        info["iterations"] = it
+        done = bool(np.all(res <= tol))
+        if not done and res.max() < 1e-8:
+            # round-off floor of the residual: eps | |K| |x| | against |K x|; or a residual
+            # that has stopped falling
+            floor = np.finfo(float).eps * np.linalg.norm(_band_matvec(absK, np.abs(X[:, :k])), axis=0) / \
+                np.maximum(np.linalg.norm(KX[:, :k], axis=0), 1e-300)
+            done = bool(np.all(res <= 30.0 * floor)) or (res_old is not None and bool(np.all(res > 0.5 * res_old)))
+        if done:
+            info["residual"] = float(res.max())
+            info["residual_floor"] = float(floor.max()) if floor is not None else 0.0
+            return theta[:k], X[:, :k], info
+        res_old = res
+        settled = theta_old is not None and abs(theta[0] - theta_old[0]) <= 1e-2 * abs(theta[0] - sigma)
+        theta_old = theta
+        if not shifted and settled:
+            shifted = True
+            gap = theta[min(k, b - 1)] - theta[0]
+            s1 = theta[0] - 0.05 * gap - 1e-2 * abs(theta[0] - sigma)
+            # the shift must clear the symmetry modes' eigenvalues and improve on the proven one
+            if s1 > sigma and (s1 < -10.0 * zmax or s1 > 10.0 * zmax + 1e-12 * scale):
+                expected = sum(1 for z in zray if z < s1)
+                info["factorizations"] += 1
+                if _negatives_band(Kb, Mb, s1) == expected:
+                    info["factorizations"] += 1
+                    lu = _BandLU(Kb - s1 * Mb)
+                    if not lu.singular:
+                        solve = lu.solve
+                        sigma = s1
+                        info.update(shift=s1, shift_refined=True)
+    return None
+
+
+def _arpack_eigs(block: HarmonicBlock, k: int):
+    """The k lowest eigenpairs by shift-invert Lanczos (ARPACK) about a shift proven below
+    the spectrum, the symmetry modes projected out inside the operator (the reference)."""
+    Kb, Mb = block.Kb, block.Mb
+    K, M = block.K, block.M
+    n = Kb.shape[1]
+    Vo, MVo = _zero_mode_basis(block)
+    nz = Vo.shape[1]
+    proj = (lambda x: x - Vo @ (MVo.T @ x)) if nz else (lambda x: x)      # noqa: E731
+    proj_t = (lambda x: x - MVo @ (Vo.T @ x)) if nz else (lambda x: x)    # noqa: E731
+    scale = float(np.max(np.abs(Kb[KU6])) / np.max(Mb[KU6]))
+    sigma, W = _shift_below(Kb, Mb, 1e-9 * scale)
 
     def opinv(x):
         # ARPACK passes b = M x and wants P (K - sigma M)^-1 M x
@@ -801,28 +650,57 @@ def block_spectrum(block: HarmonicBlock, k: int = 3) -> Spectrum:
     vals, vecs = eigsh(K, k=k, M=M, sigma=sigma, OPinv=OP, which="LM", v0=v0, tol=1e-10,
                        ncv=min(n - nz, max(2 * k + 10, 20)))
     order = np.argsort(vals)
-    vals, vecs = vals[order], vecs[:, order]
+    return vals[order], vecs[:, order], {"shift": sigma}
+
+
+def block_spectrum(block: HarmonicBlock, k: int = 3, method: str = "subspace",
+                   start: np.ndarray | None = None) -> Spectrum:
+    """The ``k`` lowest eigenvalues of ``K x = lambda M x`` with the symmetry modes removed.
+
+    ``method``: ``"subspace"`` (default; shift-invert subspace iteration with a refined
+    shift, :func:`_subspace_eigs`, falling back to ARPACK if it does not converge) or
+    ``"arpack"`` (shift-invert Lanczos about a shift proven below the spectrum).  Both
+    project the symmetry modes out M-orthogonally and agree to round-off (test).
+    """
+    if method not in ("subspace", "arpack"):
+        raise ParameterError(f"method must be 'subspace' or 'arpack', got {method!r}")
+    Kb, Mb, V = block.Kb, block.Mb, block.zero_modes
+    n = Kb.shape[1]
+    kn = _band_abs_rowsum_max(Kb)
+    zres = {name: float(np.linalg.norm(_band_matvec(Kb, V[:, j])) / (kn * np.linalg.norm(V[:, j])))
+            for j, name in enumerate(block.zero_names)}
+    nz = _zero_mode_basis(block)[0].shape[1]
+    k = min(k, n - nz - 1)
+    out = _subspace_eigs(block, k, start=start) if method == "subspace" else None
+    if out is None:
+        out = _arpack_eigs(block, k)
+        out[2]["method"] = "arpack"
+    else:
+        out[2]["method"] = "subspace"
+    vals, vecs, info = out
     neg = int(np.sum(vals < 0.0))
     if neg == k:
-        # more negatives than computed: the inertia just below zero (symmetry modes sit at
-        # |lambda| << the shift 1e-9 scale and are not counted)
-        neg = int(_band_ldlt(_upper_band((K + 1e-9 * scale * M).tocsr(), KU6), KU6)[1])
+        # maybe more negatives than computed: the inertia just below zero (symmetry modes
+        # sit at |lambda| << the shift 1e-9 scale and are not counted)
+        scale = float(np.max(np.abs(Kb[KU6])) / np.max(Mb[KU6]))
+        neg = max(neg, _negatives_band(Kb, Mb, -1e-9 * scale))
     roll = None
     if block.rolling is not None:
         vr = block.rolling
-        info_roll = float(vr @ (K @ vr) / (vr @ (M @ vr)))
+        info_roll = float(vr @ _band_matvec(Kb, vr) / (vr @ _band_matvec(Mb, vr)))
         roll = info_roll
         if "rolling" in block.zero_names:
             j = block.zero_names.index("rolling")
             vd = V[:, j]
-            roll = float(vd @ (K @ vd) / (vd @ (M @ vd)))
-            cosang = abs(float(vd @ (M @ vr))) / math.sqrt(float(vd @ (M @ vd)) * float(vr @ (M @ vr)))
+            Mvd = _band_matvec(Mb, vd)
+            roll = float(vd @ _band_matvec(Kb, vd) / (vd @ Mvd))
+            cosang = abs(float(Mvd @ vr)) / math.sqrt(float(vd @ Mvd) * float(vr @ _band_matvec(Mb, vr)))
         else:
             cosang = 1.0
+        info.update(rolling_interpolant_rayleigh=info_roll, rolling_overlap=cosang)
     return Spectrum(m=block.m, cls=block.cls, values=vals, vectors=block.T @ vecs, negatives=neg,
                     zero_names=list(block.zero_names), zero_residuals=zres, rolling_rayleigh=roll,
-                    info={"shift": sigma, **({"rolling_interpolant_rayleigh": info_roll,
-                                              "rolling_overlap": cosang} if block.rolling is not None else {})})
+                    info=info)
 
 
 @dataclass
@@ -846,18 +724,31 @@ class FourierResult:
     zero_mode_residual: float
 
 
-def analyze(model: ShellModel, u: np.ndarray, c: Coefficients, modes: int = 12, k: int = 2) -> FourierResult:
-    """Lowest eigenvalues of every harmonic m = 0..modes at the axisymmetric state ``u``."""
+def analyze(model: ShellModel, u: np.ndarray, c: Coefficients, modes: int = 12, k: int = 1,
+            method: str = "subspace") -> FourierResult:
+    """Lowest eigenvalues of every harmonic m = 0..modes at the axisymmetric state ``u``.
+
+    The m-independent parts (pointwise Hessians, element matrices) are computed once;
+    the spectrum of harmonic m >= 3 starts from the modes of m - 1 (same unknowns).
+    ``k`` eigenvalues per block (the lowest is what is reported); the number of negative
+    ones is the inertia when the lowest is negative.
+    """
     if int(modes) != modes or modes < 0:
         raise ParameterError(f"modes must be an integer >= 0, got {modes!r}")
-    H = pointwise_hessians(model, u, c)
+    parts = harmonic_parts(model, u, c)
     spectra = []
     lowest, negs = [], []
     roll = None
     zres = 0.0
+    prev = None
     for m in range(int(modes) + 1):
         classes = ("A", "B") if m == 0 else ("A",)
-        sps = [block_spectrum(harmonic_block(model, u, c, m, cls, hessians=H), k=k) for cls in classes]
+        sps = []
+        for cls in classes:
+            blk = harmonic_block(model, u, c, m, cls, parts=parts)
+            start = blk.T.T @ prev if (prev is not None and m >= 3) else None
+            sps.append(block_spectrum(blk, k=k, method=method, start=start))
+        prev = sps[0].vectors
         spectra.extend(sps)
         lowest.append(min(s.values[0] for s in sps))
         negs.append(sum(s.negatives for s in sps))

@@ -266,9 +266,9 @@ def write_outputs(outdir, br, bf: BranchFourier, amplitude_over_R: float = 0.05)
 
     def modes_at(i: int, ms) -> None:
         c = P.coefficients(br.rows[i]["lam"])
-        H = fourier.pointwise_hessians(model, br.states[i], c)
+        parts = fourier.harmonic_parts(model, br.states[i], c)
         for m in ms:
-            sp_ = fourier.block_spectrum(fourier.harmonic_block(model, br.states[i], c, m, "A", hessians=H), k=1)
+            sp_ = fourier.block_spectrum(fourier.harmonic_block(model, br.states[i], c, m, "A", parts=parts), k=1)
             p = write_mode_vtu(mdir / f"point_{i:04d}_m{m}.vtu", setup.meridian(), br.states[i],
                                sp_.vectors[:, 0], m, amp)
             written.append(str(p))

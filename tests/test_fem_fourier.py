@@ -90,6 +90,54 @@ def test_quadratic_form_matches_finite_differences_of_the_3d_energy(adhering, m)
         assert errs[1] < max(errs[0] / 3, 30 * floors[1])  # O(h^2) until round-off
 
 
+def test_structured_hessians_equal_the_taylor_arithmetic(adhering):
+    """The structured pointwise Hessians equal the generic second-order Taylor arithmetic on
+    the density functions (every term: membrane, drilling, shear, bending, adhesion,
+    pressure, plate)."""
+    S, eq, model, c, H = adhering
+    cp = Coefficients(Yh=c.Yh, kappa=c.kappa, kappa_bar=c.kappa_bar, adhesion=c.adhesion, pressure=2.0,
+                      plate_stiffness=1e3)
+    plate = model.with_options(plate_height=float(np.max(model.m.nodal(eq.u)[:, 1])) - 0.05)
+    for mdl, cc in ((model, c), (plate, cp)):
+        fast = fourier.pointwise_hessians(mdl, eq.u, cc)
+        ref = fourier.pointwise_hessians_reference(mdl, eq.u, cc)
+        for a, b in zip(fast, ref):
+            assert np.max(np.abs(a - b)) < 1e-13 * np.max(np.abs(b))
+
+
+def test_subspace_iteration_matches_lanczos(adhering):
+    """Default eigensolver (shift-refined subspace iteration) vs shift-invert Lanczos (ARPACK)
+    for every harmonic m = 0..12: equal to the round-off floor of the eigenvalue."""
+    S, eq, model, c, H = adhering
+    parts = fourier.harmonic_parts(model, eq.u, c, H)
+    for m in range(13):
+        for cls in (("A", "B") if m == 0 else ("A",)):
+            blk = fourier.harmonic_block(model, eq.u, c, m, cls, parts=parts)
+            a = fourier.block_spectrum(blk, k=2)
+            b = fourier.block_spectrum(blk, k=2, method="arpack")
+            assert a.info["method"] == "subspace"
+            floor = max(1e-10, 100 * a.info["residual_floor"])
+            assert np.all(np.abs(a.values - b.values) <= floor * np.abs(b.values))
+            assert a.negatives == b.negatives
+
+
+def test_harmonic_parts_reproduce_the_direct_theta_integration(adhering):
+    """K(m) = pi (K0 + m K1 + m^2 K2) equals the theta integral of the pointwise form at m."""
+    S, eq, model, c, H = adhering
+    parts = fourier.harmonic_parts(model, eq.u, c, H)
+    for m, cls in ((0, "A"), (0, "B"), (1, "A"), (7, "A")):
+        Ke = 0.0
+        for Hx, Q in zip(H, (model.m.full, model.m.reduced)):
+            Tc, Ts, wc, ws = fourier._theta_maps(m, cls)
+            Ke = Ke + fourier._element_matrices(wc * (Tc.T @ Hx @ Tc) + ws * (Ts.T @ Hx @ Ts), Q)
+        K_parts = parts.element_matrices(m, cls)[0]
+        if m == 0:  # only the fields of the class exist at m = 0
+            f = np.array([0, 1, 2] if cls == "A" else [3, 4, 5])
+            act = (6 * np.arange(3)[:, None] + f[None, :]).ravel()
+            K_parts, Ke = K_parts[:, act][:, :, act], Ke[:, act][:, :, act]
+        assert np.max(np.abs(K_parts - Ke)) < 1e-12 * np.max(np.abs(Ke))
+
+
 def test_translation_and_axial_rotation_are_exact_zero_modes(adhering):
     S, eq, model, c, H = adhering
     s1 = fourier.block_spectrum(fourier.harmonic_block(model, eq.u, c, 1, "A", hessians=H), k=2)
