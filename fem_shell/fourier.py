@@ -72,14 +72,31 @@ def _theta_maps(m: int, cls: str) -> tuple[np.ndarray, np.ndarray, float, float]
 
 
 def _element_matrices(Hq: np.ndarray, Q) -> np.ndarray:
-    """sum_q w B^T Hq B for (n_el, n_q, 12, 12) pointwise matrices -> (n_el, 18, 18)."""
+    """sum_q w B^T Hq B for (n_el, n_q, 12, 12) pointwise matrices -> (n_el, 18, 18).
+
+    ``B`` maps the element unknowns (node l, field f: index 6 l + f) to the value and
+    s-derivative of each field (index 2 f + i); it is applied through its structure
+    (``phi_l``, ``phi_l'``), a sixth of the dense product's cost.
+    """
     n_el, n_q = Q.w.shape
-    B = np.zeros((n_el, n_q, 2 * NF, 3 * NF))
-    for f in range(NF):
-        B[:, :, 2 * f, f::NF] = Q.phi
-        B[:, :, 2 * f + 1, f::NF] = Q.dphi
-    HB = (Hq * Q.w[:, :, None, None]) @ B
-    return (np.swapaxes(B, 2, 3) @ HB).sum(axis=1)
+    Bv = np.stack([Q.phi, Q.dphi], axis=2)                           # (e, q, i, l)
+    A = Hq.reshape(n_el, n_q, NF, 2, NF, 2)                          # (e, q, f, i, g, j)
+    T1 = np.einsum("eqil,eqfigj->eqlfgj", Bv * Q.w[:, :, None, None], A)
+    Ke = np.einsum("eqlfgj,eqjm->elfmg", T1, Bv)
+    return Ke.reshape(n_el, 3 * NF, 3 * NF)
+
+
+def _selection(T: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(row, sign) of each column of a map with at most one nonzero per column (sign 0: none)."""
+    rows = np.argmax(T != 0, axis=0)
+    return rows, T[rows, np.arange(T.shape[1])]
+
+
+def _sandwich(H: np.ndarray, Ta: np.ndarray, Tb: np.ndarray) -> np.ndarray:
+    """Ta^T H Tb for selection maps Ta, Tb (a gather, no products)."""
+    ra, sa = _selection(Ta)
+    rb, sb = _selection(Tb)
+    return H[..., ra[:, None], rb[None, :]] * (sa[:, None] * sb[None, :])
 
 
 def _mass_pointwise(Q, m: int, cls: str, ell2: float) -> np.ndarray:
@@ -355,13 +372,12 @@ def harmonic_parts(model: ShellModel, u: np.ndarray, c: Coefficients, hessians: 
         Tc1, Ts1 = Tc1 - Tc0, Ts1 - Ts0
         parts = [0.0, 0.0, 0.0]
         for H, Q in ((Hf, model.m.full), (Hr, model.m.reduced)):
-            HTc0, HTs0 = H @ Tc0, H @ Ts0
-            A0 = Tc0.T @ HTc0 + Ts0.T @ HTs0
+            A0 = _sandwich(H, Tc0, Tc0) + _sandwich(H, Ts0, Ts0)
             parts[0] = parts[0] + _element_matrices(A0, Q)
             if cls == "A":
-                HTc1, HTs1 = H @ Tc1, H @ Ts1
-                A1 = Tc0.T @ HTc1 + Tc1.T @ HTc0 + Ts0.T @ HTs1 + Ts1.T @ HTs0
-                A2 = Tc1.T @ HTc1 + Ts1.T @ HTs1
+                A1 = _sandwich(H, Tc0, Tc1) + _sandwich(H, Ts0, Ts1)
+                A1 = A1 + np.swapaxes(A1, -1, -2)
+                A2 = _sandwich(H, Tc1, Tc1) + _sandwich(H, Ts1, Ts1)
                 parts[1] = parts[1] + _element_matrices(A1, Q)
                 parts[2] = parts[2] + _element_matrices(A2, Q)
         out[cls] = parts
@@ -559,9 +575,9 @@ def _subspace_eigs(block: HarmonicBlock, k: int, start: np.ndarray | None = None
     (``start``: initial vectors on the free unknowns, e.g. the modes of the neighbouring
     harmonic; random otherwise): first about a shift proven below the whole spectrum
     (band LDL^T without negative pivots), then, once the lowest Ritz value has settled to
-    1 %, about a shift just below it (LU with pivoting; the inertia of that shift, its
-    negative count equal to the number of symmetry modes below it, proves that no
-    eigenvalue of the complement lies below it).  Converged when every wanted Ritz pair
+    1 %, about a shift just below it (band LDL^T; its inertia, the negative count equal
+    to the number of symmetry modes below the shift, proves that no eigenvalue of the
+    complement lies below it).  Converged when every wanted Ritz pair
     has ``|K x - theta M x| <= tol |K x|``, or once below 1e-8 relative, at
     ``30 eps ||K| |x||`` or no longer halving per iteration (the residual of a stiff block
     has a round-off floor of order eps |K| |x|, far above eps |K x|).
@@ -618,13 +634,14 @@ def _subspace_eigs(block: HarmonicBlock, k: int, start: np.ndarray | None = None
             if s1 > sigma and (s1 < -10.0 * zmax or s1 > 10.0 * zmax + 1e-12 * scale):
                 expected = sum(1 for z in zray if z < s1)
                 info["factorizations"] += 1
-                if _negatives_band(Kb, Mb, s1) == expected:
-                    info["factorizations"] += 1
-                    lu = _BandLU(Kb - s1 * Mb)
-                    if not lu.singular:
-                        solve = lu.solve
-                        sigma = s1
-                        info.update(shift=s1, shift_refined=True)
+                W1, nneg = _band_ldlt(np.ascontiguousarray(Kb - s1 * Mb), KU6)
+                if nneg == expected and np.all(W1[:, 0] != 0.0):
+                    # the same factors serve the solves: indefinite only in the symmetry modes'
+                    # directions, which are projected out; an inexact solve would only slow the
+                    # iteration, whose residuals are measured with K itself
+                    solve = lambda B, W1=W1: band_ldlt_solve_block(W1, np.ascontiguousarray(B))  # noqa: E731
+                    sigma = s1
+                    info.update(shift=s1, shift_refined=True)
     return None
 
 

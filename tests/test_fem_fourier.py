@@ -202,6 +202,22 @@ def test_rolling_stiffness_vanishes_under_refinement():
     assert vals[1] < vals[0] / 3  # O(h^2): 884 -> 227 -> 57 (relative 9e-3 -> 6e-4) at 20/40/80
 
 
+def test_harmonic_eigenvalues_converge_under_mesh_refinement():
+    """Lowest eigenvalue of every m = 0..8 at (C_s, C_b) = (900, 3) on 20, 40, 80 elements:
+    the differences fall at the P2 energy rate (h^4: a factor 16; observed 15-16), and the
+    least stable m >= 2 is the same on every mesh."""
+    low = []
+    for n_el in (20, 40, 80):
+        S = ShellSetup(N=812, Cs=900.0, Cb=3.0, n_el=n_el)
+        eq = api.solve_equilibrium(S)
+        low.append(fourier.analyze(S.model(), eq.u, S.coefficients(), modes=8).lowest)
+    low = np.array(low)
+    d = np.abs(np.diff(low, axis=0))
+    assert np.all(d[0] > 8.0 * d[1])  # rate > 3
+    crit = [int(np.argmin(x[2:])) + 2 for x in low]
+    assert len(set(crit)) == 1
+
+
 def test_m0_negatives_equal_the_axisymmetric_morse_index():
     """Across the S-curve at fixed C_s (both folds): m = 0 agrees with the band Morse index."""
     S = ShellSetup(N=272, Cs=300.0, Cb=3.0, n_el=30)
