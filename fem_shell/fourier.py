@@ -72,18 +72,14 @@ def _theta_maps(m: int, cls: str) -> tuple[np.ndarray, np.ndarray, float, float]
 
 
 def _element_matrices(Hq: np.ndarray, Q) -> np.ndarray:
-    """sum_q w B^T Hq B for (n_el, n_q, 12, 12) pointwise matrices -> (n_el, 18, 18).
-
-    ``B`` maps the element unknowns (node l, field f: index 6 l + f) to the value and
-    s-derivative of each field (index 2 f + i); it is applied through its structure
-    (``phi_l``, ``phi_l'``), a sixth of the dense product's cost.
-    """
+    """sum_q w B^T Hq B for (n_el, n_q, 12, 12) pointwise matrices -> (n_el, 18, 18)."""
     n_el, n_q = Q.w.shape
-    Bv = np.stack([Q.phi, Q.dphi], axis=2)                           # (e, q, i, l)
-    A = Hq.reshape(n_el, n_q, NF, 2, NF, 2)                          # (e, q, f, i, g, j)
-    T1 = np.einsum("eqil,eqfigj->eqlfgj", Bv * Q.w[:, :, None, None], A)
-    Ke = np.einsum("eqlfgj,eqjm->elfmg", T1, Bv)
-    return Ke.reshape(n_el, 3 * NF, 3 * NF)
+    B = np.zeros((n_el, n_q, 2 * NF, 3 * NF))
+    for f in range(NF):
+        B[:, :, 2 * f, f::NF] = Q.phi
+        B[:, :, 2 * f + 1, f::NF] = Q.dphi
+    HB = (Hq * Q.w[:, :, None, None]) @ B
+    return (np.swapaxes(B, 2, 3) @ HB).sum(axis=1)
 
 
 def _selection(T: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -578,9 +574,10 @@ def _subspace_eigs(block: HarmonicBlock, k: int, start: np.ndarray | None = None
     1 %, about a shift just below it (band LDL^T; its inertia, the negative count equal
     to the number of symmetry modes below the shift, proves that no eigenvalue of the
     complement lies below it).  Converged when every wanted Ritz pair
-    has ``|K x - theta M x| <= tol |K x|``, or once below 1e-8 relative, at
-    ``30 eps ||K| |x||`` or no longer halving per iteration (the residual of a stiff block
-    has a round-off floor of order eps |K| |x|, far above eps |K x|).
+    has ``|K x - theta M x| <= tol |K x|``, at most 30 times the round-off floor
+    ``eps ||K| |x||``, or below 1e-8 and no longer halving (the residual of a stiff block
+    has a floor of order eps |K| |x|, far above eps |K x|; the eigenvalue error is of the
+    order of the squared residual).
     Returns (values, vectors, info), or None if not converged.
     """
     Kb, Mb = block.Kb, block.Mb
@@ -613,12 +610,12 @@ def _subspace_eigs(block: HarmonicBlock, k: int, start: np.ndarray | None = None
         res = np.linalg.norm(R, axis=0) / np.maximum(np.linalg.norm(KX[:, :k], axis=0), 1e-300)
         info["iterations"] = it
         done = bool(np.all(res <= tol))
-        if not done and res.max() < 1e-8:
-            # round-off floor of the residual: eps | |K| |x| | against |K x|; or a residual
-            # that has stopped falling
+        if not done and (res.max() < 1e-6 or (res_old is not None and np.all(res > 0.5 * res_old))):
+            # the round-off floor of the residual, eps | |K| |x| | against |K x|
             floor = np.finfo(float).eps * np.linalg.norm(_band_matvec(absK, np.abs(X[:, :k])), axis=0) / \
                 np.maximum(np.linalg.norm(KX[:, :k], axis=0), 1e-300)
-            done = bool(np.all(res <= 30.0 * floor)) or (res_old is not None and bool(np.all(res > 0.5 * res_old)))
+            stalled = res_old is not None and bool(np.all(res > 0.5 * res_old))
+            done = bool(np.all(res <= 30.0 * floor)) or (stalled and res.max() < 1e-8)
         if done:
             info["residual"] = float(res.max())
             info["residual_floor"] = float(floor.max()) if floor is not None else 0.0
