@@ -288,6 +288,9 @@ class LineResult:
     buckled_ids: list = field(default_factory=list)
     n_saddles: int = 0
     n_not_converged: int = 0
+    n_off_site: int = 0
+    n_off_site_buckled: int = 0
+    loop_on_site: bool | None = None
 
     def row(self) -> dict:
         return {k: getattr(self, k) for k in TRANSITION_COLUMNS}
@@ -296,7 +299,8 @@ class LineResult:
 #: columns of transitions.csv
 TRANSITION_COLUMNS = ("N", "Cs", "protocol", "rest_on", "kind", "Cb_jump_from_sphere", "dH_over_R",
                       "Cb_spinodal_low", "Cb_spinodal_high", "Cb_equal_energy", "dH_over_R_equal_energy",
-                      "H_over_R_transition", "jump_persists", "rel_tol", "n_saddles", "n_not_converged")
+                      "H_over_R_transition", "jump_persists", "rel_tol", "n_saddles", "n_not_converged", "n_off_site",
+                      "n_off_site_buckled", "loop_on_site")
 
 
 def analyse_line(out: str | Path, N: int, Cs: float, rest_on: str = "five-fold", protocol: str = "pole-balanced",
@@ -369,6 +373,8 @@ def analyse_line(out: str | Path, N: int, Cs: float, rest_on: str = "five-fold",
         # the buckled branch: states reached from small C_b up to the upper spinodal
         buckled = [r for r in up + hi.visited if r["Cb"] <= hi.b["Cb"] and is_buckled(r)]
     if lo is not None and hi is not None:
+        # both ends of the loop on the start site: the last unbuckled and the last buckled state
+        res.loop_on_site = lo.a.get("on_site") is not False and hi.b.get("on_site") is not False
         res.loop_brackets = {"low": [lo.a["Cb"], lo.b["Cb"]], "high": [hi.a["Cb"], hi.b["Cb"]],
                              "dH_low": lo.dH, "dH_high": hi.dH, "low_persists": lo.persists,
                              "high_persists": hi.persists}
@@ -410,6 +416,10 @@ def analyse_line(out: str | Path, N: int, Cs: float, rest_on: str = "five-fold",
     uniq = {r["id"]: r for r in all_recs}.values()
     res.n_saddles = sum(1 for r in uniq if r.get("stable") is False)
     res.n_not_converged = sum(1 for r in uniq if not r.get("converged"))
+    # states that rolled off the start site (the pole-balanced protocol keeps the symmetric
+    # state only up to round-off; a chained branch can drift onto another site)
+    res.n_off_site = sum(1 for r in uniq if r.get("on_site") is False)
+    res.n_off_site_buckled = sum(1 for r in buckled if r.get("on_site") is False)
     if readonly:
         return res
     write_table(store.out)
@@ -489,7 +499,8 @@ def _line_at(x: np.ndarray, y: np.ndarray, x0: float, dx0: float) -> tuple[float
 
 def extrapolate(name: str, cs: list[float], y: list[float | None], power: float, cs_range: tuple[float, float]
                 ) -> Estimate:
-    """The zero of the line through (C_s, y^power), checked.
+    """The zero of the line through (C_s, y^power), checked; its error is the fit's standard
+    error and the jackknife spread over the fits leaving one line out, in quadrature.
 
     Rejected (``reason`` set) when fewer than :data:`MIN_FIT_LINES` values exist, when the
     fitted y^power does not grow with C_s (no end of the transition towards small C_s),
@@ -502,7 +513,14 @@ def extrapolate(name: str, cs: list[float], y: list[float | None], power: float,
     if len(ok) < MIN_FIT_LINES:
         return Estimate(name, float("nan"), float("nan"), len(ok), f"{len(ok)} lines (need {MIN_FIT_LINES})")
     x = np.array([c for c, _ in ok])
-    root, err, slope = _linear_root(x, np.array([v for _, v in ok]) ** power)
+    y2 = np.array([v for _, v in ok]) ** power
+    root, err, slope = _linear_root(x, y2)
+    # the choice of lines is part of the error: the jackknife spread of the root over the
+    # fits that leave one line out (added in quadrature to the fit's own error)
+    n = len(x)
+    jack = np.array([_linear_root(np.delete(x, i), np.delete(y2, i))[0] for i in range(n)])
+    if np.all(np.isfinite(jack)):
+        err = math.hypot(err, math.sqrt((n - 1) / n * float(np.sum((jack - jack.mean()) ** 2))))
     est = Estimate(name, root, err, len(ok))
     if not slope > 0:
         est.reason = "does not grow with Cs (slope <= 0)"
@@ -513,17 +531,24 @@ def extrapolate(name: str, cs: list[float], y: list[float | None], power: float,
     return est
 
 
+def _site_loop(l: LineResult) -> bool:
+    """The line's hysteresis loop belongs to its start site: both branch ends are on it (a
+    branch that rolled onto another site ends where that site's branch ends)."""
+    return l.loop_on_site is not False
+
+
 def _has_jump(l: LineResult) -> bool:
-    # a line counts as discontinuous when its loop is open or its jump from the sphere
-    # persists under refinement (a narrow loop near the end can be below the loop resolution)
-    return l.kind == "discontinuous" or (l.kind == "continuous" and bool(l.jump_persists))
+    # a line counts as discontinuous when its loop (on the start site) is open or its jump
+    # from the sphere persists under refinement (a narrow loop near the end can be below
+    # the loop resolution)
+    return (l.kind == "discontinuous" and _site_loop(l)) or (l.kind != "none" and bool(l.jump_persists))
 
 
 def cs_bracket(lines: list[LineResult]) -> tuple[float | None, float | None]:
     """The direct bracket of C_s_c: the largest C_s whose transition is continuous below the
     smallest C_s with a jump, and that smallest C_s (None where missing)."""
     hi = min((l.Cs for l in lines if _has_jump(l)), default=None)
-    lo = max((l.Cs for l in lines if l.kind == "continuous" and not _has_jump(l) and (hi is None or l.Cs < hi)),
+    lo = max((l.Cs for l in lines if l.kind != "none" and not _has_jump(l) and (hi is None or l.Cs < hi)),
              default=None)
     return lo, hi
 
@@ -555,6 +580,11 @@ def critical_point(lines: list[LineResult], fit_points: int = 4) -> dict | None:
     * ``loop``: (ln(Cb_spinodal_high / Cb_spinodal_low))^(2/3) (the spinodals of a cusp
       separate as (C_s - C_s_c)^(3/2)).
 
+    A loop whose branch ends rolled off the start site (``loop_on_site`` False; the
+    pole-balanced protocol holds the symmetric state only up to round-off, and a chained
+    branch can drift onto another site and end where that site's branch ends) is not the
+    start site's: such a line enters only through its jump from the sphere.
+
     The computed lines also bracket C_s_c directly (:func:`cs_bracket`). When the mean of
     the valid extrapolations falls outside that bracket, the two disagree and the bracket
     (its midpoint, half its width as error) joins the estimators as ``bracket``; when no
@@ -585,10 +615,16 @@ def critical_point(lines: list[LineResult], fit_points: int = 4) -> dict | None:
     cs_range = (min(l.Cs for l in lines), hi if hi is not None else max(l.Cs for l in lines))
     cs = [l.Cs for l in disc]
     est = [extrapolate("jump_sphere", cs, [l.dH_over_R if l.jump_persists else None for l in disc], 2.0, cs_range),
-           extrapolate("jump_equal_energy", cs, [l.dH_over_R_equal_energy for l in disc], 2.0, cs_range),
+           extrapolate("jump_equal_energy", cs, [l.dH_over_R_equal_energy if _site_loop(l) else None for l in disc],
+                       2.0, cs_range),
            extrapolate("loop", cs, [math.log(l.Cb_spinodal_high / l.Cb_spinodal_low)
-                                    if l.Cb_spinodal_high and l.Cb_spinodal_low else None for l in disc],
-                       2.0 / 3.0, cs_range)]
+                                    if l.Cb_spinodal_high and l.Cb_spinodal_low and _site_loop(l) else None
+                                    for l in disc], 2.0 / 3.0, cs_range)]
+    off = sum(1 for l in disc if not _site_loop(l))
+    if off:   # say why the loop views have fewer lines
+        for e in est[1:]:
+            if e.reason:
+                e.reason += f"; {off} of {len(disc)} loops end off the start site"
     used = [e for e in est if e.valid]
     if lo is not None and hi is not None:
         bracket = Estimate("bracket", 0.5 * (lo + hi), 0.5 * (hi - lo), 2)

@@ -301,3 +301,17 @@ def test_quick_reproduction_physics(quick_run):
 #: requires H2 > H1 / 2, and at most 0.22 beyond H = 0.4 R in the full run)
 MIRROR_TOLERANCE = 0.25
 MIRROR_DEPTH = 0.4
+
+
+def test_a_loop_that_rolled_off_the_start_site_does_not_count():
+    # the buckled branch of the line at 200 ended on another site: its loop says nothing about
+    # this site, and its jump from the sphere does not persist, so the bracket is (200, 300)
+    lines = _mean_field_lines()
+    for lr in lines:
+        if lr.Cs == 200.0:
+            lr.loop_on_site, lr.jump_persists = False, False
+    cp = critical_point(lines)
+    assert (cp["Cs_bracket_low"], cp["Cs_bracket_high"]) == (200.0, 300.0)
+    assert "bracket=" in cp["estimates"]
+    on = critical_point(_mean_field_lines())
+    assert (on["Cs_bracket_low"], on["Cs_bracket_high"]) == (150.0, 200.0) and "bracket" not in on["estimates"]
