@@ -35,8 +35,8 @@ import numpy as np
 
 from adhesion_common.errors import ParameterError
 
-from .transitions import (CRITICAL_COLUMNS, TRANSITION_COLUMNS, LineResult, analyse_line, critical_point,
-                          is_buckled, line_branches)
+from .transitions import (CRITICAL_COLUMNS, TRANSITION_COLUMNS, LineResult, has_jump, site_loop, analyse_line,
+                          critical_point, is_buckled, line_branches)
 
 #: every study, in run order
 STUDIES = ("sweeps", "transitions", "critical-points", "ring", "hysteresis", "regime-map", "gallery")
@@ -429,27 +429,40 @@ def study_critical_points(plan: Plan, out: Path) -> StudyResult:
         groups.setdefault((k[0], k[2], k[3]), []).append(lr)
     rows = []
     plt = _plt()
-    fig, ax = plt.subplots(1, 3, figsize=(13, 3.8))
-    for i, (g, lrs) in enumerate(sorted(groups.items())):
+    Ns = sorted({g[0] for g in groups})
+    fig, axes = plt.subplots(max(len(Ns), 1), 3, figsize=(13, 3.4 * max(len(Ns), 1)), squeeze=False)
+    for i, (g, lrs) in enumerate(sorted(groups.items(), key=lambda t: (t[0][0], t[0][2], t[0][1]))):
+        ax = axes[Ns.index(g[0])]
         cp = critical_point(lrs)
         lrs = sorted(lrs, key=lambda l: l.Cs)
-        c = f"C{i % 10}"
-        lab = f"N={g[0]} {g[1]} {g[2]}"
-        disc = [l for l in lrs if l.kind == "discontinuous"]
-        xs = [l.Cs / (g[0] / N_MAIN) for l in disc]
-        ax[0].plot(xs, [(l.dH_over_R or np.nan) ** 2 if l.jump_persists else np.nan for l in disc], "o-", color=c,
-                   label=lab, ms=3)
-        ax[1].plot(xs, [math.log(l.Cb_spinodal_high / l.Cb_spinodal_low) ** (2 / 3) for l in disc], "o-", color=c,
-                   ms=3)
-        ax[2].plot(xs, [(l.dH_over_R_equal_energy or np.nan) ** 2 for l in disc], "o-", color=c, ms=3)
+        c = {"five-fold": "C0", "six-fold": "C1", "face": "C2"}.get(g[1], "C3")
+        ls = "-" if g[2] == "pole-balanced" else "--"
+        jumps = [l for l in lrs if has_jump(l)]
+        xs = np.array([l.Cs for l in jumps])
+        site = np.array([site_loop(l) for l in jumps], dtype=bool)
+        views = ([(l.dH_over_R or np.nan) ** 2 if l.jump_persists else np.nan for l in jumps],
+                 [math.log(l.Cb_spinodal_high / l.Cb_spinodal_low) ** (2 / 3)
+                  if l.Cb_spinodal_high and l.Cb_spinodal_low else np.nan for l in jumps],
+                 [(l.dH_over_R_equal_energy or np.nan) ** 2 for l in jumps])
+        for k, (a, y) in enumerate(zip(ax, views)):
+            y = np.array(y, dtype=float)
+            a.plot(xs, y, ls, color=c, lw=0.8, label=f"{g[1]} {g[2]}" if k == 0 else None)
+            on = site if k else np.ones_like(site)
+            a.plot(xs[on], y[on], "o", color=c, ms=3)
+            a.plot(xs[~on], y[~on], "o", mfc="none", color=c, ms=4)
         if cp:
             rows.append(cp)
             for a in ax:
-                a.axvline(cp["Cs_c"] / (g[0] / N_MAIN), color=c, lw=0.6, ls="--")
-    for a, lab in zip(ax, ("(dH/R)^2, jump from the sphere", "ln(Cb_high/Cb_low)^(2/3), loop width",
-                           "(dH/R)^2 between branches at equal energy")):
-        a.set_xlabel("C_s * 812/N (eps)"), a.set_ylabel(lab)
-    ax[0].legend(fontsize=6)
+                a.axvspan(cp["Cs_c"] - cp["Cs_c_err"], cp["Cs_c"] + cp["Cs_c_err"], color=c, alpha=0.15, lw=0)
+                a.axvline(cp["Cs_c"], color=c, lw=0.6, ls=ls)
+    for n, ax in zip(Ns, axes):
+        for a, lab in zip(ax, ("(dH/R)^2, jump from the sphere", "ln(Cb_high/Cb_low)^(2/3), loop width",
+                               "(dH/R)^2 between branches at equal energy")):
+            a.set_xlabel("C_s (eps)"), a.set_ylabel(lab, fontsize=8), a.set_ylim(bottom=0), a.set_xlim(left=0)
+            a.set_title(f"N={n}", fontsize=9)
+        ax[0].legend(fontsize=6)
+    fig.suptitle("lines with a jump; open: loop ends off the start site (not used); band: Cs_c +- error",
+                 fontsize=8)
     sr = StudyResult("3. Critical point", "per row")
     sr.figures.append(_save(fig, out, "fig3_critical_point_fits"))
     _write_csv(Path(out) / "critical_points.csv", rows, CRITICAL_COLUMNS)

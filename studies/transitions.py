@@ -531,24 +531,25 @@ def extrapolate(name: str, cs: list[float], y: list[float | None], power: float,
     return est
 
 
-def _site_loop(l: LineResult) -> bool:
+def site_loop(l: LineResult) -> bool:
     """The line's hysteresis loop belongs to its start site: both branch ends are on it (a
     branch that rolled onto another site ends where that site's branch ends)."""
     return l.loop_on_site is not False
 
 
-def _has_jump(l: LineResult) -> bool:
+def has_jump(l: LineResult) -> bool:
+    """The line's transition is discontinuous for the critical-point analysis."""
     # a line counts as discontinuous when its loop (on the start site) is open or its jump
     # from the sphere persists under refinement (a narrow loop near the end can be below
     # the loop resolution)
-    return (l.kind == "discontinuous" and _site_loop(l)) or (l.kind != "none" and bool(l.jump_persists))
+    return (l.kind == "discontinuous" and site_loop(l)) or (l.kind != "none" and bool(l.jump_persists))
 
 
 def cs_bracket(lines: list[LineResult]) -> tuple[float | None, float | None]:
     """The direct bracket of C_s_c: the largest C_s whose transition is continuous below the
     smallest C_s with a jump, and that smallest C_s (None where missing)."""
-    hi = min((l.Cs for l in lines if _has_jump(l)), default=None)
-    lo = max((l.Cs for l in lines if l.kind != "none" and not _has_jump(l) and (hi is None or l.Cs < hi)),
+    hi = min((l.Cs for l in lines if has_jump(l)), default=None)
+    lo = max((l.Cs for l in lines if l.kind != "none" and not has_jump(l) and (hi is None or l.Cs < hi)),
              default=None)
     return lo, hi
 
@@ -609,18 +610,18 @@ def critical_point(lines: list[LineResult], fit_points: int = 4) -> dict | None:
     lines = [l for l in lines if l.kind != "none"]
     if not lines:
         return None
-    disc = sorted((l for l in lines if _has_jump(l)), key=lambda l: l.Cs)[:fit_points]
+    disc = sorted((l for l in lines if has_jump(l)), key=lambda l: l.Cs)[:fit_points]
     lo, hi = cs_bracket(lines)
     # from the smallest C_s computed to the smallest C_s with an observed jump
     cs_range = (min(l.Cs for l in lines), hi if hi is not None else max(l.Cs for l in lines))
     cs = [l.Cs for l in disc]
     est = [extrapolate("jump_sphere", cs, [l.dH_over_R if l.jump_persists else None for l in disc], 2.0, cs_range),
-           extrapolate("jump_equal_energy", cs, [l.dH_over_R_equal_energy if _site_loop(l) else None for l in disc],
+           extrapolate("jump_equal_energy", cs, [l.dH_over_R_equal_energy if site_loop(l) else None for l in disc],
                        2.0, cs_range),
            extrapolate("loop", cs, [math.log(l.Cb_spinodal_high / l.Cb_spinodal_low)
-                                    if l.Cb_spinodal_high and l.Cb_spinodal_low and _site_loop(l) else None
+                                    if l.Cb_spinodal_high and l.Cb_spinodal_low and site_loop(l) else None
                                     for l in disc], 2.0 / 3.0, cs_range)]
-    off = sum(1 for l in disc if not _site_loop(l))
+    off = sum(1 for l in disc if not site_loop(l))
     if off:   # say why the loop views have fewer lines
         for e in est[1:]:
             if e.reason:
