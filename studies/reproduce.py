@@ -108,8 +108,8 @@ class Plan:
     num: int = 10
     rel_tol: float = 0.01
     loop_points: int = 4
-    multi_cs: tuple = (20.0, 40.0, 60.0)
-    multi_cb: tuple = (1.0, 0.6, 0.35, 0.2)
+    multi_cs: tuple = (20.0, 40.0, 60.0, 80.0)
+    multi_cb: tuple = (1.5, 1.0, 0.6, 0.35, 0.2)
     workers: int = 2
     n_main: int = N_MAIN
     compute: bool = True
@@ -636,6 +636,10 @@ def study_regime_map(plan: Plan, out: Path) -> StudyResult:
         if rolled:
             ax.scatter([r["Cs"] for r in rolled], [r["Cb"] for r in rolled], facecolors="none", edgecolors="k",
                        s=40, lw=0.6, label="rolled off the pole")
+        crossed = [r for r in pts if r.get("self_intersecting")]
+        if crossed:
+            ax.scatter([r["Cs"] for r in crossed], [r["Cb"] for r in crossed], marker="x", c="k", s=18, lw=0.6,
+                       label="self-intersecting")
         lrs = sorted(lines.values(), key=lambda l: l.Cs)
         disc = [l for l in lrs if l.kind == "discontinuous"]
         ax.plot([l.Cs for l in lrs], [l.Cb_jump_from_sphere for l in lrs], "k-", lw=0.8, label="jump from sphere")
@@ -655,8 +659,12 @@ def study_regime_map(plan: Plan, out: Path) -> StudyResult:
         sr.numbers.append((f"states per regime ({pr})", ", ".join(f"{k} {v}" for k, v in counts.items()), ""))
         orders = sorted({r["polygon_order"] for r in pts if r.get("polygon_order")})
         sr.numbers.append((f"polygon orders seen ({pr})", ", ".join(map(str, orders)), ""))
-        multi = sorted((r["Cs"], round(r["Cb"], 3)) for r in pts if r["regime"] == "multi")
-        sr.numbers.append((f"multi-buckled states ({pr})", ", ".join(map(str, multi[:12])) or "none", "(Cs, Cb)"))
+        multi = sorted((r["Cs"], round(r["Cb"], 3)) for r in pts if r["regime"] == "multi" and not r.get("self_intersecting"))
+        sr.numbers.append((f"multi-buckled states, not self-intersecting ({pr})", ", ".join(map(str, multi[:12])) or "none",
+                           "(Cs, Cb)"))
+        crossed = sorted((r["Cs"], round(r["Cb"], 3)) for r in pts if r.get("self_intersecting"))
+        sr.numbers.append((f"self-intersecting states (phantom shell; {pr})", ", ".join(map(str, crossed[:16])) or "none",
+                           "(Cs, Cb)"))
         if rolled:
             sites: dict[str, int] = {}
             for r in rolled:
@@ -715,6 +723,9 @@ def study_gallery(plan: Plan, out: Path) -> StudyResult:
         pool += [(d, r) for r in read_results(d).values() if r["converged"] and r.get("init") == "sphere"]
     for reg in ("small", "disk", "isotropic", "anisotropic", "multi"):
         cand = [(d, r) for d, r in pool if r["regime"] == reg]
+        # a phantom shell that passes through itself is no physical state: show one that does not
+        clean = [(d, r) for d, r in cand if r.get("self_intersecting") is False]
+        cand = sorted(clean or cand, key=lambda t: (t[1]["Cs"], -t[1]["Cb"]))
         if not cand:
             sr.numbers.append((f"{reg} state", "none found", ""))
             continue
@@ -723,7 +734,8 @@ def study_gallery(plan: Plan, out: Path) -> StudyResult:
         if not png.exists():
             _render(r, d, png)
         sr.figures.append(str(png.relative_to(out)))
-        sr.numbers.append((f"{reg} state shown", f"Cs={r['Cs']:g}, Cb={r['Cb']:.3g}", ""))
+        sr.numbers.append((f"{reg} state shown", f"Cs={r['Cs']:g}, Cb={r['Cb']:.3g}",
+                           "self-intersecting" if r.get("self_intersecting") else ""))
     return sr
 
 
