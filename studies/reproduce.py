@@ -101,7 +101,7 @@ class Plan:
     groups: tuple = FULL_GROUPS
     cs_factors: tuple = (100.0, 300.0, 500.0, 700.0, 900.0, 150.0, 200.0, 250.0, 275.0, 325.0, 350.0, 400.0, 125.0,
                          175.0)
-    cs_factors_large: tuple = (150.0, 200.0, 300.0, 500.0)
+    cs_factors_large: tuple = (175.0, 225.0, 275.0, 350.0, 500.0)
     cs_factors_true_minimum: tuple | None = (100.0, 250.0, 300.0, 350.0, 500.0, 900.0)
     cb_max: float = 50.0
     cb_min: float = 1.0
