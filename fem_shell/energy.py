@@ -214,6 +214,81 @@ def element_vectors(G: np.ndarray, w: np.ndarray, phi: np.ndarray, dphi: np.ndar
     return out
 
 
+@njit(cache=True)
+def membrane_bending_point(q: np.ndarray, cos_psi: np.ndarray, sin_psi: np.ndarray, r0: np.ndarray,
+                           cos_psi0: np.ndarray, sin_psi0: np.ndarray, a0: np.ndarray, dpsi0: np.ndarray,
+                           nu: float, Yh: float, kappa: float, kb: float, zs: float, order: int):
+    """Membrane and bending densities per ds at the points and their q-derivatives.
+
+    q = (r, r', z, z', psi, psi') of shape (6, n_el, n_q) with cos psi and sin psi; r0,
+    cos psi0, sin psi0, a0, dpsi0 the reference values at the points. Strains: e_s = r' cos psi + z' sin psi - a0,
+    e_phi = r / r0 - 1, b_s = psi' - psi0', b_phi = (sin psi - sin psi0) / r0; densities
+    2 pi r0 [Yh / (2 (1 - nu^2)) (e_s^2 + 2 nu e_s e_phi + e_phi^2)] and
+    2 pi r0 [kappa (b_s + b_phi)^2 / 2 + kb b_s b_phi] + zs (sin psi - psi cos psi0)
+    (``zs`` = 4 pi kappa / R for the zero-spontaneous measure, else 0; ``kb`` = kappa_bar
+    for the classical one, else 0). Gradient and Hessian as sums over strains:
+    d e = sum_k (dF/d eps_k) d eps_k, d2 e = sum_kl eps_k' D eps_l' + sum_k dF/d eps_k eps_k''.
+    Returns (e_mem, e_bend, G (6, n_el, n_q), H (6, 6, n_el, n_q); H is empty below order 2).
+    """
+    n_el, n_q = q.shape[1], q.shape[2]
+    e_mem = np.zeros((n_el, n_q))
+    e_bend = np.zeros((n_el, n_q))
+    G = np.zeros((6, n_el, n_q))
+    H = np.zeros((6, 6, n_el, n_q)) if order >= 2 else np.zeros((6, 6, 0, 0))
+    Cm = Yh / (1.0 - nu * nu)
+    for e in range(n_el):
+        for p in range(n_q):
+            r, dr, dz, psi, dpsi = q[0, e, p], q[1, e, p], q[3, e, p], q[4, e, p], q[5, e, p]
+            cs, sn = cos_psi[e, p], sin_psi[e, p]
+            R0 = r0[e, p]
+            A = 2.0 * math.pi * R0
+            inv_r0 = 1.0 / R0
+            es = dr * cs + dz * sn - a0[e, p]
+            gg = dz * cs - dr * sn            # shear without g0: the psi-derivative of es
+            ep = r / R0 - 1.0
+            bs = dpsi - dpsi0[e, p]
+            bp = (sn - sin_psi0[e, p]) / R0
+            e_mem[e, p] = A * 0.5 * Cm * (es * es + 2.0 * nu * es * ep + ep * ep)
+            e_bend[e, p] = A * (0.5 * kappa * (bs + bp) ** 2 + kb * bs * bp) + zs * (sn - psi * cos_psi0[e, p])
+            if order == 0:
+                continue
+            ses = A * Cm * (es + nu * ep)     # dF/d es (times area)
+            sep = A * Cm * (ep + nu * es)
+            mbs = A * (kappa * (bs + bp) + kb * bp)
+            mbp = A * (kappa * (bs + bp) + kb * bs)
+            # es: r' -> cs, z' -> sn, psi -> gg ; ep: r -> 1/r0 ; bs: psi' -> 1 ; bp: psi -> cs/r0
+            G[0, e, p] = sep * inv_r0
+            G[1, e, p] = ses * cs
+            G[3, e, p] = ses * sn
+            G[4, e, p] = ses * gg + mbp * cs * inv_r0 + zs * (cs - cos_psi0[e, p])
+            G[5, e, p] = mbs
+            if order < 2:
+                continue
+            # material part: eps' D eps' over the strain gradients (indices 1, 3, 4 for es; 0 for ep)
+            Dm = A * Cm
+            d_es = (cs, sn, gg)
+            idx = (1, 3, 4)
+            for a in range(3):
+                for b in range(3):
+                    H[idx[a], idx[b], e, p] += Dm * d_es[a] * d_es[b]
+                H[idx[a], 0, e, p] += Dm * nu * d_es[a] * inv_r0
+                H[0, idx[a], e, p] += Dm * nu * d_es[a] * inv_r0
+            H[0, 0, e, p] += Dm * inv_r0 * inv_r0
+            # bending: d b_s = e_psi', d b_p = cs/r0 e_psi
+            dbp = cs * inv_r0
+            H[5, 5, e, p] += A * kappa
+            H[4, 4, e, p] += A * kappa * dbp * dbp
+            H[4, 5, e, p] += A * (kappa + kb) * dbp
+            H[5, 4, e, p] += A * (kappa + kb) * dbp
+            # geometric part: dF/d es * es'' + dF/d bp * bp''
+            H[1, 4, e, p] += -ses * sn
+            H[4, 1, e, p] += -ses * sn
+            H[3, 4, e, p] += ses * cs
+            H[4, 3, e, p] += ses * cs
+            H[4, 4, e, p] += -ses * (es + a0[e, p]) - mbp * sn * inv_r0 - zs * sn
+    return e_mem, e_bend, G, H
+
+
 class ShellModel:
     """Energy functional of the shell on a :class:`~fem_shell.meridian.Meridian`.
 
@@ -253,8 +328,8 @@ class ShellModel:
 
         Parameters
         ----------
-        q : ndarray, shape (6, ...)
-            ``(r, r', z, z', psi, psi')`` at the points (``Meridian.full.fields``).
+        q : ndarray, shape (6, n_el, n_q)
+            ``(r, r', z, z', psi, psi')`` at the full rule's points (``Meridian.full.fields``).
         c : Coefficients
         order : int
             0: densities only; 1: and the gradient; 2: and the Hessian.
@@ -270,22 +345,15 @@ class ShellModel:
     def _full_point(self, q: np.ndarray, c: Coefficients, order: int):
         """Energy density per ds (and its q-derivatives) of all terms on the full rule."""
         Q = self.m.full
-        nu = self.opt.nu
         r, dr, z, dz, psi, dpsi = q
-        cs, sn = np.cos(psi), np.sin(psi)
-        A = TWO_PI * Q.r0
-        es = dr * cs + dz * sn - Q.a0
-        gg = dz * cs - dr * sn            # shear without g0: the psi-derivative of es
-        ep = r / Q.r0 - 1.0
-        bs = dpsi - Q.dpsi0
-        bp = (sn - np.sin(Q.psi0)) / Q.r0
-        Cm = c.Yh / (1.0 - nu * nu)
         zs = self.opt.bending == "zero-spontaneous"
-        kb = 0.0 if zs else c.kappa_bar
-        e_mem = A * 0.5 * Cm * (es * es + 2 * nu * es * ep + ep * ep) if c.Yh != 0.0 else np.zeros_like(r)
-        e_bend = A * (0.5 * c.kappa * (bs + bp) ** 2 + kb * bs * bp)
-        if zs:
-            e_bend = e_bend + (4.0 * math.pi * c.kappa / self.R) * (sn - psi * np.cos(Q.psi0))
+        # the trigonometric functions by numpy, as the reference a0 was: the reference state's
+        # strains are then exactly zero, not zero to an ulp
+        e_mem, e_bend, G, H = membrane_bending_point(
+            np.ascontiguousarray(q, dtype=float), np.cos(psi), np.sin(psi), Q.r0, np.cos(Q.psi0), np.sin(Q.psi0),
+            Q.a0, Q.dpsi0, self.opt.nu, c.Yh, c.kappa, 0.0 if zs else c.kappa_bar,
+            (4.0 * math.pi * c.kappa / self.R) if zs else 0.0, order)
+        A = TWO_PI * Q.r0
         e_adh = np.zeros_like(r)
         if c.adhesion != 0.0:
             # the per-bead potential of adhesion_common.potential smeared with the bead density
@@ -309,24 +377,6 @@ class ShellModel:
         dens = {"E_s": e_mem, "E_b": e_bend, "W": e_adh, "E_ext": e_ext}
         if order == 0:
             return dens, None, None
-        # gradient w.r.t. q = (r, r', z, z', psi, psi') and Hessian, as sums over strains:
-        # d e = sum_k (dF/d eps_k) d eps_k ;  d2 e = sum_kl eps_k' D eps_l' + sum_k dF/d eps_k eps_k''
-        G = np.zeros((6,) + r.shape)
-        H = np.zeros((6, 6) + r.shape) if order >= 2 else None
-        # strain first derivatives (only the nonzero entries)
-        # es: r' -> cs, z' -> sn, psi -> gg ; ep: r -> 1/r0 ; bs: psi' -> 1 ; bp: psi -> cs/r0
-        ses = A * Cm * (es + nu * ep)     # dF/d es (times area)
-        sep = A * Cm * (ep + nu * es)
-        mbs = A * (c.kappa * (bs + bp) + kb * bp)
-        mbp = A * (c.kappa * (bs + bp) + kb * bs)
-        inv_r0 = 1.0 / Q.r0
-        G[0] += sep * inv_r0
-        G[1] += ses * cs
-        G[3] += ses * sn
-        G[4] += ses * gg + mbp * cs * inv_r0
-        G[5] += mbs
-        if zs:
-            G[4] += (4.0 * math.pi * c.kappa / self.R) * (cs - np.cos(Q.psi0))
         if c.adhesion != 0.0:
             G[2] += A * c.adhesion * wall_force_per_bead(z)
         if c.pressure != 0.0:
@@ -334,40 +384,16 @@ class ShellModel:
             G[3] += c.pressure * math.pi * r * r
         for o, do, d2o in walls:
             G[2] += A * c.plate_stiffness * o * do
-        if order >= 2:
-            # material part: eps' D eps', with the strain gradients as vectors in q
-            Dm = A * Cm
-            d_es = {1: cs, 3: sn, 4: gg}
-            d_ep = {0: inv_r0}
-            for i, vi in d_es.items():
-                for j, vj in d_es.items():
-                    H[i, j] += Dm * vi * vj
-                for j, vj in d_ep.items():
-                    H[i, j] += Dm * nu * vi * vj
-                    H[j, i] += Dm * nu * vi * vj
-            H[0, 0] += Dm * inv_r0 * inv_r0
-            # bending: (b_s, b_p) with d b_s = e_psi', d b_p = cs/r0 e_psi
-            dbp = cs * inv_r0
-            H[5, 5] += A * c.kappa
-            H[4, 4] += A * c.kappa * dbp * dbp
-            H[4, 5] += A * (c.kappa + kb) * dbp
-            H[5, 4] += A * (c.kappa + kb) * dbp
-            # geometric part: dF/d es * es'' + dF/d bp * bp''
-            H[1, 4] += -ses * sn
-            H[4, 1] += -ses * sn
-            H[3, 4] += ses * cs
-            H[4, 3] += ses * cs
-            H[4, 4] += -ses * (es + Q.a0) - mbp * sn * inv_r0
-            if zs:
-                H[4, 4] += -(4.0 * math.pi * c.kappa / self.R) * sn
-            if c.adhesion != 0.0:
-                H[2, 2] += A * c.adhesion * wall_curvature_per_bead(z)
-            if c.pressure != 0.0:
-                H[0, 0] += c.pressure * TWO_PI * dz
-                H[0, 3] += c.pressure * TWO_PI * r
-                H[3, 0] += c.pressure * TWO_PI * r
-            for o, do, d2o in walls:
-                H[2, 2] += A * c.plate_stiffness * (do * do + o * d2o)
+        if order < 2:
+            return dens, G, None
+        if c.adhesion != 0.0:
+            H[2, 2] += A * c.adhesion * wall_curvature_per_bead(z)
+        if c.pressure != 0.0:
+            H[0, 0] += c.pressure * TWO_PI * dz
+            H[0, 3] += c.pressure * TWO_PI * r
+            H[3, 0] += c.pressure * TWO_PI * r
+        for o, do, d2o in walls:
+            H[2, 2] += A * c.plate_stiffness * (do * do + o * d2o)
         return dens, G, H
 
     def _shear_point(self, q: np.ndarray, c: Coefficients, order: int):
