@@ -442,7 +442,8 @@ def study_critical_points(plan: Plan, out: Path) -> StudyResult:
         site = np.array([site_loop(l) for l in jumps], dtype=bool)
         views = ([(l.dH_over_R or np.nan) ** 2 if l.jump_persists else np.nan for l in jumps],
                  [math.log(l.Cb_spinodal_high / l.Cb_spinodal_low) ** (2 / 3)
-                  if l.Cb_spinodal_high and l.Cb_spinodal_low else np.nan for l in jumps],
+                  if l.Cb_spinodal_high and l.Cb_spinodal_low and l.Cb_spinodal_high > l.Cb_spinodal_low else np.nan
+                  for l in jumps],
                  [(l.dH_over_R_equal_energy or np.nan) ** 2 for l in jumps])
         for k, (a, y) in enumerate(zip(ax, views)):
             y = np.array(y, dtype=float)

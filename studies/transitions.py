@@ -625,7 +625,7 @@ def critical_point(lines: list[LineResult], fit_points: int = 4) -> dict | None:
     if off:   # say why the loop views have fewer lines
         for e in est[1:]:
             if e.reason:
-                e.reason += f"; {off} of {len(disc)} loops end off the start site"
+                e.reason += f", {off} of {len(disc)} loops end off the start site"
     used = [e for e in est if e.valid]
     if lo is not None and hi is not None:
         bracket = Estimate("bracket", 0.5 * (lo + hi), 0.5 * (hi - lo), 2)
