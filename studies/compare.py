@@ -543,7 +543,7 @@ def fem_critical_series(N: int, *, adhesion: str = "smeared", rest_on: str = "fi
         out[q + "_err"] = max(spread, xtol * abs(best[q]))
     out["converged"] = len(ok) == len(per)
     out["method"] = (f"cusp (fold merger), n_el = {', '.join(str(r['n_el']) for r in per)}; "
-                     "error = mesh spread")
+                     "error = max(mesh spread, root tolerance)")
     out["n_el"] = best["n_el"]
     out["meshes"] = [{k: r.get(k) for k in ("n_el", "Cs_c", "Cb_c", "H_over_R_c", "h_over_R_c", "H_over_h_c",
                                              "converged", "seconds", "method")} for r in per]

@@ -106,11 +106,15 @@ CONTINUUM_DEFAULTS = {
     "rest_sites": ("six-fold", "five-fold"),
     "points": ((900.0, 5.0), (150.0, 9.0), (1000.0, 1000.0)),
     "discrete_max_N": 812,
-    # the lattice at every point on both sites at N = 812, and where a relaxation takes
-    # minutes rather than hours at N = 2432 (None: every point up to discrete_max_N)
-    "discrete": [(812, s, Cs, Cb) for s in ("six-fold", "five-fold")
-                 for Cs, Cb in ((900.0, 5.0), (150.0, 9.0), (1000.0, 1000.0))]
-    + [(2432, "six-fold", 900.0, 5.0), (2432, "six-fold", 150.0, 9.0), (2432, "five-fold", 150.0, 9.0)],
+    # the lattice at every point on both sites at N = 812 and 2432 (but the five-fold
+    # (1000, 1000) at 2432, whose prestress-free relaxation takes longer than the rest
+    # together), and at (900, 5) and (150, 9) at N = 7292 (None: every point up to
+    # discrete_max_N); the prestress-free lattice up to no_prestress_max_N
+    "discrete": [(N, s, Cs, Cb) for N in (812, 2432) for s in ("six-fold", "five-fold")
+                 for Cs, Cb in ((900.0, 5.0), (150.0, 9.0), (1000.0, 1000.0))
+                 if (N, s, Cs) != (2432, "five-fold", 1000.0)]
+    + [(7292, s, Cs, Cb) for s in ("six-fold", "five-fold") for Cs, Cb in ((900.0, 5.0), (150.0, 9.0))],
+    "no_prestress_max_N": 2432,
     "n_el": 200,
 }
 
@@ -145,12 +149,14 @@ def local_lattice(N: int, L0: float, rest_on: str, radius_in_R: float = 0.4) -> 
 
 
 def continuum_limit_rows(N: int, rest_on: str, Cs_ref: float, Cb_ref: float, *, N_ref: int = 812,
-                         discrete: bool = True, n_el: int = 200, log=None) -> list[dict]:
+                         discrete: bool = True, prestress_free: bool = True, n_el: int = 200,
+                         log=None) -> list[dict]:
     """One continuum-limit point: the N-bead shell with the reference shell's R, Yh,
     kappa and adhesion per area (:func:`rescaled_spec`, lattice mapping), resting on
     ``rest_on``, from the FEM (smeared adhesion under the ``lattice`` and ``measured``
     mappings, and bead-sampled on the rest site) and, with ``discrete``, from the lattice
-    (as published and without its reference prestress).
+    (as published and, with ``prestress_free``, without its reference prestress: that
+    diagnostic energy runs the uncompiled minimizer, minutes per state from N = 2432).
 
     The FEM at fixed continuum constants is the same shell for every N (its H is
     invariant); the ``measured`` FEM carries the N-bead lattice's actual constants, and the
@@ -179,7 +185,7 @@ def continuum_limit_rows(N: int, rest_on: str, Cs_ref: float, Cb_ref: float, *, 
                      "converged": eq.converged, "stop_reason": eq.reason, "grad_norm": eq.residual_norm,
                      "seconds": time.perf_counter() - t0})
     if discrete:
-        for prestress in (True, False):
+        for prestress in ((True, False) if prestress_free else (True,)):
             t0 = time.perf_counter()
             variant = "discrete" if prestress else "discrete-no-prestress"
             say(f"continuum limit N={N} {rest_on} ({Cs_ref:g}, {Cb_ref:g}): {variant}")
