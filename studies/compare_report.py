@@ -386,7 +386,13 @@ def run_comparison(out: str | Path, plan: ComparisonPlan = QUICK, docs: str | Pa
         figs["profiles.png"] = plot_profiles(out / "profiles.png", decomps)
         figs["ladder.png"] = plot_ladder(out / "ladder.png", decomps)
     if imperf is not None and imperf.get("rows"):
-        figs["imperfection.png"] = plot_imperfection(out / "imperfection.png", imperf)
+        perfect = {}
+        for c in crit:
+            if c.get("N") == N and c.get("mapping") == "lattice" and c.get("converged"):
+                key = "bead-sampled" if c.get("variant") == "fem-bead-sampled" else "smeared"
+                if key == "smeared" or c.get("rest_on") == "five-fold":
+                    perfect[key] = c.get("Cs_c")
+        figs["imperfection.png"] = plot_imperfection(out / "imperfection.png", imperf, perfect)
     result = {"decompositions": decomps, "transitions": transitions, "transition_decomposition": tdec,
               "spheres": spheres, "rows": rows, "critical": crit_all, "imperfection": imperf,
               "continuum": climit, "seconds": time.perf_counter() - t0, "plan": plan, "resumed": resume}
@@ -751,9 +757,10 @@ def _pct(v: float | None) -> str:
     return "-" if v is None else f"{100 * v:.0f} %"
 
 
-def plot_imperfection(path: Path, imperf: dict) -> Path:
+def plot_imperfection(path: Path, imperf: dict, perfect: dict | None = None) -> Path:
     """Folds, Maxwell point and steepest point of the FEM against the dimple depth (smeared
-    adhesion), with the five-fold dimple's depth marked; the cusp's H/h and C_s beside."""
+    adhesion), with the five-fold dimple's depth marked; the critical C_s against the depth
+    beside (``perfect``: the undimpled cusps, ``{"smeared": Cs_c, "bead-sampled": Cs_c}``)."""
     plt = _plt()
     scan = sorted((r for r in imperf["rows"] if r["kind"] == "transition" and r["label"] == "smeared"),
                   key=lambda r: r["delta_over_h"])
@@ -770,6 +777,7 @@ def plot_imperfection(path: Path, imperf: dict) -> Path:
     d5 = imperf["dimples"][0]
     ax.axvline(d5["delta"] / d5["h"], color="C3", ls=":", label="five-fold dimple")
     ax.set_xscale("symlog", linthresh=0.02)
+    ax.set_xlim(left=0.0)
     ax.set_xlabel("dimple depth delta / h")
     ax.set_ylabel("C_b (eps)")
     ax.set_title(f"FEM transition at C_s = {scan[0]['Cs']:g}" if scan else "", fontsize=9)
@@ -777,6 +785,8 @@ def plot_imperfection(path: Path, imperf: dict) -> Path:
     ax = axes[1]
     for label, mk in (("smeared", "o"), ("bead-sampled", "s")):
         pts = [(r["delta"], r["Cs_c"]) for r in cusps if r["label"] == label]
+        if perfect and perfect.get(label) is not None:
+            pts = [(0.0, perfect[label])] + pts
         if pts:
             ax.plot(*zip(*pts), marker=mk, label=f"Cs_c ({label})")
     ax.set_xlabel("dimple depth delta (sigma)")
