@@ -625,6 +625,9 @@ def study_regime_map(plan: Plan, out: Path) -> StudyResult:
         extra = _sphere_points(out, plan.n_main, [c * f for c in plan.multi_cs],
                                [c * f**1.2 for c in plan.multi_cb], "five-fold", pr, plan.compute)
         pts = [r for k in keys for r in _branches(out, lines[k])["sphere"]] + extra
+        if not pts:   # this protocol's lines are not computed yet
+            sr.numbers.append((f"regime map ({pr})", "not computed in this run", ""))
+            continue
         fig, ax = plt.subplots(figsize=(7, 5))
         for reg, c in colors.items():
             rr = [r for r in pts if r["converged"] and r["regime"] == reg]

@@ -587,9 +587,10 @@ def critical_point(lines: list[LineResult], fit_points: int = 4) -> dict | None:
     start site's: such a line enters only through its jump from the sphere.
 
     The computed lines also bracket C_s_c directly (:func:`cs_bracket`). When the mean of
-    the valid extrapolations falls outside that bracket, the two disagree and the bracket
-    (its midpoint, half its width as error) joins the estimators as ``bracket``; when no
-    extrapolation is valid, the bracket alone is the result. C_s_c is the mean of the
+    the valid extrapolations falls outside that bracket (the two disagree), or fewer than
+    two extrapolations are valid (no spread to judge them by), the bracket (its midpoint,
+    half its width as error) joins the estimators as ``bracket``; when no extrapolation is
+    valid, the bracket alone is the result. C_s_c is the mean of the
     estimators used; its error combines in quadrature half their spread and their rms
     error.
 
@@ -630,7 +631,9 @@ def critical_point(lines: list[LineResult], fit_points: int = 4) -> dict | None:
     if lo is not None and hi is not None:
         bracket = Estimate("bracket", 0.5 * (lo + hi), 0.5 * (hi - lo), 2)
         mean = float(np.mean([e.value for e in used])) if used else None
-        if mean is None or not lo <= mean <= hi:
+        # a lone extrapolation carries no spread between estimators, only its fit error,
+        # which says nothing about the mean-field form holding this close to the end
+        if len(used) < 2 or not lo <= mean <= hi:
             used.append(bracket)
     if not used:
         return None

@@ -133,9 +133,13 @@ def test_critical_point_rejects_unphysical_extrapolations():
     rejected = dict(e.split(": ", 1) for e in cp["rejected"].split(";"))
     assert set(rejected) == {"jump_equal_energy", "loop"}
     assert "slope" in rejected["jump_equal_energy"] and "not positive" in rejected["loop"]
-    # the valid estimator alone: the exact mean-field jump from the sphere
-    assert cp["estimates"].startswith("jump_sphere=") and ";" not in cp["estimates"]
-    assert cp["Cs_c"] == pytest.approx(265.0, rel=1e-9)
+    # the one valid extrapolation (the exact mean-field jump from the sphere) and, as it stands
+    # alone, the direct bracket (250, 300)
+    used = dict(e.split("=") for e in cp["estimates"].split(";"))
+    assert set(used) == {"jump_sphere", "bracket"}
+    assert float(used["jump_sphere"].split("+-")[0]) == pytest.approx(265.0, rel=1e-3)
+    assert cp["Cs_c"] == pytest.approx(0.5 * (265.0 + 275.0), rel=1e-9)
+    assert cp["Cs_c_err"] >= 0.5 * (275.0 - 265.0)
     # a root above the smallest Cs where a jump is seen is contradicted by that line
     for lr in disc:
         lr.dH_over_R = 0.02 * math.sqrt(max(lr.Cs - 320.0, 1.0))
