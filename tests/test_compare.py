@@ -176,16 +176,24 @@ def test_compare_rejects_bad_input():
 def test_compare_quick_cli(tmp_path):
     out = tmp_path / "cmp"
     r = subprocess.run([sys.executable, "-m", "studies.cli.main", "compare", "--quick", "--out", str(out)],
-                       capture_output=True, text=True, timeout=3600)
+                       capture_output=True, text=True, timeout=1800)
     assert r.returncode in (0, 3), r.stderr[-2000:]
-    for name in ("comparison.csv", "critical_points.csv", "comparison.md", "decomposition.csv"):
+    for name in ("comparison.csv", "critical_points.csv", "comparison.md", "decomposition.csv", "transitions.csv",
+                 "transition_decomposition.csv"):
         assert (out / name).exists()
     import csv
 
     rows = list(csv.DictReader(open(out / "comparison.csv")))
     assert {r["model"] for r in rows} == {"discrete", "fem"}
     crit = list(csv.DictReader(open(out / "critical_points.csv")))
-    assert crit and all(float(c["H_over_h_c"]) > 0 for c in crit if c["H_over_h_c"])
+    fem = [c for c in crit if c["model"] == "fem" and c["variant"] == "fem"]
+    assert fem and fem[0]["converged"] == "True" and 2.0 < float(fem[0]["H_over_h_c"]) < 3.5
+    trans = list(csv.DictReader(open(out / "transitions.csv")))
+    f = [t for t in trans if t["model"] == "fem" and t["variant"] == "fem"][0]
+    # the loop of the FEM at C_s = 900: the flattened branch ends below the buckled one's end
+    assert float(f["Cb_low"]) < float(f["maxwell_Cb"]) < float(f["Cb_high"])
+    d6 = [t for t in trans if t["model"] == "discrete" and t["rest_on"] == "six-fold"][0]
+    assert float(d6["Cb_low"]) < float(d6["Cb_high"])
 
 
 def test_inflection_point_brackets_the_steepest_change():
