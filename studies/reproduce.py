@@ -576,7 +576,9 @@ def study_hysteresis(plan: Plan, out: Path) -> StudyResult:
     _mark(ax, br["sphere"], _over_R("H"), "0.5", "from the sphere", ls=":")
     _mark(ax, br["buckled"], _over_R("H"), "C3", "up from the buckled state at Cb=1")
     _mark(ax, br["unbuckled"], _over_R("H"), "C0", "down the unbuckled branch")
-    if lr.kind == "discontinuous":
+    if lr.kind == "discontinuous" and lr.Cb_spinodal_low is not None and lr.Cb_spinodal_high is not None:
+        # an open loop (its buckled branch rolled off the start site, or left the grid) has no
+        # upper spinodal: no span
         ax.axvspan(lr.Cb_spinodal_low, lr.Cb_spinodal_high, color="0.9", label="hysteresis loop")
         if lr.Cb_equal_energy:
             ax.axvline(lr.Cb_equal_energy, color="k", lw=0.8, ls="--", label="equal energy")
