@@ -286,21 +286,26 @@ def lowest_eigenvalues(H: sp.spmatrix, x: np.ndarray, k: int = 6, tol: float = 1
     U = zero_mode_basis(x) if zero_modes is None else np.asarray(zero_modes, dtype=float)
     k = int(min(k, n - U.shape[1] - 2))
     scale = float(np.max(np.abs(H.diagonal()))) or 1.0
-    sigma = -1e-7 * scale
-    op = None
+    sigma, op, _ = _shift_below_spectrum(H, U, -1e-7 * scale)
+    w, v, _ = _shift_invert(H, U, op, sigma, k, tol, _start_vector(n, U, None, seed))
+    return w, v
+
+
+def _shift_below_spectrum(H: sp.spmatrix, U: np.ndarray, sigma: float) -> tuple[float, object, int]:
+    """From the negative shift ``sigma``, go down by decades until H - sigma I is positive
+    definite on the complement of U. Returns (sigma, its operator, factorizations)."""
+    n_fac = 0
     for _ in range(40):
         try:
             fac = factor_shifted(H, -sigma)
+            n_fac += 1
             n_neg, op = _complement_negatives(fac, U)
         except FactorizationError:
             n_neg = 1  # sigma on an eigenvalue: move on
         if n_neg == 0:
-            break
+            return sigma, op, n_fac
         sigma *= 10.0
-    else:  # pragma: no cover (spectrum below -1e33 scale)
-        raise FactorizationError("no shift below the spectrum was found")
-    w, v, _ = _shift_invert(H, U, op, sigma, k, tol, _start_vector(n, U, None, seed))
-    return w, v
+    raise FactorizationError("no shift below the spectrum was found")  # pragma: no cover (below -1e33 scale)
 
 
 def _start_vector(n: int, U: np.ndarray, v0: np.ndarray | None, seed: int) -> np.ndarray:
@@ -419,22 +424,9 @@ def bottom_spectrum(H: sp.spmatrix, x: np.ndarray, k: int = 4, eig_tol: float = 
         return BottomSpectrum(w, v, int(m), 1, solves, "one-factorization")
     # a negative eigenvalue lies further from sigma than the positives found: shift below
     # the lowest one found and go down by decades until the complement is positive definite
-    shift = min(2.0 * float(w[0]), 10.0 * sigma)
-    nfac = 1
-    for _ in range(40):
-        try:
-            fac = factor_shifted(H, -shift)
-            nfac += 1
-            n_neg, op = _complement_negatives(fac, U)
-        except FactorizationError:
-            n_neg = 1
-        if n_neg == 0:
-            break
-        shift *= 10.0
-    else:  # pragma: no cover (spectrum below -1e33 scale)
-        raise FactorizationError("no shift below the spectrum was found")
+    shift, op, n_ladder = _shift_below_spectrum(H, U, min(2.0 * float(w[0]), 10.0 * sigma))
     w, v, s2 = _shift_invert(H, U, op, shift, kk, tol, _start_vector(n, U, v0, seed))
-    return BottomSpectrum(w, v, int(m), nfac, solves + s2 + U.shape[1], "ladder")
+    return BottomSpectrum(w, v, int(m), 1 + n_ladder, solves + s2 + U.shape[1], "ladder")
 
 
 def _lanczos_fallback(H, U, k, seed) -> BottomSpectrum:
