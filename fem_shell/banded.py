@@ -25,19 +25,38 @@ def band_solve(band: np.ndarray, rhs: np.ndarray) -> np.ndarray:
 
 
 @njit(cache=True)
+def _lower_columns(band: np.ndarray, ku: int, W: np.ndarray) -> None:
+    """W[j, a] = K[j + a, j] (the lower triangle by columns, zero past the end) from the
+    general band storage ``band[ku + i - j, j] = K[i, j]``."""
+    n = band.shape[1]
+    for j in range(n):
+        for a in range(ku + 1):
+            W[j, a] = band[ku + a, j] if j + a < n else 0.0
+
+
+@njit(cache=True)
+def _eliminate_column(W: np.ndarray, j: int, ku: int, d: float) -> None:
+    """One step of band LDL^T without pivoting: subtract column j (pivot ``d``, entries
+    W[j, a] = L[j + a, j] d) from the trailing block, in place."""
+    n = W.shape[0]
+    for a in range(1, ku + 1):
+        if j + a >= n:
+            break
+        lij = W[j, a] / d
+        if lij != 0.0:
+            for b in range(1, a + 1):
+                W[j + b, a - b] -= lij * W[j, b]
+
+
+@njit(cache=True)
 def _band_ldlt_inertia(band: np.ndarray, ku: int) -> tuple[int, int, float]:
     """Inertia of a symmetric band matrix by LDL^T without pivoting.
 
     Returns (negatives, zero-or-tiny pivots, smallest |pivot| / largest |pivot|).
     """
     n = band.shape[1]
-    # work on the lower triangle L[i, j] (i >= j) as a dense (n, ku+1) array W[j, i-j]
-    W = np.zeros((n, ku + 1))
-    for j in range(n):
-        for k in range(ku + 1):
-            i = j + k
-            if i < n:
-                W[j, k] = band[ku + i - j, j]
+    W = np.empty((n, ku + 1))
+    _lower_columns(band, ku, W)
     neg = 0
     tiny = 0
     dmax = 0.0
@@ -54,17 +73,7 @@ def _band_ldlt_inertia(band: np.ndarray, ku: int) -> tuple[int, int, float]:
         if ad == 0.0:
             tiny += 1
             continue
-        # column j of L: l_ij = W[j, i-j] / d ; update trailing block
-        for a in range(1, ku + 1):
-            i = j + a
-            if i >= n:
-                break
-            lij = W[j, a] / d
-            if lij == 0.0:
-                continue
-            for b in range(1, a + 1):
-                k = j + b  # update entry (i, k), i >= k
-                W[k, i - k] -= lij * W[j, b]
+        _eliminate_column(W, j, ku, d)
     ratio = dmin / dmax if dmax > 0 else 0.0
     return neg, tiny, ratio
 
@@ -96,22 +105,14 @@ def _positive_definite_after_shift(band: np.ndarray, ku: int, sigma: float, W: n
     pivot <= 0: for a positive definite matrix the factorization is backward stable, so
     the answer is reliable where an inertia count of an indefinite matrix is not."""
     n = band.shape[1]
+    _lower_columns(band, ku, W)
     for j in range(n):
-        for a in range(ku + 1):
-            W[j, a] = band[ku + a, j] if j + a < n else 0.0   # K[j + a, j]
         W[j, 0] -= sigma
     for j in range(n):
         d = W[j, 0]
         if not d > 0.0:
             return False
-        for a in range(1, ku + 1):
-            i = j + a
-            if i >= n:
-                break
-            lij = W[j, a] / d
-            if lij != 0.0:
-                for b in range(1, a + 1):
-                    W[j + b, a - b] -= lij * W[j, b]
+        _eliminate_column(W, j, ku, d)
     return True
 
 
@@ -195,14 +196,7 @@ def band_ldlt_factor(ab: np.ndarray, ku: int) -> tuple[np.ndarray, int]:
         if d == 0.0:
             d = 1e-300
             W[j, 0] = d
-        for a in range(1, ku + 1):
-            i = j + a
-            if i >= n:
-                break
-            lij = W[j, a] / d
-            if lij != 0.0:
-                for b in range(1, a + 1):
-                    W[j + b, a - b] -= lij * W[j, b]
+        _eliminate_column(W, j, ku, d)
         for a in range(1, ku + 1):
             if j + a < n:
                 W[j, a] /= d
