@@ -563,6 +563,25 @@ def _rayleigh_ritz(Kb, Mb, Y):
     return theta, Y @ C, KY @ C, MY @ C
 
 
+def _complement_and_shift(block: HarmonicBlock):
+    """What both eigensolvers start from: the symmetry modes Vo, the M-orthogonal
+    projection onto their complement and its transpose, the scale |K|/|M| of the diagonal,
+    and a shift proven below the spectrum with its band LDL^T.
+
+    Returns (Vo, proj, proj_t, scale, sigma, W).
+    """
+    Kb, Mb = block.Kb, block.Mb
+    Vo, MVo = _zero_mode_basis(block)
+    if Vo.shape[1]:
+        proj = lambda X: X - Vo @ (MVo.T @ X)     # noqa: E731
+        proj_t = lambda X: X - MVo @ (Vo.T @ X)   # noqa: E731
+    else:
+        proj = proj_t = lambda X: X               # noqa: E731
+    scale = float(np.max(np.abs(Kb[KU6])) / np.max(Mb[KU6]))
+    sigma, W = _shift_below(Kb, Mb, 1e-9 * scale)
+    return Vo, proj, proj_t, scale, sigma, W
+
+
 def _subspace_eigs(block: HarmonicBlock, k: int, start: np.ndarray | None = None, tol: float = 1e-13,
                    maxit: int = 60):
     """The k lowest eigenpairs of (K, M) on the M-complement of the symmetry modes.
@@ -582,12 +601,8 @@ def _subspace_eigs(block: HarmonicBlock, k: int, start: np.ndarray | None = None
     """
     Kb, Mb = block.Kb, block.Mb
     n = Kb.shape[1]
-    Vo, MVo = _zero_mode_basis(block)
+    Vo, proj, proj_t, scale, sigma, W = _complement_and_shift(block)
     nz = Vo.shape[1]
-    proj = (lambda X: X - Vo @ (MVo.T @ X)) if nz else (lambda X: X)     # noqa: E731
-    proj_t = (lambda X: X - MVo @ (Vo.T @ X)) if nz else (lambda X: X)   # noqa: E731
-    scale = float(np.max(np.abs(Kb[KU6])) / np.max(Mb[KU6]))
-    sigma, W = _shift_below(Kb, Mb, 1e-9 * scale)
     b = min(2 * k + 2, n - nz)
     X = np.random.default_rng(0).standard_normal((n, b))
     if start is not None:
@@ -645,15 +660,10 @@ def _subspace_eigs(block: HarmonicBlock, k: int, start: np.ndarray | None = None
 def _arpack_eigs(block: HarmonicBlock, k: int):
     """The k lowest eigenpairs by shift-invert Lanczos (ARPACK) about a shift proven below
     the spectrum, the symmetry modes projected out inside the operator (the reference)."""
-    Kb, Mb = block.Kb, block.Mb
     K, M = block.K, block.M
-    n = Kb.shape[1]
-    Vo, MVo = _zero_mode_basis(block)
+    n = block.Kb.shape[1]
+    Vo, proj, proj_t, _, sigma, W = _complement_and_shift(block)
     nz = Vo.shape[1]
-    proj = (lambda x: x - Vo @ (MVo.T @ x)) if nz else (lambda x: x)      # noqa: E731
-    proj_t = (lambda x: x - MVo @ (Vo.T @ x)) if nz else (lambda x: x)    # noqa: E731
-    scale = float(np.max(np.abs(Kb[KU6])) / np.max(Mb[KU6]))
-    sigma, W = _shift_below(Kb, Mb, 1e-9 * scale)
 
     def opinv(x):
         # ARPACK passes b = M x and wants P (K - sigma M)^-1 M x
