@@ -266,14 +266,12 @@ def self_intersecting(x: np.ndarray, faces: np.ndarray) -> bool:
     ordinary = np.flatnonzero(rad <= cut)
     stretched = np.flatnonzero(rad > cut)
 
-    pairs = cKDTree(cen[ordinary]).query_pairs(2.0 * cut, output_type="ndarray")
+    ordinary_tree = cKDTree(cen[ordinary])
+    pairs = ordinary_tree.query_pairs(2.0 * cut, output_type="ndarray")
     for start in range(0, len(pairs), _PAIR_CHUNK):
         block = ordinary[pairs[start:start + _PAIR_CHUNK]]
         if _pairs_intersect(tri, faces, cen, rad, block[:, 0], block[:, 1]):
             return True
-    if len(stretched) == 0:
-        return False
-    ordinary_tree = cKDTree(cen[ordinary])
     for n, b in enumerate(stretched):
         near = ordinary[ordinary_tree.query_ball_point(cen[b], rad[b] + cut)]
         later = stretched[n + 1:]             # each stretched-stretched pair once
