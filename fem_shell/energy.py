@@ -350,7 +350,7 @@ class ShellModel:
         # the trigonometric functions by numpy, as the reference a0 was: the reference state's
         # strains are then exactly zero, not zero to an ulp
         e_mem, e_bend, G, H = membrane_bending_point(
-            np.ascontiguousarray(q, dtype=float), np.cos(psi), np.sin(psi), Q.r0, np.cos(Q.psi0), np.sin(Q.psi0),
+            np.ascontiguousarray(q, dtype=float), np.cos(psi), np.sin(psi), Q.r0, Q.cos_psi0, Q.sin_psi0,
             Q.a0, Q.dpsi0, self.opt.nu, c.Yh, c.kappa, 0.0 if zs else c.kappa_bar,
             (4.0 * math.pi * c.kappa / self.R) if zs else 0.0, order)
         A = TWO_PI * Q.r0

@@ -24,6 +24,7 @@ measured from that discrete reference, so the interpolated sphere is stress free
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 from skfem import CellBasis, ElementLineP2, MeshLine
@@ -78,6 +79,16 @@ class Quadrature:
     dpsi0: np.ndarray
     phi: np.ndarray | None = None
     dphi: np.ndarray | None = None
+
+    @cached_property
+    def cos_psi0(self) -> np.ndarray:
+        """cos psi0 at the points (the reference is fixed; the energy needs it at every assembly)."""
+        return np.cos(self.psi0)
+
+    @cached_property
+    def sin_psi0(self) -> np.ndarray:
+        """sin psi0 at the points."""
+        return np.sin(self.psi0)
 
     def fields(self, U: np.ndarray) -> np.ndarray:
         """q = (r, r', z, z', psi, psi') at the points, shape (6, n_el, n_q).
