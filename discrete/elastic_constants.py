@@ -21,6 +21,13 @@ formula or the measurement (:mod:`adhesion_common.mapping`, mapping ``"measured"
   ``E_b = 4 pi (2 kappa + kappa_G)`` (Helfrich energy of a sphere with zero spontaneous
   curvature); known to be ``-4 kappa / 3`` for this bending energy, not the thin-plate
   ``-(1 - nu) kappa = -2 kappa / 3``.
+* :func:`hinge_curvature_forms`: every hinge's bending energy, to leading order in the
+  curvature, as a quadratic form of the local curvature tensor in the meridian frame about
+  a rest site; :func:`ring_bending_moduli` sums them over rings of polar angle into the
+  lattice's local, direction-dependent bending moduli. The geodesic lattice is not a
+  uniform triangular lattice: near a five-fold vertex it bends more easily along the
+  meridians than around them, at every N (the distortion of the triangulation is set by
+  the angle from the vertex, not by the bond length).
 
 All energies are per unit C_s or C_b (the energy is linear in both), lengths in sigma.
 """
@@ -37,7 +44,7 @@ from scipy.special import eval_legendre
 from adhesion_common.errors import ParameterError, check_int_range, check_positive_finite
 
 from .energy import bending_energy, hinge_bending_energies, stretching_energy
-from .mesh import DEFAULT_L0, geodesic_shell
+from .mesh import DEFAULT_L0, ShellMesh, geodesic_shell
 
 
 # ---------------------------------------------------------------- flat lattice
@@ -319,3 +326,157 @@ def measure_constants(N: int, L0: float = DEFAULT_L0) -> MeasuredConstants:
     }
     return MeasuredConstants(N=int(N), yh_factor=Yh * L0 * L0, nu=nu, kappa_factor=k_l2,
                              gauss_ratio=kG / k_l2, details=details)
+
+
+# ---------------------------------------------------------------- local bending moduli
+#: kappa / C_b of the uniform triangular lattice (the lattice mapping)
+LATTICE_KAPPA_PER_CB = math.sqrt(3.0) / 2.0
+
+
+def _plane_slopes(p: np.ndarray, z: np.ndarray) -> np.ndarray:
+    """Slopes (H, 2) of the planes z = c + g . p through three points p (H, 3, 2), z (H, 3)."""
+    A = np.concatenate([np.ones(p.shape[:2] + (1,)), p], axis=2)
+    return np.linalg.solve(A, z[..., None])[:, 1:, 0]
+
+
+def curvature_forms(corners: np.ndarray, normal: np.ndarray, s_dir: np.ndarray) -> np.ndarray:
+    """Leading-order bending energy of hinges as quadratic forms of the curvature tensor.
+
+    Each hinge (a, b, c, d) (shared edge a-b, tips c and d) is unfolded isometrically into
+    the plane and lifted onto the surface ``z = (1/2) p . K p`` of constant curvature tensor
+    K; the two triangles' normals then differ by the difference of their planes' slopes,
+    linear in K, so that ``1 - n1 . n2 = k . M k + O(K^4 a^4)`` with
+    ``k = (k_ss, k_pp, k_sp)``, the components of K in the frame (s, p = normal x s).
+
+    Parameters
+    ----------
+    corners : (H, 4, 3) array
+        Reference positions of a, b, c, d (sigma).
+    normal : (H, 3) array
+        Unit surface normal at each hinge.
+    s_dir : (H, 3) array
+        A tangent direction at each hinge, the frame's s axis (need not be unit or exactly
+        tangent: it is projected).
+
+    Returns
+    -------
+    (H, 3, 3) array
+        M (sigma^2): the hinge's bending energy is ``C_b k . M k`` (eps) for curvatures k in
+        1/sigma.
+    """
+    X = np.asarray(corners, dtype=float)
+    n = np.asarray(normal, dtype=float)
+    ab = X[:, 1] - X[:, 0]
+    l = np.linalg.norm(ab, axis=1)
+
+    def unfold(tip: int, side: float) -> np.ndarray:
+        ac = np.linalg.norm(X[:, tip] - X[:, 0], axis=1)
+        bc = np.linalg.norm(X[:, tip] - X[:, 1], axis=1)
+        along = (ac**2 - bc**2 + l**2) / (2 * l)
+        return np.stack([along, side * np.sqrt(np.maximum(ac**2 - along**2, 0.0))], axis=1)
+
+    P = np.stack([np.zeros((len(l), 2)), np.stack([l, np.zeros_like(l)], 1), unfold(2, 1.0), unfold(3, -1.0)], 1)
+    P -= 0.5 * P[:, 1][:, None, :]                       # origin at the edge's midpoint
+    ex = ab / l[:, None]
+    ey = np.cross(n, ex)
+    ey *= np.sign(np.einsum("ij,ij->i", X[:, 2] - 0.5 * (X[:, 0] + X[:, 1]), ey))[:, None]  # toward c
+    s = np.stack([np.einsum("ij,ij->i", s_dir, ex), np.einsum("ij,ij->i", s_dir, ey)], 1)
+    s /= np.linalg.norm(s, axis=1)[:, None]
+    frame = np.stack([s, np.stack([-s[:, 1], s[:, 0]], 1)], 1)          # rows: s, p in the unfolded plane
+    Q = np.einsum("hkj,hij->hki", P, frame)                             # corners in (s, p)
+    basis = (np.array([[1.0, 0.0], [0.0, 0.0]]), np.array([[0.0, 0.0], [0.0, 1.0]]),
+             np.array([[0.0, 1.0], [1.0, 0.0]]))
+    G = np.empty((len(l), 2, 3))
+    for j, K in enumerate(basis):
+        z = 0.5 * np.einsum("hki,ij,hkj->hk", Q, K, Q)
+        G[:, :, j] = _plane_slopes(Q[:, [0, 1, 2]], z[:, [0, 1, 2]]) - _plane_slopes(Q[:, [0, 1, 3]], z[:, [0, 1, 3]])
+    return 0.5 * np.einsum("hai,haj->hij", G, G)
+
+
+@dataclass(frozen=True)
+class HingeForms:
+    """The hinges of a resting geodesic shell as curvature forms (:func:`curvature_forms`).
+
+    Attributes
+    ----------
+    polar_angle : (E,) array
+        Polar angle (rad) of each hinge's edge midpoint from the rest site.
+    forms : (E, 3, 3) array
+        M (sigma^2) in the meridian frame: s along the meridian away from the site, p
+        around the axis.
+    R : float
+        Reference radius (sigma).
+    rest_on : str
+    """
+
+    polar_angle: np.ndarray
+    forms: np.ndarray
+    R: float
+    rest_on: str
+
+    def energy(self, k_ss: np.ndarray, k_pp: np.ndarray, k_sp: np.ndarray | float = 0.0) -> np.ndarray:
+        """Bending energy per C_b of every hinge (E,) at curvatures (1/sigma) given per hinge."""
+        n = len(self.polar_angle)
+        k = np.stack([np.broadcast_to(np.asarray(v, dtype=float), (n,)) for v in (k_ss, k_pp, k_sp)], axis=-1)
+        return np.einsum("hi,hij,hj->h", k, self.forms, k)
+
+
+def hinge_curvature_forms(mesh: ShellMesh, rest_on: str = "five-fold") -> HingeForms:
+    """:func:`curvature_forms` of every hinge of ``mesh`` resting on ``rest_on``.
+
+    The frame's normal is the reference sphere's radial direction at the edge midpoint, s
+    points along the meridian away from the rest site.
+    """
+    from .sites import resting_positions
+
+    x = resting_positions(mesh, rest_on)
+    X = x[np.asarray(mesh.hinge_vertices)] - x.mean(axis=0)
+    mid = 0.5 * (X[:, 0] + X[:, 1])
+    normal = mid / np.linalg.norm(mid, axis=1)[:, None]
+    up = np.array([0.0, 0.0, 1.0])
+    s_dir = up - (normal @ up)[:, None] * normal          # the site is at the bottom pole
+    theta = np.arctan2(np.hypot(mid[:, 0], mid[:, 1]), -mid[:, 2])
+    return HingeForms(theta, curvature_forms(X, normal, s_dir), float(mesh.R), rest_on)
+
+
+def ring_bending_moduli(N: int, rest_on: str = "five-fold",
+                        edges_deg: tuple = tuple(range(0, 64, 4)), L0: float = DEFAULT_L0) -> list[dict]:
+    """The lattice's local bending moduli in rings of polar angle about the rest site.
+
+    The hinges' forms summed over a ring and divided by its reference area give the
+    energy density ``C_b k . M k`` of a curvature k uniform over the ring (in the rotating
+    meridian frame). Returned relative to the uniform lattice (``kappa = sqrt(3) C_b / 2``,
+    cross coefficient ``-kappa / 3``, i.e. ``kappa_G = -4 kappa / 3``):
+
+    * ``kappa_ss``: meridional bending, density ``kappa_ss/2 k_ss^2`` (what a circular rim
+      about the site costs);
+    * ``kappa_pp``: circumferential bending;
+    * ``kappa_sp_cross``: the coefficient of ``k_ss k_pp`` over ``-kappa / 3``.
+
+    Parameters
+    ----------
+    N : int
+        Bead number, 10 * 3**k + 2.
+    rest_on : str
+        Rest site (:data:`discrete.sites.REST_SITES`).
+    edges_deg : sequence of float
+        The rings' bounding polar angles (degrees), increasing, within [0, 180].
+    """
+    edges = np.asarray(edges_deg, dtype=float)
+    if edges.ndim != 1 or len(edges) < 2 or not np.all(np.isfinite(edges)) or np.any(np.diff(edges) <= 0) \
+            or edges[0] < 0 or edges[-1] > 180:
+        raise ParameterError(f"edges_deg must be at least two increasing angles within [0, 180] degrees; "
+                             f"got {list(edges_deg)}")
+    h = hinge_curvature_forms(geodesic_shell(N, L0), rest_on)
+    edges = np.deg2rad(edges)
+    rows = []
+    k0 = LATTICE_KAPPA_PER_CB
+    for lo, hi in zip(edges[:-1], edges[1:]):
+        inside = (h.polar_angle >= lo) & (h.polar_angle < hi)
+        area = 2 * math.pi * h.R**2 * (math.cos(lo) - math.cos(hi))
+        M = h.forms[inside].sum(axis=0) / area
+        rows.append({"N": int(N), "rest_on": rest_on, "theta_lo_deg": math.degrees(lo),
+                     "theta_hi_deg": math.degrees(hi), "hinges": int(inside.sum()),
+                     "kappa_ss": float(2 * M[0, 0] / k0), "kappa_pp": float(2 * M[1, 1] / k0),
+                     "kappa_sp_cross": float(2 * M[0, 1] / (-k0 / 3))})
+    return rows

@@ -385,6 +385,12 @@ def run_comparison(out: str | Path, plan: ComparisonPlan = QUICK, docs: str | Pa
         ctrans["shape"] = [cached(out, "continuum_shape_" + item["key"],
                                   lambda item=item: shape_prediction(**item["kwargs"]), resume)
                            for item in shape_items(plan.continuum_transition)]
+        from .continuum_limit import local_form_bending
+
+        ctrans["form"] = [cached(out, "local_form_" + item["key"],
+                                 lambda item=item: local_form_bending(**item["kwargs"]), resume)
+                          for item in form_items(plan.continuum_transition)]
+        ctrans["rings"] = ring_moduli_rows(plan.continuum_transition)
 
     paths = {
         "comparison.csv": write_csv(out / "comparison.csv", rows, C.COMPARISON_COLUMNS),
@@ -408,6 +414,8 @@ def run_comparison(out: str | Path, plan: ComparisonPlan = QUICK, docs: str | Pa
                                                              ctrans["states"])
         paths["continuum_shape.csv"] = write_csv(out / "continuum_shape.csv", [
             {k: v for k, v in r.items() if not isinstance(v, list)} for r in ctrans["shape"]])
+        paths["local_form_bending.csv"] = write_csv(out / "local_form_bending.csv", ctrans["form"])
+        paths["lattice_bending_moduli.csv"] = write_csv(out / "lattice_bending_moduli.csv", ctrans["rings"])
     figs = {}
     for Cs in sorted({t["Cs"] for t in transitions}):
         figs[f"hysteresis_Cs{Cs:g}.png"] = plot_hysteresis(out / f"hysteresis_Cs{Cs:g}.png", rows, transitions, Cs, N)
@@ -468,6 +476,32 @@ def shape_items(spec: dict) -> list[dict]:
     return [{"key": f"N{N}_{site}_Cs{Cs:g}_Cb{Cb:g}",
              "kwargs": {"N": N, "rest_on": site, "Cs_ref": Cs, "Cb_ref": Cb, "n_el": cfg["n_el"]}}
             for Cs, Cb, Ns in cfg["shape_points"] for N in Ns for site in cfg["rest_sites"]]
+
+
+def form_items(spec: dict) -> list[dict]:
+    """The local-curvature-form points of a plan: the first shape point at every N of
+    ``form_N_values``, both rest sites."""
+    from .continuum_limit import TRANSITION_DEFAULTS
+
+    cfg = {**TRANSITION_DEFAULTS, **spec}
+    if not cfg["shape_points"]:
+        return []
+    Cs, Cb, _ = cfg["shape_points"][0]
+    return [{"key": f"N{N}_{site}_Cs{Cs:g}_Cb{Cb:g}",
+             "kwargs": {"N": N, "rest_on": site, "Cs_ref": Cs, "Cb_ref": Cb, "n_el": cfg["n_el"]}}
+            for N in cfg["form_N_values"] for site in cfg["rest_sites"]]
+
+
+def ring_moduli_rows(spec: dict) -> list[dict]:
+    """:func:`discrete.elastic_constants.ring_bending_moduli` in the plan's rings, for the
+    rest sites and the N of ``form_N_values`` (geometry only, seconds)."""
+    from discrete.elastic_constants import ring_bending_moduli
+
+    from .continuum_limit import TRANSITION_DEFAULTS
+
+    cfg = {**TRANSITION_DEFAULTS, **spec}
+    return [r for N in cfg["form_N_values"] for site in cfg["rest_sites"]
+            for r in ring_bending_moduli(N, site, tuple(cfg["ring_edges_deg"]))]
 
 
 def continuum_items(spec: dict) -> list[dict]:
@@ -839,6 +873,8 @@ def _render_continuum_transition(L: list, res: dict) -> None:
     L.append("![continuum transition](continuum_transition.png)\n")
     if ct.get("shape"):
         _render_shape_energies(L, ct, res.get("transitions") or ())
+    if ct.get("form"):
+        _render_local_forms(L, ct)
 
 
 def _site_left(row: dict) -> str:
@@ -885,6 +921,44 @@ def _render_shape_energies(L: list, ct: dict, transitions=()) -> None:
         for r in prof:
             L.append(f"| lattice, {r['rest_on']} | " + " | ".join(f"{v:.2f}" for v in r["lattice_dE_b_within"]) + " |")
         L.append("")
+
+
+def _render_local_forms(L: list, ct: dict) -> None:
+    """Section 6d: the lattice's local bending moduli and what they make of the FEM's shape."""
+    L.append("### 6d. The lattice's local bending moduli\n")
+    L.append("Each hinge's bending energy, to leading order in the curvature, is a quadratic form of the "
+             "local curvature tensor (`discrete.elastic_constants.hinge_curvature_forms`: the hinge unfolded "
+             "and lifted onto a surface of constant curvature). Summed over a ring of polar angle about the "
+             "rest site and divided by its area, the forms give the lattice's local moduli in the meridian "
+             "frame, relative to the uniform lattice's kappa = sqrt(3) C_b / 2 "
+             "(`ring_bending_moduli`; `lattice_bending_moduli.csv`). kappa_ss is what a circular rim about "
+             "the site costs, kappa_pp the bending around it.\n")
+    rings = ct.get("rings") or []
+    bands = sorted({(r["theta_lo_deg"], r["theta_hi_deg"]) for r in rings})
+    if rings:
+        L.append("| rest on | N | " + " | ".join(f"{lo:g}-{hi:g} deg: kappa_ss, kappa_pp" for lo, hi in bands) + " |")
+        L.append("|---|---|" + "---|" * len(bands))
+        by = {(r["rest_on"], r["N"], r["theta_lo_deg"]): r for r in rings}
+        for site, N in sorted({(r["rest_on"], r["N"]) for r in rings}):
+            cells = [by.get((site, N, lo)) for lo, _ in bands]
+            L.append(f"| {site} | {N} | " + " | ".join(
+                "" if c is None else f"{c['kappa_ss']:.3f}, {c['kappa_pp']:.3f}" for c in cells) + " |")
+        L.append("")
+    L.append("The FEM's buckled shape of section 6c under these forms (`local_form_bending`: every hinge given "
+             "the FEM's curvatures at its reference arclength), against the FEM's bending energy above the "
+             "sphere. The local forms carry the lattice's direction-dependent moduli but not its resolution of "
+             "the shape; the uniform forms (averaged over the sphere) carry only the Gaussian modulus's "
+             "difference. The last column is the rest, the lattice's resolution of the rim.\n")
+    exact = {(r["N"], r["rest_on"], r["Cs_ref"], r["Cb_ref"]): r.get("bending_ratio") for r in ct.get("shape") or ()}
+    L.append("| C_s, C_b | rest on | N | lattice / FEM (6c) | local forms / FEM | uniform forms / FEM | "
+             "lattice - local forms |")
+    L.append("|---|---|---|---|---|---|---|")
+    for r in sorted(ct["form"], key=lambda r: (r["rest_on"], r["N"])):
+        e = exact.get((r["N"], r["rest_on"], r["Cs_ref"], r["Cb_ref"]))
+        L.append(f"| {r['Cs_ref']:g}, {r['Cb_ref']:g} | {r['rest_on']} | {r['N']} | "
+                 f"{'' if e is None else format(e, '.3f')} | {r['form_bending_ratio']:.3f} | "
+                 f"{r['uniform_form_ratio']:.3f} | {'' if e is None else format(e - r['form_bending_ratio'], '+.3f')} |")
+    L.append("")
 
 
 def plot_continuum_transition(path: Path, ct: dict) -> Path:

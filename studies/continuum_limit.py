@@ -140,6 +140,11 @@ TRANSITION_DEFAULTS = {
     # one deformation under both functionals (continuum_shape_energies) at (C_s, C_b) on the
     # FEM's buckled branch near its end, at these N, and the transition they predict
     "shape_points": ((900.0, 3.7, (812, 2432, 7292)), (500.0, 4.4, (812,)), (300.0, 4.9, (812,))),
+    # the same deformation under the lattice's local curvature forms (local_form_bending), at
+    # the first shape point, to an N beyond the minimizer's reach; and the rings of
+    # polar angle (degrees) in which the local moduli are tabulated
+    "form_N_values": (812, 2432, 7292, 21872),
+    "ring_edges_deg": (0.0, 8.0, 16.0, 24.0, 32.0, 40.0),
 }
 TRANSITION_COLUMNS = ("N", "L0", "R", "rest_on", "Cs_ref", "model", "variant", "Cb_low", "Cb_low_err", "Cb_high",
                       "Cb_high_err", "maxwell_Cb", "Cb_inflection", "Cb_inflection_err", "left_site_down",
@@ -401,6 +406,19 @@ def continuum_shape_energies(N: int, rest_on: str, Cs_ref: float, Cb_ref: float,
             "fem_dE_b_within": [float(v * spec.eps) for v in fem_within]}
 
 
+def _fem_curvatures(setup, u):
+    """The FEM state's meridional and circumferential curvatures per reference length,
+    ``k_s = psi'`` and ``k_p = sin(psi) / r0`` (1/sigma), at the quadrature points, with their
+    reference arclengths s (sigma) and area weights ``2 pi r0 w`` (sigma^2), flat arrays."""
+    import numpy as np
+
+    m = setup.model().m
+    Q = m.full
+    q = Q.fields(np.asarray(u)[m.elem_dofs])
+    return (np.ravel(Q.s), np.ravel(q[5]), np.ravel(np.sin(q[4]) / Q.r0),
+            np.ravel(2.0 * np.pi * Q.r0 * Q.w))
+
+
 def _fem_bending_within(setup, u, s_max) -> list[float]:
     """The FEM's bending energy above the sphere's, integrated from the bottom pole up to
     each reference arclength of ``s_max`` (sigma), from the LOCAL density: for the
@@ -413,18 +431,68 @@ def _fem_bending_within(setup, u, s_max) -> list[float]:
     from fem_shell.equilibrium import sphere_start
 
     model, c = setup.model(), setup.coefficients()
-    m = model.m
-    Q = m.full
+    Q = model.m.full
 
     def density(v):
-        q = Q.fields(np.asarray(v)[m.elem_dofs])
         if setup.bending != "zero-spontaneous":
-            return model.pointwise_full(q, c, order=0)[0]["E_b"] * Q.w
-        k = q[5] + np.sin(q[4]) / Q.r0
-        return 0.5 * c.kappa * k * k * 2.0 * np.pi * Q.r0 * Q.w
+            q = Q.fields(np.asarray(v)[model.m.elem_dofs])
+            return np.ravel(model.pointwise_full(q, c, order=0)[0]["E_b"] * Q.w)
+        _, ks, kp, dA = _fem_curvatures(setup, v)
+        return 0.5 * c.kappa * (ks + kp) ** 2 * dA
 
     d = density(u) - density(sphere_start(setup))
-    return [float(d[Q.s < a].sum()) for a in s_max]
+    s = np.ravel(Q.s)
+    return [float(d[s < a].sum()) for a in s_max]
+
+
+def local_form_bending(N: int, rest_on: str, Cs_ref: float, Cb_ref: float, *, N_ref: int = 812,
+                       n_el: int = 200) -> dict:
+    """The FEM's buckled shape under the N-bead lattice's local curvature forms.
+
+    Every hinge of the lattice resting on ``rest_on``
+    (:func:`discrete.elastic_constants.hinge_curvature_forms`) is given the FEM's curvatures
+    at its reference arclength, and its leading-order energy ``C_b k . M k`` is summed, less
+    the same at the sphere's curvature. Against the FEM's bending energy above the sphere
+    this is the part of :func:`continuum_shape_energies`' bending ratio that the lattice's
+    local, direction-dependent moduli account for, without the lattice's resolution of the
+    shape (higher orders in curvature times bond length): it needs no minimization, so it
+    reaches N the minimizer does not.
+
+    Returns
+    -------
+    dict
+        N, L0, rest_on, Cs_ref, Cb_ref, H_over_R, converged; ``form_bending_ratio`` (the
+        lattice's local forms / FEM) and ``uniform_form_ratio`` (the same with the forms
+        averaged over the whole sphere, a uniform lattice with kappa_G = -4 kappa/3: what
+        the Gaussian term's difference alone does).
+    """
+    import numpy as np
+
+    from discrete.elastic_constants import hinge_curvature_forms
+    from discrete.mesh import geodesic_shell
+
+    from . import compare as C
+
+    spec = rescaled_spec(N, Cs_ref, Cb_ref, N_ref=N_ref)
+    Cs, Cb = code_units(spec)
+    eq = C.fem_state(C.fem_setup(N, Cs, Cb, n_el=n_el, L0=spec.L0), "buckled")
+    s, ks, kp, dA = _fem_curvatures(eq.setup, eq.u)
+    order = np.argsort(s)
+    forms = hinge_curvature_forms(geodesic_shell(N, spec.L0), rest_on)
+    s_h = forms.polar_angle * forms.R
+    k_s, k_p = np.interp(s_h, s[order], ks[order]), np.interp(s_h, s[order], kp[order])
+    k0 = 1.0 / forms.R
+    lattice = Cb * float(forms.energy(k_s, k_p).sum() - forms.energy(k0, k0).sum())
+    M = forms.forms.sum(axis=0) / (4.0 * np.pi * forms.R**2)
+
+    def uniform(a, b):
+        return np.einsum("qi,ij,qj->q", np.stack([a, b, 0 * a], -1), M, np.stack([a, b, 0 * a], -1))
+
+    uniform_dE = Cb * float((dA * (uniform(ks, kp) - uniform(0 * ks + k0, 0 * kp + k0))).sum())
+    fem_dE = eq.observables["E_b"] - C.fem_sphere_bending(eq.setup)
+    return {"N": N, "L0": spec.L0, "rest_on": rest_on, "Cs_ref": Cs_ref, "Cb_ref": Cb_ref,
+            "H_over_R": eq.observables["H"] / spec.R, "converged": eq.converged,
+            "form_bending_ratio": lattice / fem_dE, "uniform_form_ratio": uniform_dE / fem_dE}
 
 
 def scaled_continuum_transition(N: int, rest_on: str, Cs_ref: float, bending_ratio: float,

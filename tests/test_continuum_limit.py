@@ -116,3 +116,27 @@ def test_shape_energies_profiles_add_up_to_the_totals():
     row = next(ln for ln in lines if ln.startswith("| 900, 3.4 | five-fold | 812 |"))
     assert f"{e['bending_ratio']:.3f}" in row
     assert any(ln.startswith("| FEM | ") for ln in lines) and any(ln.startswith("| lattice, five-fold") for ln in lines)
+
+
+def test_lattice_bending_of_a_shape_converges_to_its_local_curvature_forms(tmp_path):
+    """Two computations of the lattice's bending of the FEM's buckled shape: the hinges'
+    exact energies on the mapped bead positions, and their leading-order curvature forms fed
+    the FEM's curvatures. They differ by the lattice's resolution of the rim, which must
+    shrink under refinement at fixed R (here by more than 2x per sqrt(3) in L0); the section
+    6d table renders from the records."""
+    from studies.compare_report import _render_local_forms
+    from studies.continuum_limit import continuum_shape_energies, local_form_bending
+
+    exact, form = [], []
+    for N in (272, 812, 2432):
+        e = continuum_shape_energies(N, "five-fold", 900.0, 3.7)
+        f = local_form_bending(N, "five-fold", 900.0, 3.7)
+        assert e["converged"] and f["converged"]
+        exact.append(e)
+        form.append(f)
+    gaps = [abs(e["bending_ratio"] - f["form_bending_ratio"]) for e, f in zip(exact, form)]
+    assert gaps[1] < gaps[0] / 2 and gaps[2] < gaps[1] / 2
+    lines: list = []
+    _render_local_forms(lines, {"form": form, "shape": exact, "rings": []})
+    text = "\n".join(lines)
+    assert "6d." in text and f"{form[-1]['form_bending_ratio']:.3f}" in text

@@ -89,3 +89,84 @@ def test_thickness_and_young_modulus_follow_from_the_lattice(Cs, Cb, L0):
     assert c.Y == pytest.approx(Yh / h, rel=0.01)
     assert c.kappa == pytest.approx(kappa, rel=0.01)
     assert c.Y * c.h**3 / (12 * (1 - c.nu**2)) == pytest.approx(c.kappa, rel=1e-12)
+
+
+# ------------------------------------------------------------- hinges as curvature forms
+def _flat_patch_hinges(n: int = 14, a: float = 0.1):
+    """Corners (a, b, c, d) of the interior hinges of a flat patch, with their midpoints."""
+    from discrete.elastic_constants import _interior_hinges
+
+    pts, tris = triangular_patch(n, a)
+    x = np.column_stack([pts, np.zeros(len(pts))])
+    corners = []
+    for f, g in _interior_hinges(tris):
+        shared = [v for v in tris[f] if v in tris[g]]
+        c = [v for v in tris[f] if v not in shared][0]
+        d = [v for v in tris[g] if v not in shared][0]
+        corners.append(x[[shared[0], shared[1], c, d]])
+    corners = np.array(corners)
+    return corners, 0.5 * (corners[:, 0] + corners[:, 1]), pts, a
+
+
+@pytest.mark.parametrize("phi", [0.0, 0.4, np.pi / 6, 1.3])
+def test_curvature_forms_of_the_uniform_lattice_are_isotropic(phi):
+    """Summed over a flat patch, the hinges' curvature forms give, in every frame, the
+    cylinder rigidity measured by wrapping the patch (an independent computation from exact
+    hinge energies), and the lattice's Gaussian modulus -4 kappa/3 through the cross and
+    twist coefficients."""
+    from discrete.elastic_constants import curvature_forms
+
+    corners, mid, pts, a = _flat_patch_hinges()
+    normal = np.tile([0.0, 0.0, 1.0], (len(corners), 1))
+    s_dir = np.tile([np.cos(phi), np.sin(phi), 0.0], (len(corners), 1))
+    forms = curvature_forms(corners, normal, s_dir)
+    # the lattice's density: each of the three bond directions once per a^2/(2 sqrt 3) of area
+    edge = corners[:, 1] - corners[:, 0]
+    direction = np.round(np.degrees(np.arctan2(edge[:, 1], edge[:, 0])) % 180.0 / 60.0).astype(int) % 3
+    M = sum(forms[direction == j].mean(axis=0) for j in range(3)) / 3 / (a * a / (2 * np.sqrt(3)))
+    kappa = cylinder_rigidity("around")
+    assert 2 * M[0, 0] == pytest.approx(kappa, rel=0.03)
+    assert 2 * M[1, 1] == pytest.approx(kappa, rel=0.03)
+    assert M[0, 0] == pytest.approx(M[1, 1], rel=1e-9)
+    assert 2 * M[0, 1] == pytest.approx(-kappa / 3, rel=0.03)   # kappa + kappa_G
+    assert M[2, 2] == pytest.approx(4 * kappa / 3, rel=0.03)    # -kappa_G (twist)
+    assert abs(M[0, 2]) < 1e-9 * M[0, 0] and abs(M[1, 2]) < 1e-9 * M[0, 0]
+
+
+def test_curvature_forms_converge_to_the_sphere_bending_energy():
+    """The forms at the sphere's own curvature 1/R sum to the exact bending energy of the
+    geodesic sphere, with an error falling under refinement."""
+    from discrete.elastic_constants import hinge_curvature_forms
+    from discrete.energy import bending_energy
+    from discrete.mesh import geodesic_shell
+
+    errors = []
+    for N in (92, 272, 812, 2432):
+        mesh = geodesic_shell(N)
+        h = hinge_curvature_forms(mesh, "five-fold")
+        exact = bending_energy(np.asarray(mesh.positions), mesh.faces, mesh.hinges, 1.0)
+        errors.append(abs(h.energy(1 / h.R, 1 / h.R).sum() / exact - 1))
+    assert errors[-1] < 0.005
+    assert all(b < a / 2 for a, b in zip(errors, errors[1:]))
+
+
+def test_ring_moduli_reject_bad_rings():
+    from adhesion_common.errors import ParameterError
+    from discrete.elastic_constants import ring_bending_moduli
+
+    for bad in ((0.0,), (0.0, 10.0, 5.0), (-1.0, 10.0), (0.0, 200.0), (0.0, float("nan"))):
+        with pytest.raises(ParameterError, match="edges_deg"):
+            ring_bending_moduli(92, "five-fold", bad)
+
+
+def test_the_lattice_around_a_five_fold_vertex_bends_more_easily_along_meridians():
+    """The geodesic triangulation's distortion is set by the angle from the vertex, not by
+    the bond length: in a ring 8-32 degrees about a five-fold vertex the meridional modulus
+    stays below the circumferential one, by a margin that does not shrink from N = 2432 to
+    7292."""
+    from discrete.elastic_constants import ring_bending_moduli
+
+    five = [ring_bending_moduli(N, "five-fold", (8.0, 32.0))[0] for N in (2432, 7292)]
+    gaps = [r["kappa_pp"] - r["kappa_ss"] for r in five]
+    assert min(gaps) > 0.1
+    assert abs(gaps[1] - gaps[0]) < 0.5 * gaps[0]
