@@ -421,6 +421,17 @@ class HingeForms:
         return np.einsum("hi,hij,hj->h", k, self.forms, k)
 
 
+def _meridian_frame(points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Radial normal, unit meridian direction s (away from the bottom pole) and polar angle
+    from the bottom pole (rad) at ``points`` (n, 3), relative to the sphere's centre."""
+    normal = points / np.linalg.norm(points, axis=1)[:, None]
+    up = np.array([0.0, 0.0, 1.0])
+    s_dir = up - (normal @ up)[:, None] * normal
+    s_dir /= np.linalg.norm(s_dir, axis=1)[:, None]
+    theta = np.arctan2(np.hypot(points[:, 0], points[:, 1]), -points[:, 2])
+    return normal, s_dir, theta
+
+
 def hinge_curvature_forms(mesh: ShellMesh, rest_on: str = "five-fold") -> HingeForms:
     """:func:`curvature_forms` of every hinge of ``mesh`` resting on ``rest_on``.
 
@@ -431,12 +442,34 @@ def hinge_curvature_forms(mesh: ShellMesh, rest_on: str = "five-fold") -> HingeF
 
     x = resting_positions(mesh, rest_on)
     X = x[np.asarray(mesh.hinge_vertices)] - x.mean(axis=0)
-    mid = 0.5 * (X[:, 0] + X[:, 1])
-    normal = mid / np.linalg.norm(mid, axis=1)[:, None]
-    up = np.array([0.0, 0.0, 1.0])
-    s_dir = up - (normal @ up)[:, None] * normal          # the site is at the bottom pole
-    theta = np.arctan2(np.hypot(mid[:, 0], mid[:, 1]), -mid[:, 2])
+    normal, s_dir, theta = _meridian_frame(0.5 * (X[:, 0] + X[:, 1]))
     return HingeForms(theta, curvature_forms(X, normal, s_dir), float(mesh.R), rest_on)
+
+
+def bond_meridian_directions(mesh: ShellMesh, rest_on: str = "five-fold") -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Every bond's direction in the meridian frame about the rest site.
+
+    Returns
+    -------
+    polar_angle : (E,) array
+        Polar angle (rad) of the bond's midpoint from the rest site.
+    t_s, t_p : (E,) arrays
+        Components of the bond's unit tangent-plane direction along the meridian and around
+        the axis (``t_s^2 + t_p^2 = 1``): under a local deformation with principal stretches
+        ``lambda_s, lambda_p`` the bond's strain is ``sqrt(t_s^2 lambda_s^2 + t_p^2
+        lambda_p^2) - 1``.
+    """
+    from .sites import resting_positions
+
+    x = resting_positions(mesh, rest_on)
+    x = x - x.mean(axis=0)
+    e = np.asarray(mesh.edges)
+    normal, s_dir, theta = _meridian_frame(0.5 * (x[e[:, 0]] + x[e[:, 1]]))
+    t = x[e[:, 1]] - x[e[:, 0]]
+    t_s = np.einsum("ij,ij->i", t, s_dir)
+    t_p = np.einsum("ij,ij->i", t, np.cross(normal, s_dir))
+    n = np.hypot(t_s, t_p)
+    return theta, t_s / n, t_p / n
 
 
 def ring_bending_moduli(N: int, rest_on: str = "five-fold",

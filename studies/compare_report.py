@@ -385,10 +385,10 @@ def run_comparison(out: str | Path, plan: ComparisonPlan = QUICK, docs: str | Pa
         ctrans["shape"] = [cached(out, "continuum_shape_" + item["key"],
                                   lambda item=item: shape_prediction(**item["kwargs"]), resume)
                            for item in shape_items(plan.continuum_transition)]
-        from .continuum_limit import local_form_bending
+        from .continuum_limit import local_form_energies
 
         ctrans["form"] = [cached(out, "local_form_" + item["key"],
-                                 lambda item=item: local_form_bending(**item["kwargs"]), resume)
+                                 lambda item=item: local_form_energies(**item["kwargs"]), resume)
                           for item in form_items(plan.continuum_transition)]
         ctrans["rings"] = ring_moduli_rows(plan.continuum_transition)
 
@@ -414,7 +414,7 @@ def run_comparison(out: str | Path, plan: ComparisonPlan = QUICK, docs: str | Pa
                                                              ctrans["states"])
         paths["continuum_shape.csv"] = write_csv(out / "continuum_shape.csv", [
             {k: v for k, v in r.items() if not isinstance(v, list)} for r in ctrans["shape"]])
-        paths["local_form_bending.csv"] = write_csv(out / "local_form_bending.csv", ctrans["form"])
+        paths["local_form_energies.csv"] = write_csv(out / "local_form_energies.csv", ctrans["form"])
         paths["lattice_bending_moduli.csv"] = write_csv(out / "lattice_bending_moduli.csv", ctrans["rings"])
     figs = {}
     for Cs in sorted({t["Cs"] for t in transitions}):
@@ -944,20 +944,29 @@ def _render_local_forms(L: list, ct: dict) -> None:
             L.append(f"| {site} | {N} | " + " | ".join(
                 "" if c is None else f"{c['kappa_ss']:.3f}, {c['kappa_pp']:.3f}" for c in cells) + " |")
         L.append("")
-    L.append("The FEM's buckled shape of section 6c under these forms (`local_form_bending`: every hinge given "
+    L.append("The FEM's buckled shape of section 6c under these forms (`local_form_energies`: every hinge given "
              "the FEM's curvatures at its reference arclength), against the FEM's bending energy above the "
              "sphere. The local forms carry the lattice's direction-dependent moduli but not its resolution of "
              "the shape; the uniform forms (averaged over the sphere) carry only the Gaussian modulus's "
-             "difference. The last column is the rest, the lattice's resolution of the rim.\n")
-    exact = {(r["N"], r["rest_on"], r["Cs_ref"], r["Cb_ref"]): r.get("bending_ratio") for r in ct.get("shape") or ()}
-    L.append("| C_s, C_b | rest on | N | lattice / FEM (6c) | local forms / FEM | uniform forms / FEM | "
-             "lattice - local forms |")
-    L.append("|---|---|---|---|---|---|---|")
+             "difference; the rest is the lattice's resolution of the rim. The same for stretching: every bond "
+             "strained affinely by the FEM's principal stretches at its midpoint, against the FEM's "
+             "stretching energy.\n")
+    shape = {(r["N"], r["rest_on"], r["Cs_ref"], r["Cb_ref"]): r for r in ct.get("shape") or ()}
+    L.append("| C_s, C_b | rest on | N | bending: lattice / FEM (6c) | local forms / FEM | uniform forms / FEM | "
+             "lattice - local forms | stretching: lattice / FEM (6c) | affine bonds / FEM | lattice - affine |")
+    L.append("|---|---|---|---|---|---|---|---|---|---|")
+
+    def cell(v, fmt):
+        return "" if v is None else format(v, fmt)
+
     for r in sorted(ct["form"], key=lambda r: (r["rest_on"], r["N"])):
-        e = exact.get((r["N"], r["rest_on"], r["Cs_ref"], r["Cb_ref"]))
-        L.append(f"| {r['Cs_ref']:g}, {r['Cb_ref']:g} | {r['rest_on']} | {r['N']} | "
-                 f"{'' if e is None else format(e, '.3f')} | {r['form_bending_ratio']:.3f} | "
-                 f"{r['uniform_form_ratio']:.3f} | {'' if e is None else format(e - r['form_bending_ratio'], '+.3f')} |")
+        e = shape.get((r["N"], r["rest_on"], r["Cs_ref"], r["Cb_ref"]), {})
+        b, st = e.get("bending_ratio"), e.get("stretching_ratio")
+        fb, fs = r["form_bending_ratio"], r.get("affine_stretching_ratio")
+        L.append(f"| {r['Cs_ref']:g}, {r['Cb_ref']:g} | {r['rest_on']} | {r['N']} | {cell(b, '.3f')} | {fb:.3f} | "
+                 f"{r['uniform_form_ratio']:.3f} | {cell(None if b is None else b - fb, '+.3f')} | "
+                 f"{cell(st, '.3f')} | {cell(fs, '.3f')} | "
+                 f"{cell(None if st is None or fs is None else st - fs, '+.3f')} |")
     L.append("")
 
 

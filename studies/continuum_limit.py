@@ -140,7 +140,7 @@ TRANSITION_DEFAULTS = {
     # one deformation under both functionals (continuum_shape_energies) at (C_s, C_b) on the
     # FEM's buckled branch near its end, at these N, and the transition they predict
     "shape_points": ((900.0, 3.7, (812, 2432, 7292)), (500.0, 4.4, (812,)), (300.0, 4.9, (812,))),
-    # the same deformation under the lattice's local curvature forms (local_form_bending), at
+    # the same deformation under the lattice's local curvature forms (local_form_energies), at
     # the first shape point, to an N beyond the minimizer's reach; and the rings of
     # polar angle (degrees) in which the local moduli are tabulated
     "form_N_values": (812, 2432, 7292, 21872),
@@ -406,17 +406,21 @@ def continuum_shape_energies(N: int, rest_on: str, Cs_ref: float, Cb_ref: float,
             "fem_dE_b_within": [float(v * spec.eps) for v in fem_within]}
 
 
-def _fem_curvatures(setup, u):
+def _fem_curvatures(setup, u, stretches: bool = False):
     """The FEM state's meridional and circumferential curvatures per reference length,
     ``k_s = psi'`` and ``k_p = sin(psi) / r0`` (1/sigma), at the quadrature points, with their
-    reference arclengths s (sigma) and area weights ``2 pi r0 w`` (sigma^2), flat arrays."""
+    reference arclengths s (sigma) and area weights ``2 pi r0 w`` (sigma^2), flat arrays;
+    with ``stretches`` also the principal stretches ``lambda_s = |(r', z')|`` and
+    ``lambda_p = r / r0``."""
     import numpy as np
 
     m = setup.model().m
     Q = m.full
     q = Q.fields(np.asarray(u)[m.elem_dofs])
-    return (np.ravel(Q.s), np.ravel(q[5]), np.ravel(np.sin(q[4]) / Q.r0),
-            np.ravel(2.0 * np.pi * Q.r0 * Q.w))
+    out = (np.ravel(Q.s), np.ravel(q[5]), np.ravel(np.sin(q[4]) / Q.r0), np.ravel(2.0 * np.pi * Q.r0 * Q.w))
+    if stretches:
+        out += (np.ravel(np.hypot(q[1], q[3])), np.ravel(q[0] / Q.r0))
+    return out
 
 
 def _fem_bending_within(setup, u, s_max) -> list[float]:
@@ -445,9 +449,10 @@ def _fem_bending_within(setup, u, s_max) -> list[float]:
     return [float(d[s < a].sum()) for a in s_max]
 
 
-def local_form_bending(N: int, rest_on: str, Cs_ref: float, Cb_ref: float, *, N_ref: int = 812,
-                       n_el: int = 200) -> dict:
-    """The FEM's buckled shape under the N-bead lattice's local curvature forms.
+def local_form_energies(N: int, rest_on: str, Cs_ref: float, Cb_ref: float, *, N_ref: int = 812,
+                        n_el: int = 200) -> dict:
+    """The FEM's buckled shape under the N-bead lattice's local curvature forms and local
+    affine stretching.
 
     Every hinge of the lattice resting on ``rest_on``
     (:func:`discrete.elastic_constants.hinge_curvature_forms`) is given the FEM's curvatures
@@ -458,17 +463,22 @@ def local_form_bending(N: int, rest_on: str, Cs_ref: float, Cb_ref: float, *, N_
     shape (higher orders in curvature times bond length): it needs no minimization, so it
     reaches N the minimizer does not.
 
+    The stretching counterpart strains every bond affinely by the FEM's principal stretches
+    at its midpoint (:func:`discrete.elastic_constants.bond_meridian_directions`): the
+    lattice's local, direction-dependent stretching moduli on the FEM's strain field.
+
     Returns
     -------
     dict
         N, L0, rest_on, Cs_ref, Cb_ref, H_over_R, converged; ``form_bending_ratio`` (the
         lattice's local forms / FEM) and ``uniform_form_ratio`` (the same with the forms
         averaged over the whole sphere, a uniform lattice with kappa_G = -4 kappa/3: what
-        the Gaussian term's difference alone does).
+        the Gaussian term's difference alone does); ``affine_stretching_ratio`` (the affinely
+        strained bonds' energy / the FEM's stretching energy).
     """
     import numpy as np
 
-    from discrete.elastic_constants import hinge_curvature_forms
+    from discrete.elastic_constants import bond_meridian_directions, hinge_curvature_forms
     from discrete.mesh import geodesic_shell
 
     from . import compare as C
@@ -476,9 +486,15 @@ def local_form_bending(N: int, rest_on: str, Cs_ref: float, Cb_ref: float, *, N_
     spec = rescaled_spec(N, Cs_ref, Cb_ref, N_ref=N_ref)
     Cs, Cb = code_units(spec)
     eq = C.fem_state(C.fem_setup(N, Cs, Cb, n_el=n_el, L0=spec.L0), "buckled")
-    s, ks, kp, dA = _fem_curvatures(eq.setup, eq.u)
+    s, ks, kp, dA, ls, lp = _fem_curvatures(eq.setup, eq.u, stretches=True)
     order = np.argsort(s)
-    forms = hinge_curvature_forms(geodesic_shell(N, spec.L0), rest_on)
+    mesh = geodesic_shell(N, spec.L0)
+    theta_b, t_s, t_p = bond_meridian_directions(mesh, rest_on)
+    s_b = theta_b * mesh.R
+    strain = np.sqrt((t_s * np.interp(s_b, s[order], ls[order])) ** 2
+                     + (t_p * np.interp(s_b, s[order], lp[order])) ** 2) - 1.0
+    affine_E_s = 0.5 * Cs * float(strain @ strain)
+    forms = hinge_curvature_forms(mesh, rest_on)
     s_h = forms.polar_angle * forms.R
     k_s, k_p = np.interp(s_h, s[order], ks[order]), np.interp(s_h, s[order], kp[order])
     k0 = 1.0 / forms.R
@@ -492,7 +508,8 @@ def local_form_bending(N: int, rest_on: str, Cs_ref: float, Cb_ref: float, *, N_
     fem_dE = eq.observables["E_b"] - C.fem_sphere_bending(eq.setup)
     return {"N": N, "L0": spec.L0, "rest_on": rest_on, "Cs_ref": Cs_ref, "Cb_ref": Cb_ref,
             "H_over_R": eq.observables["H"] / spec.R, "converged": eq.converged,
-            "form_bending_ratio": lattice / fem_dE, "uniform_form_ratio": uniform_dE / fem_dE}
+            "form_bending_ratio": lattice / fem_dE, "uniform_form_ratio": uniform_dE / fem_dE,
+            "affine_stretching_ratio": affine_E_s / eq.observables["E_s"]}
 
 
 def scaled_continuum_transition(N: int, rest_on: str, Cs_ref: float, bending_ratio: float,

@@ -118,24 +118,32 @@ def test_shape_energies_profiles_add_up_to_the_totals():
     assert any(ln.startswith("| FEM | ") for ln in lines) and any(ln.startswith("| lattice, five-fold") for ln in lines)
 
 
-def test_lattice_bending_of_a_shape_converges_to_its_local_curvature_forms(tmp_path):
-    """Two computations of the lattice's bending of the FEM's buckled shape: the hinges'
-    exact energies on the mapped bead positions, and their leading-order curvature forms fed
-    the FEM's curvatures. They differ by the lattice's resolution of the rim, which must
-    shrink under refinement at fixed R (here by more than 2x per sqrt(3) in L0); the section
-    6d table renders from the records."""
+def test_lattice_energies_of_a_shape_converge_to_their_local_forms(tmp_path):
+    """Two computations of the lattice's energies of the FEM's buckled shape: the hinges'
+    and springs' exact energies on the mapped bead positions, and the hinges' leading-order
+    curvature forms fed the FEM's curvatures, the bonds strained affinely by its stretches.
+    They differ by the lattice's resolution of the rim, which must shrink under refinement
+    at fixed R (here by more than 2x per sqrt(3) in L0); the section 6d table renders from
+    the records."""
+    from discrete.elastic_constants import bond_meridian_directions
+    from discrete.mesh import geodesic_shell
     from studies.compare_report import _render_local_forms
-    from studies.continuum_limit import continuum_shape_energies, local_form_bending
+    from studies.continuum_limit import continuum_shape_energies, local_form_energies
+
+    _, t_s, t_p = bond_meridian_directions(geodesic_shell(272), "six-fold")
+    assert np.allclose(t_s**2 + t_p**2, 1.0)     # a dilation strains every bond alike
+    assert abs(np.mean(t_s**2) - 0.5) < 0.05      # no preferred direction on average
 
     exact, form = [], []
     for N in (272, 812, 2432):
         e = continuum_shape_energies(N, "five-fold", 900.0, 3.7)
-        f = local_form_bending(N, "five-fold", 900.0, 3.7)
+        f = local_form_energies(N, "five-fold", 900.0, 3.7)
         assert e["converged"] and f["converged"]
         exact.append(e)
         form.append(f)
-    gaps = [abs(e["bending_ratio"] - f["form_bending_ratio"]) for e, f in zip(exact, form)]
-    assert gaps[1] < gaps[0] / 2 and gaps[2] < gaps[1] / 2
+    for key, local in (("bending_ratio", "form_bending_ratio"), ("stretching_ratio", "affine_stretching_ratio")):
+        gaps = [abs(e[key] - f[local]) for e, f in zip(exact, form)]
+        assert gaps[1] < gaps[0] / 2 and gaps[2] < gaps[1] / 2, key
     lines: list = []
     _render_local_forms(lines, {"form": form, "shape": exact, "rings": []})
     text = "\n".join(lines)
