@@ -47,6 +47,7 @@ from adhesion_common.errors import ParameterError
 from .banded import band_ldlt_factor as _band_ldlt, band_ldlt_solve as _band_ldlt_solve
 from .banded import band_ldlt_solve_block, sym_band_matvec
 from .energy import Coefficients, ShellModel
+from .fourier_kernels import element_parts, scatter_band
 from .fourier_density import (FIELD_NAMES, NF, NLOC, _FIELD_MAP, energy_3d,  # noqa: F401  (re-exported)
                               pointwise_hessians, pointwise_hessians_reference)
 
@@ -307,12 +308,27 @@ def _scatter_plan(n_nodes: int, mk: int, cls: str, fix_bottom_z: bool):
     keep = (A < nc[E]) & (B < nc[E]) & (gi <= gj)
     sel = (E[keep], A[keep], B[keep])
     flat = (KU6 + gi[keep] - gj[keep]) * n_free + gj[keep]
-    return rs, np.array(dense, dtype=np.int64), np.array(Tdense).reshape(-1, 3 * NF, 3 * NF), sel, flat, n_free
+    dense_of = np.full(n_el, -1, dtype=np.int64)
+    dense_of[np.array(dense, dtype=np.int64)] = np.arange(len(dense))
+    return (rs, np.array(dense, dtype=np.int64), np.array(Tdense).reshape(-1, 3 * NF, 3 * NF), sel, flat, n_free,
+            c0, nc, dense_of)
+
+
+def _scatter_band_compiled(Ke: np.ndarray, plan) -> np.ndarray:
+    """:func:`_scatter_band` compiled (:func:`fourier_kernels.scatter_band`): the same band,
+    bitwise (the same element matrices on the free unknowns, added in element order)."""
+    rs, dense, Td, _, _, n_free, c0, nc, dense_of = plan
+    Kd = np.zeros((0, 3 * NF, 3 * NF))
+    if len(dense):
+        Ks = 0.5 * (Ke[dense] + np.swapaxes(Ke[dense], 1, 2))
+        Kd = np.ascontiguousarray(np.swapaxes(Td, 1, 2) @ Ks @ Td)
+    return scatter_band(np.ascontiguousarray(Ke), rs, c0, nc, dense_of, Kd, KU6, n_free)
 
 
 def _scatter_band(Ke: np.ndarray, plan) -> np.ndarray:
-    """Upper band storage (KU6+1, n_free) of the sum of the element matrices on the free unknowns."""
-    rs, dense, Td, sel, flat, n_free = plan
+    """Upper band storage (KU6+1, n_free) of the sum of the element matrices on the free unknowns
+    (numpy: the reference of :func:`_scatter_band_compiled`)."""
+    rs, dense, Td, sel, flat, n_free = plan[:6]
     Ks = 0.5 * (Ke + np.swapaxes(Ke, 1, 2))
     Kf = Ks[np.arange(Ke.shape[0])[:, None, None], rs[:, :, None], rs[:, None, :]]
     if len(dense):
@@ -356,6 +372,7 @@ class HarmonicParts:
     K2: np.ndarray
     K0B: np.ndarray
     M1: np.ndarray
+    reference: bool = False
     _bands: dict = field(default_factory=dict, repr=False)
 
     def element_matrices(self, m: int, cls: str) -> tuple[np.ndarray, np.ndarray]:
@@ -370,18 +387,55 @@ class HarmonicParts:
         pole transform (m = 0 per class, m = 1, m >= 2) and combined per m."""
         key = _transform_key(m, cls) + (id(plan),)
         if key not in self._bands:
+            scatter = _scatter_band if self.reference else _scatter_band_compiled
             if m == 0:
-                self._bands[key] = tuple(_scatter_band(x, plan) for x in self.element_matrices(0, cls))
+                self._bands[key] = tuple(scatter(x, plan) for x in self.element_matrices(0, cls))
             else:
-                self._bands[key] = tuple(_scatter_band(x, plan) for x in (self.K0, self.K1, self.K2, self.M1))
+                self._bands[key] = tuple(scatter(x, plan) for x in (self.K0, self.K1, self.K2, self.M1))
         b = self._bands[key]
         if m == 0:
             return b
         return math.pi * (b[0] + m * b[1] + (m * m) * b[2]), math.pi * b[3]
 
 
+def _selection_maps() -> tuple[np.ndarray, np.ndarray]:
+    """(rows, signs) (6, 12) of the selection maps of :func:`element_parts`: class A cos and
+    sin parts at m = 0, the theta-derivative parts per unit m (cos, sin), class B at m = 0."""
+    Tc0, Ts0, _, _ = _theta_maps(0, "A")
+    Tc1, Ts1, _, _ = _theta_maps(1, "A")
+    Tb0, Tbs0, _, _ = _theta_maps(0, "B")
+    maps = [_selection(T) for T in (Tc0, Ts0, Tc1 - Tc0, Ts1 - Ts0, Tb0, Tbs0)]
+    return (np.array([r for r, _ in maps], dtype=np.int64), np.array([sg for _, sg in maps], dtype=float))
+
+
+def _mass_weights(ell2: float) -> np.ndarray:
+    """Metric weight of each field (FIELD_NAMES order): 1 for displacements, l^2 for rotations."""
+    return np.array([1.0 if j < 3 else ell2 for (j, _, _) in _FIELD_MAP])
+
+
 def harmonic_parts(model: ShellModel, u: np.ndarray, c: Coefficients, hessians: tuple | None = None) -> HarmonicParts:
-    """The m-independent element matrices of :class:`HarmonicParts` at the state ``u``."""
+    """The m-independent element matrices of :class:`HarmonicParts` at the state ``u``.
+
+    Compiled (:func:`fourier_kernels.element_parts`); equal to round-off to the numpy
+    sandwiches of :func:`harmonic_parts_reference` (test).
+    """
+    Hf, Hr = hessians if hessians is not None else pointwise_hessians(model, u, c)
+    F, Rq = model.m.full, model.m.reduced
+    rows, signs = _selection_maps()
+    ell2 = metric_length2(c, model.opt.nu, model.R)
+    K0, K1, K2, K0B, M1 = element_parts((np.ascontiguousarray(Hf), np.ascontiguousarray(Hr)),
+                                        (np.ascontiguousarray(F.w), np.ascontiguousarray(Rq.w)),
+                                        (np.ascontiguousarray(F.phi), np.ascontiguousarray(Rq.phi)),
+                                        (np.ascontiguousarray(F.dphi), np.ascontiguousarray(Rq.dphi)),
+                                        rows, signs, np.ascontiguousarray(F.r0), _mass_weights(ell2))
+    return HarmonicParts(K0=K0, K1=K1, K2=K2, K0B=K0B, M1=M1)
+
+
+def harmonic_parts_reference(model: ShellModel, u: np.ndarray, c: Coefficients,
+                             hessians: tuple | None = None) -> HarmonicParts:
+    """:func:`harmonic_parts` by numpy sandwiches of the pointwise Hessians and batched
+    element products, the bands scattered by ``np.bincount``: the reference of the
+    compiled path (the previous implementation, kept for the tests)."""
     Hf, Hr = hessians if hessians is not None else pointwise_hessians(model, u, c)
     out = {}
     for cls in ("A", "B"):
@@ -401,7 +455,8 @@ def harmonic_parts(model: ShellModel, u: np.ndarray, c: Coefficients, hessians: 
         out[cls] = parts
     ell2 = metric_length2(c, model.opt.nu, model.R)
     M1 = _element_matrices(_mass_pointwise(model.m.full, 1, "A", ell2), model.m.full) / math.pi
-    return HarmonicParts(K0=out["A"][0], K1=out["A"][1], K2=out["A"][2], K0B=out["B"][0], M1=M1)
+    return HarmonicParts(K0=out["A"][0], K1=out["A"][1], K2=out["A"][2], K0B=out["B"][0], M1=M1,
+                         reference=True)
 
 
 def harmonic_block(model: ShellModel, u: np.ndarray, c: Coefficients, m: int, cls: str = "A",

@@ -67,6 +67,7 @@ from adhesion_common.errors import ParameterError
 from adhesion_common.potential import wall_curvature_per_bead, wall_energy_per_bead, wall_force_per_bead
 
 from .energy import Coefficients, ShellModel, _ramp
+from .fourier_kernels import STRAIN_NAMES, strain_hessians
 
 #: local quantities of the pointwise Hessian: 6 fields, 6 s-derivatives, 6 theta-derivatives
 NLOC = 18
@@ -379,119 +380,43 @@ def pointwise_hessians_reference(model: ShellModel, u: np.ndarray, c: Coefficien
 # ---------------------------------------------------------------------------- structured Hessian
 # Every strain is c + g.xi + (w-bilinear part): all second-order terms of the strains carry a
 # factor of the rotation vector w (xi[3:6]), through E^T v = v - w x v + w x (w x v)/2 and
-# axial(E^T dE) = dw - w x dw/2.  A "vector jet" is (c (3, P), g (3, P, 18), b (3, P, 3, 18))
-# with the quadratic part sum_{a, j} b[i, p, a, j] w_a xi_j (not symmetrized).
+# axial(E^T dE) = dw - w x dw/2; fem_shell.fourier_kernels.strain_hessians evaluates
+# J^T D J + sum_k sigma_k e_k'' from these parts point by point.
 _LEVI = np.zeros((3, 3, 3))
 _LEVI[0, 1, 2] = _LEVI[1, 2, 0] = _LEVI[2, 0, 1] = 1.0
 _LEVI[0, 2, 1] = _LEVI[2, 1, 0] = _LEVI[1, 0, 2] = -1.0
 
 
-def _vjet_rotated(v0: np.ndarray, gv: np.ndarray) -> tuple:
-    """E^T v to second order for v = v0 + gv.xi (independent of w): (c, g, b)."""
-    P = v0.shape[1]
-    g = gv.copy()
-    # - w x v0: component i = -eps_ijk w_j v0_k
-    g[:, :, 3:6] -= np.einsum("ijk,kp->ipj", _LEVI, v0)
-    b = np.zeros((3, P, 3, NLOC))
-    # - w x dv: b[i, p, j, :] -= eps_ijk gv[k, p, :]
-    b -= np.einsum("ijk,kpl->ipjl", _LEVI, gv)
-    # + (w (w.v0) - v0 |w|^2)/2
-    for i in range(3):
-        for j in range(3):
-            b[i, :, i, 3 + j] += 0.5 * v0[j]
-            b[i, :, j, 3 + j] -= 0.5 * v0[i]
-    return v0, g, b
-
-
-def _vjet_rate(P: int, first: int) -> tuple:
-    """axial(E^T dE) = dw - w x dw / 2 for dw = xi[first:first+3]: (c, g, b)."""
-    c = np.zeros((3, P))
-    g = np.zeros((3, P, NLOC))
-    b = np.zeros((3, P, 3, NLOC))
-    for i in range(3):
-        g[i, :, first + i] = 1.0
-        for j in range(3):
-            for k in range(3):
-                if _LEVI[i, j, k]:
-                    b[i, :, j, first + k] -= 0.5 * _LEVI[i, j, k]
-    return c, g, b
-
-
-def _sjet_frame(vj: tuple, cpsi, spsi, comp: int, scale=None) -> tuple:
-    """Component ``comp`` of the frame transform of a vector jet (scalar jet (c, g, b))."""
-    c, g, b = vj
-    if comp == 0:
-        out = (cpsi * c[0] + spsi * c[2], cpsi[:, None] * g[0] + spsi[:, None] * g[2],
-               cpsi[:, None, None] * b[0] + spsi[:, None, None] * b[2])
-    elif comp == 1:
-        out = (c[1], g[1], b[1])
+def _strain_coefficients(model: ShellModel, c: Coefficients, rule: str) -> tuple[np.ndarray, np.ndarray]:
+    """(D, lin) of the quadratic strain energy per reference area of one rule,
+    ``F = e.D.e/2 + lin.e`` in the strains of :data:`fourier_kernels.STRAIN_NAMES`."""
+    nu = model.opt.nu
+    if rule == "full":
+        Cm = c.Yh / (1.0 - nu * nu)
+        coef = {("E11", "E11"): 0.5 * Cm, ("E11", "E22"): nu * Cm, ("E22", "E22"): 0.5 * Cm,
+                ("g12", "g12"): 0.25 * (1.0 - nu) * Cm, ("wd", "wd"): 0.25 * (1.0 - nu) * Cm,
+                ("B11", "B11"): 0.5 * c.kappa, ("B11", "B22"): c.kappa, ("B22", "B22"): 0.5 * c.kappa}
+        lin = {}
+        if model.opt.bending == "zero-spontaneous":
+            lin = {"B11": 2.0 * c.kappa / model.R, "B22": 2.0 * c.kappa / model.R}
+            if model.opt.director_gaussian:
+                coef[("ta", "ta")] = -c.kappa_bar
+        else:
+            coef[("B11", "B22")] += c.kappa_bar
+            coef[("tw", "tw")] = -c.kappa_bar
     else:
-        out = (-spsi * c[0] + cpsi * c[2], -spsi[:, None] * g[0] + cpsi[:, None] * g[2],
-               -spsi[:, None, None] * b[0] + cpsi[:, None, None] * b[2])
-    if scale is not None:
-        out = (out[0] * scale, out[1] * scale[:, None], out[2] * scale[:, None, None])
-    return out
+        k = model.opt.shear_penalty * c.Yh
+        coef, lin = {("g1", "g1"): 0.5 * k, ("g2", "g2"): 0.5 * k}, {}
+    pos = {k: i for i, k in enumerate(STRAIN_NAMES)}
+    D = np.zeros((len(STRAIN_NAMES), len(STRAIN_NAMES)))
+    for (a, b), v in coef.items():
+        D[pos[a], pos[b]] += v
+        D[pos[b], pos[a]] += v
+    L = np.zeros(len(STRAIN_NAMES))
+    for k, v in lin.items():
+        L[pos[k]] = v
+    return D, L
 
-
-def _strain_jets(b: _Base) -> dict:
-    """The strains of :func:`_strains` as scalar jets (c, g, b) in the 18 local quantities."""
-    P = b.r.size
-    z0, one = np.zeros(P), np.ones(P)
-    # x_s = (r' + U_r,s, U_th,s, z' + U_z,s); x_theta = (U_r,t - U_th, r + U_r + U_th,t, U_z,t)
-    xs0 = np.stack([b.dr, z0, b.dz])
-    gxs = np.zeros((3, P, NLOC))
-    gxs[0, :, 6] = gxs[1, :, 7] = gxs[2, :, 8] = 1.0
-    xt0 = np.stack([z0, b.r, z0])
-    gxt = np.zeros((3, P, NLOC))
-    gxt[0, :, 12], gxt[0, :, 1] = 1.0, -1.0
-    gxt[1, :, 0] = gxt[1, :, 13] = 1.0
-    gxt[2, :, 14] = 1.0
-    ETxs = _vjet_rotated(xs0, gxs)
-    ETxt = _vjet_rotated(xt0, gxt)
-    ETez = _vjet_rotated(np.stack([z0, z0, one]), np.zeros((3, P, NLOC)))
-    d_s = _vjet_rate(P, 9)
-    d_t = _vjet_rate(P, 15)
-    kt = (ETez[0] + d_t[0], ETez[1] + d_t[1], ETez[2] + d_t[2])
-    cp, sp_ = np.cos(b.psi), np.sin(b.psi)
-    inv_r0 = 1.0 / b.r0
-    G1 = [_sjet_frame(ETxs, cp, sp_, i) for i in range(3)]
-    G2 = [_sjet_frame(ETxt, cp, sp_, i, inv_r0) for i in range(3)]
-    K1 = [_sjet_frame(d_s, cp, sp_, i) for i in range(3)]
-    K2 = [_sjet_frame(kt, cp, sp_, i, inv_r0) for i in range(3)]
-
-    def lin(terms, const=0.0):
-        c = sum(a * t[0] for a, t in terms) + const
-        g = sum(a * t[1] for a, t in terms)
-        bb = sum(a * t[2] for a, t in terms)
-        return c, g, bb
-
-    return {
-        "E11": lin([(1.0, G1[0])], -b.a0), "E22": lin([(1.0, G2[1])], -1.0),
-        "g12": lin([(1.0, G2[0]), (1.0, G1[1])]), "wd": lin([(1.0, G2[0]), (-1.0, G1[1])]),
-        "g1": lin([(1.0, G1[2])], -b.g0), "g2": lin([(1.0, G2[2])]),
-        "B11": lin([(-1.0, K1[1])], b.dpsi - b.dpsi0), "B22": lin([(1.0, K2[0])], -np.sin(b.psi0) * inv_r0),
-        "tw": lin([(0.5, K1[0]), (-0.5, K2[1])]), "ta": lin([(0.5, K1[0]), (0.5, K2[1])]),
-    }
-
-
-def _quadratic_hessian(jets: dict, coef: dict, lin: dict, weight: np.ndarray) -> np.ndarray:
-    """Hessian (P, 18, 18) of ``weight * F`` with ``F = sum coef[k, l] e_k e_l + sum lin[k] e_k``
-    of the strain jets ``e``: ``J^T D J + sum_k dF/de_k (second derivative of e_k)``."""
-    names = sorted({k for kl in coef for k in kl} | set(lin))
-    J = np.stack([jets[k][1] for k in names], axis=1)                  # (P, n, 18)
-    n = len(names)
-    Dm = np.zeros((n, n))
-    pos = {k: i for i, k in enumerate(names)}
-    for (a, bname), v in coef.items():
-        Dm[pos[a], pos[bname]] += v
-        Dm[pos[bname], pos[a]] += v
-    eps0 = np.stack([jets[k][0] for k in names], axis=1)                # (P, n)
-    sigma = eps0 @ Dm + np.array([lin.get(k, 0.0) for k in names])[None, :]
-    H = np.einsum("pka,kl,plb->pab", J, Dm, J, optimize=True)
-    Bq = np.einsum("pk,kpaj->paj", sigma, np.stack([jets[k][2] for k in names]))   # (P, 3, 18)
-    H[:, 3:6, :] += Bq
-    H[:, :, 3:6] += np.swapaxes(Bq, 1, 2)
-    return H * weight[:, None, None]
 
 def pointwise_hessians(model: ShellModel, u: np.ndarray, c: Coefficients) -> tuple[np.ndarray, np.ndarray]:
     """Hessians of the 3-D density per ds dtheta in the 18 local quantities at every point.
@@ -499,38 +424,23 @@ def pointwise_hessians(model: ShellModel, u: np.ndarray, c: Coefficients) -> tup
     Returns (H_full, H_reduced) of shapes (n_el, 4, 18, 18) and (n_el, 2, 18, 18).
     The local quantities are (U_r, U_th, U_z, W_r, W_th, W_z), their s-derivatives and
     their theta-derivatives, in the local cylindrical basis.  Structured evaluation
-    (strain gradients and their w-bilinear parts, ``J^T D J + sum sigma_k e_k''``); equal
-    to round-off to the generic second-order Taylor arithmetic of
-    :func:`pointwise_hessians_reference` (test).
+    (strain gradients and their w-bilinear parts, ``J^T D J + sum sigma_k e_k''``,
+    compiled point by point: :func:`fourier_kernels.strain_hessians`) plus the terms of
+    the height and of the enclosed volume; equal to round-off to the generic
+    second-order Taylor arithmetic of :func:`pointwise_hessians_reference` (test).
     """
-    nu = model.opt.nu
-    Cm = c.Yh / (1.0 - nu * nu)
     out = []
     for rule in ("full", "reduced"):
         b = _base(model, u, rule)
-        jets = _strain_jets(b)
+        D, L = _strain_coefficients(model, c, rule)
+        H = strain_hessians(b.r, b.dr, b.z, b.dz, b.psi, b.dpsi, b.r0, b.a0, b.g0, b.psi0, b.dpsi0, D, L, b.r0)
         if rule == "full":
-            coef = {("E11", "E11"): 0.5 * Cm, ("E11", "E22"): nu * Cm, ("E22", "E22"): 0.5 * Cm,
-                    ("g12", "g12"): 0.25 * (1.0 - nu) * Cm, ("wd", "wd"): 0.25 * (1.0 - nu) * Cm,
-                    ("B11", "B11"): 0.5 * c.kappa, ("B11", "B22"): c.kappa, ("B22", "B22"): 0.5 * c.kappa}
-            lin = {}
-            if model.opt.bending == "zero-spontaneous":
-                lin = {"B11": 2.0 * c.kappa / model.R, "B22": 2.0 * c.kappa / model.R}
-                if model.opt.director_gaussian:
-                    coef[("ta", "ta")] = -c.kappa_bar
-            else:
-                coef[("B11", "B22")] += c.kappa_bar
-                coef[("tw", "tw")] = -c.kappa_bar
-            H = _quadratic_hessian(jets, coef, lin, b.r0)
             if c.adhesion != 0.0:
                 H[:, 2, 2] += c.adhesion * b.r0 * wall_curvature_per_bead(b.z)
             for parts in _wall_terms(model, c):
                 H[:, 2, 2] += c.plate_stiffness * b.r0 * parts(b.z)[2]
             if c.pressure != 0.0:
                 H += (-c.pressure / 3.0) * _triple_product_hessian(b)
-        else:
-            k = model.opt.shear_penalty * c.Yh
-            H = _quadratic_hessian(jets, {("g1", "g1"): 0.5 * k, ("g2", "g2"): 0.5 * k}, {}, b.r0)
         Q = getattr(model.m, rule)
         out.append(H.reshape(Q.w.shape + (NLOC, NLOC)))
     return out[0], out[1]

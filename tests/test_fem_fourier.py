@@ -262,6 +262,32 @@ def test_harmonic_parts_reproduce_the_direct_theta_integration(adhering):
         assert np.max(np.abs(K_parts - Ke)) < 1e-12 * np.max(np.abs(Ke))
 
 
+def test_compiled_parts_equal_the_numpy_reference(adhering):
+    """The compiled m-independent parts (pointwise Hessians, element matrices, band scatter)
+    against the numpy path they replace (Taylor-arithmetic Hessians, sandwiches, bincount
+    scatter): element matrices equal to round-off, the scatter of the same element matrices
+    bitwise, the lowest eigenvalue of every harmonic equal to its round-off floor, the
+    verdicts (negative counts) equal."""
+    S, eq, model, c, H = adhering
+    ref_H = fourier.pointwise_hessians_reference(model, eq.u, c)
+    new, ref = fourier.harmonic_parts(model, eq.u, c), fourier.harmonic_parts_reference(model, eq.u, c, ref_H)
+    for name in ("K0", "K1", "K2", "K0B", "M1"):
+        a, b = getattr(new, name), getattr(ref, name)
+        assert np.max(np.abs(a - b)) < 1e-14 * np.max(np.abs(b)), name
+    for m, cls in ((0, "A"), (0, "B"), (1, "A"), (2, "A")):
+        mk, kc = fourier._transform_key(m, cls)
+        plan = fourier._scatter_plan(model.m.n_nodes, mk, kc, model.opt.fix_bottom_z)
+        Ke = new.element_matrices(m, cls)[0]
+        assert np.array_equal(fourier._scatter_band_compiled(Ke, plan), fourier._scatter_band(Ke, plan))
+    for m in range(13):
+        for cls in (("A", "B") if m == 0 else ("A",)):
+            a = fourier.block_spectrum(fourier.harmonic_block(model, eq.u, c, m, cls, parts=new), k=2)
+            b = fourier.block_spectrum(fourier.harmonic_block(model, eq.u, c, m, cls, parts=ref), k=2)
+            floor = max(1e-10, 100 * a.info["residual_floor"], 100 * b.info["residual_floor"])
+            assert np.all(np.abs(a.values - b.values) <= floor * np.abs(b.values)), (m, cls)
+            assert a.negatives == b.negatives
+
+
 def test_translation_and_axial_rotation_are_exact_zero_modes(adhering):
     S, eq, model, c, H = adhering
     s1 = fourier.block_spectrum(fourier.harmonic_block(model, eq.u, c, 1, "A", hessians=H), k=2)

@@ -1,0 +1,307 @@
+"""Compiled kernels of the Fourier analysis (:mod:`fem_shell.fourier`): the m-independent parts.
+
+Three loops that the numpy forms paid for in temporaries and call overhead (a 200-element
+meridian has 1200 quadrature points, each with an 18 x 18 pointwise Hessian):
+
+* :func:`strain_hessians`: the pointwise Hessian of a quadratic form of the frame strains
+  (membrane, drilling, transverse shear, bending), ``J^T D J + sum_k sigma_k e_k''`` in the
+  18 local quantities, from the strains' first-order parts J and their rotation-bilinear
+  second-order parts (the structured form of :mod:`fem_shell.fourier_density`, point by
+  point, skipping the structural zeros);
+* :func:`element_parts`: the element matrices of the theta-integrated second variation,
+  ``K0, K1, K2`` (class A), ``K0B`` (class B) and the metric ``M1``, from the pointwise
+  Hessians through the selection maps of the harmonic fields;
+* :func:`scatter_band`: the sum of element matrices on the free unknowns of a harmonic
+  block in upper band storage, adding into every band entry in element order (the
+  order of the reference ``np.bincount``, so the band is bitwise that of the same
+  element matrices scattered by numpy).
+
+Strains (in this order): E11, E22, g12, wd, g1, g2, B11, B22, tw, ta.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from adhesion_common.jit import njit
+
+#: number of local quantities (6 fields, their s- and theta-derivatives)
+NLOC = 18
+#: the frame strains of the 3-D density, in the order of the kernels' arrays
+STRAIN_NAMES = ("E11", "E22", "g12", "wd", "g1", "g2", "B11", "B22", "tw", "ta")
+NSTRAIN = len(STRAIN_NAMES)
+
+
+@njit(cache=True)
+def _levi(i: int, j: int, k: int) -> float:
+    if i == j or j == k or i == k:
+        return 0.0
+    return 1.0 if (i, j, k) in ((0, 1, 2), (1, 2, 0), (2, 0, 1)) else -1.0
+
+
+@njit(cache=True)
+def _rotated(v0, gv, c, g, b) -> None:
+    """E^T v to second order for v = v0 + gv.xi: c (3,), g (3, 18), b (3, 3, 18) with the
+    quadratic part sum_{a, l} b[i, a, l] w_a xi_l (w = xi[3:6])."""
+    for i in range(3):
+        c[i] = v0[i]
+        for l in range(NLOC):
+            g[i, l] = gv[i, l]
+            for a in range(3):
+                b[i, a, l] = 0.0
+    for i in range(3):
+        for j in range(3):
+            for k in range(3):
+                e = _levi(i, j, k)
+                if e != 0.0:
+                    g[i, 3 + j] -= e * v0[k]
+                    for l in range(NLOC):
+                        if gv[k, l] != 0.0:
+                            b[i, j, l] -= e * gv[k, l]
+    for i in range(3):
+        for j in range(3):
+            b[i, i, 3 + j] += 0.5 * v0[j]
+            b[i, j, 3 + j] -= 0.5 * v0[i]
+
+
+@njit(cache=True)
+def _add_rate(first: int, g, b) -> None:
+    """Add axial(E^T dE) = dw - w x dw / 2 for dw = xi[first:first+3] to (g, b)."""
+    for i in range(3):
+        g[i, first + i] += 1.0
+        for j in range(3):
+            for k in range(3):
+                e = _levi(i, j, k)
+                if e != 0.0:
+                    b[i, j, first + k] -= 0.5 * e
+
+
+@njit(cache=True)
+def _frame_component(comp: int, cp: float, sp: float, scale: float, c, g, b, oc, og, ob, k: int, coef: float) -> None:
+    """Add coef * (component ``comp`` of the frame transform of (c, g, b), times scale) to strain k."""
+    if comp == 0:
+        x0, x2 = cp, sp
+    elif comp == 1:
+        x0, x2 = 0.0, 0.0
+    else:
+        x0, x2 = -sp, cp
+    if comp == 1:
+        oc[k] += coef * (c[1] * scale)
+        for l in range(NLOC):
+            og[k, l] += coef * (g[1, l] * scale)
+            for a in range(3):
+                ob[k, a, l] += coef * (b[1, a, l] * scale)
+        return
+    oc[k] += coef * ((x0 * c[0] + x2 * c[2]) * scale)
+    for l in range(NLOC):
+        og[k, l] += coef * ((x0 * g[0, l] + x2 * g[2, l]) * scale)
+        for a in range(3):
+            ob[k, a, l] += coef * ((x0 * b[0, a, l] + x2 * b[2, a, l]) * scale)
+
+
+@njit(cache=True)
+def strain_hessians(r, dr, z, dz, psi, dpsi, r0, a0, g0, psi0, dpsi0, D, lin, weight) -> np.ndarray:
+    """Pointwise Hessians (P, 18, 18) of ``weight * F(e)``, ``F = e.D.e/2 + lin.e``, of the
+    ten frame strains e (order :data:`STRAIN_NAMES`) in the 18 local quantities.
+
+    Inputs are the axisymmetric state and reference at the P points (arrays (P,)), the
+    symmetric (10, 10) matrix D and the (10,) linear coefficients ``lin``.
+    """
+    P = r.shape[0]
+    H = np.zeros((P, NLOC, NLOC))
+    v0 = np.zeros(3)
+    gv = np.zeros((3, NLOC))
+    cx, gx, bx = np.zeros(3), np.zeros((3, NLOC)), np.zeros((3, 3, NLOC))
+    ct, gt, bt = np.zeros(3), np.zeros((3, NLOC)), np.zeros((3, 3, NLOC))
+    cz, gz, bz = np.zeros(3), np.zeros((3, NLOC)), np.zeros((3, 3, NLOC))
+    cs, gs, bs = np.zeros(3), np.zeros((3, NLOC)), np.zeros((3, 3, NLOC))
+    ec = np.zeros(NSTRAIN)
+    eg = np.zeros((NSTRAIN, NLOC))
+    eb = np.zeros((NSTRAIN, 3, NLOC))
+    DJ = np.zeros((NSTRAIN, NLOC))
+    sig = np.zeros(NSTRAIN)
+    zero_g = np.zeros((3, NLOC))
+    for p in range(P):
+        cp, sp = np.cos(psi[p]), np.sin(psi[p])
+        inv_r0 = 1.0 / r0[p]
+        # E^T x_s, x_s = (r' + U_r,s, U_th,s, z' + U_z,s)
+        v0[0], v0[1], v0[2] = dr[p], 0.0, dz[p]
+        gv[:, :] = 0.0
+        gv[0, 6] = gv[1, 7] = gv[2, 8] = 1.0
+        _rotated(v0, gv, cx, gx, bx)
+        # E^T x_theta, x_theta = (U_r,t - U_th, r + U_r + U_th,t, U_z,t)
+        v0[0], v0[1], v0[2] = 0.0, r[p], 0.0
+        gv[:, :] = 0.0
+        gv[0, 12], gv[0, 1] = 1.0, -1.0
+        gv[1, 0] = gv[1, 13] = 1.0
+        gv[2, 14] = 1.0
+        _rotated(v0, gv, ct, gt, bt)
+        # E^T e_z + axial(E^T dE/dtheta)
+        v0[0], v0[1], v0[2] = 0.0, 0.0, 1.0
+        _rotated(v0, zero_g, cz, gz, bz)
+        _add_rate(15, gz, bz)
+        # axial(E^T dE/ds)
+        cs[:] = 0.0
+        gs[:, :] = 0.0
+        bs[:, :, :] = 0.0
+        _add_rate(9, gs, bs)
+        ec[:] = 0.0
+        eg[:, :] = 0.0
+        eb[:, :, :] = 0.0
+        # G1 = frame(E^T x_s), G2 = frame(E^T x_t)/r0, K1 = frame(d_s), K2 = frame(E^T e_z + d_t)/r0
+        _frame_component(0, cp, sp, 1.0, cx, gx, bx, ec, eg, eb, 0, 1.0)        # E11 = G1.a1
+        _frame_component(1, cp, sp, inv_r0, ct, gt, bt, ec, eg, eb, 1, 1.0)     # E22 = G2.a2
+        _frame_component(0, cp, sp, inv_r0, ct, gt, bt, ec, eg, eb, 2, 1.0)     # g12 = G2.a1 + G1.a2
+        _frame_component(1, cp, sp, 1.0, cx, gx, bx, ec, eg, eb, 2, 1.0)
+        _frame_component(0, cp, sp, inv_r0, ct, gt, bt, ec, eg, eb, 3, 1.0)     # wd = G2.a1 - G1.a2
+        _frame_component(1, cp, sp, 1.0, cx, gx, bx, ec, eg, eb, 3, -1.0)
+        _frame_component(2, cp, sp, 1.0, cx, gx, bx, ec, eg, eb, 4, 1.0)        # g1 = G1.n
+        _frame_component(2, cp, sp, inv_r0, ct, gt, bt, ec, eg, eb, 5, 1.0)     # g2 = G2.n
+        _frame_component(1, cp, sp, 1.0, cs, gs, bs, ec, eg, eb, 6, -1.0)       # B11 = -K1.a2
+        _frame_component(0, cp, sp, inv_r0, cz, gz, bz, ec, eg, eb, 7, 1.0)     # B22 = K2.a1
+        _frame_component(0, cp, sp, 1.0, cs, gs, bs, ec, eg, eb, 8, 0.5)        # tw = (K1.a1 - K2.a2)/2
+        _frame_component(1, cp, sp, inv_r0, cz, gz, bz, ec, eg, eb, 8, -0.5)
+        _frame_component(0, cp, sp, 1.0, cs, gs, bs, ec, eg, eb, 9, 0.5)        # ta = (K1.a1 + K2.a2)/2
+        _frame_component(1, cp, sp, inv_r0, cz, gz, bz, ec, eg, eb, 9, 0.5)
+        ec[0] -= a0[p]
+        ec[1] -= 1.0
+        ec[4] -= g0[p]
+        ec[6] += dpsi[p] - dpsi0[p]
+        ec[7] -= np.sin(psi0[p]) * inv_r0
+        # sigma = D e0 + lin, DJ = D J
+        for k in range(NSTRAIN):
+            s = lin[k]
+            for l in range(NSTRAIN):
+                if D[k, l] != 0.0:
+                    s += D[k, l] * ec[l]
+            sig[k] = s
+        DJ[:, :] = 0.0
+        for k in range(NSTRAIN):
+            for l in range(NSTRAIN):
+                dkl = D[k, l]
+                if dkl != 0.0:
+                    for a in range(NLOC):
+                        if eg[l, a] != 0.0:
+                            DJ[k, a] += dkl * eg[l, a]
+        Hp = H[p]
+        for k in range(NSTRAIN):
+            for a in range(NLOC):
+                jka = eg[k, a]
+                if jka != 0.0:
+                    for bb in range(NLOC):
+                        Hp[a, bb] += jka * DJ[k, bb]
+        for k in range(NSTRAIN):
+            s = sig[k]
+            if s != 0.0:
+                for a in range(3):
+                    for l in range(NLOC):
+                        v = s * eb[k, a, l]
+                        Hp[3 + a, l] += v
+                        Hp[l, 3 + a] += v
+        wp = weight[p]
+        for a in range(NLOC):
+            for bb in range(NLOC):
+                Hp[a, bb] *= wp
+    return H
+
+
+@njit(cache=True)
+def _select(H, a_row, a_sign, b_row, b_sign, A) -> None:
+    """A[i, j] += s_i t_j H[r_i, c_j] for the selection maps (row, sign) a and b (12 columns)."""
+    for i in range(12):
+        si = a_sign[i]
+        if si == 0.0:
+            continue
+        ri = a_row[i]
+        for j in range(12):
+            sj = b_sign[j]
+            if sj != 0.0:
+                A[i, j] += (si * sj) * H[ri, b_row[j]]
+
+
+@njit(cache=True)
+def _accumulate(A, w: float, phi, dphi, C, Ke) -> None:
+    """Ke += w B^T A B with B[2f, 6n + f] = phi[n], B[2f + 1, 6n + f] = dphi[n]."""
+    for i in range(12):
+        for n2 in range(3):
+            for g in range(6):
+                C[i, 6 * n2 + g] = A[i, 2 * g] * phi[n2] + A[i, 2 * g + 1] * dphi[n2]
+    for n1 in range(3):
+        for f in range(6):
+            row = 6 * n1 + f
+            x0, x1 = w * phi[n1], w * dphi[n1]
+            for col in range(18):
+                Ke[row, col] += x0 * C[2 * f, col] + x1 * C[2 * f + 1, col]
+
+
+@njit(cache=True)
+def element_parts(Hs, ws, phis, dphis, rows, signs, r0f, mass_weight):
+    """Element matrices (n_el, 18, 18) of the theta-integrated second variation.
+
+    ``Hs``, ``ws``, ``phis``, ``dphis``: tuples over the quadrature rules (full, reduced)
+    of the pointwise Hessians (n_el, n_q, 18, 18), weights (n_el, n_q) and shape
+    functions (n_el, n_q, 3).  ``rows``, ``signs`` (6, 12): the selection maps
+    (local row and sign per amplitude quantity) of class A cos/sin at m = 0, the
+    theta-derivative parts per unit m (cos/sin), and class B cos/sin at m = 0.
+    ``r0f`` (n_el, n_q) the reference radius on the full rule, ``mass_weight`` (6,) the
+    metric weight of each field.  Returns K0, K1, K2 (class A), K0B, M1 with
+    ``K(m) = pi (K0 + m K1 + m^2 K2)`` (m >= 1), ``K(0) = 2 pi K0`` / ``2 pi K0B``.
+    """
+    n_el = Hs[0].shape[0]
+    # (K0, K1, K2, K0B): the cos and sin selection pairs of each, K1 symmetrized
+    K = np.zeros((4, n_el, 18, 18))
+    M1 = np.zeros((n_el, 18, 18))
+    pairs = ((0, 0, 1, 1), (0, 2, 1, 3), (2, 2, 3, 3), (4, 4, 5, 5))
+    A = np.zeros((12, 12))
+    C = np.zeros((12, 18))
+    for rule in range(2):
+        H, w, phi, dphi = Hs[rule], ws[rule], phis[rule], dphis[rule]
+        for e in range(n_el):
+            for q in range(w.shape[1]):
+                for t in range(4):
+                    ca, cb, sa, sb = pairs[t]
+                    A[:, :] = 0.0
+                    _select(H[e, q], rows[ca], signs[ca], rows[cb], signs[cb], A)
+                    _select(H[e, q], rows[sa], signs[sa], rows[sb], signs[sb], A)
+                    if t == 1:
+                        for i in range(12):
+                            for j in range(i, 12):
+                                s = A[i, j] + A[j, i]
+                                A[i, j] = s
+                                A[j, i] = s
+                    _accumulate(A, w[e, q], phi[e, q], dphi[e, q], C, K[t, e])
+    phi, w = phis[0], ws[0]
+    for e in range(n_el):
+        for q in range(w.shape[1]):
+            for n1 in range(3):
+                for n2 in range(3):
+                    x = w[e, q] * r0f[e, q] * phi[e, q, n1] * phi[e, q, n2]
+                    for f in range(6):
+                        M1[e, 6 * n1 + f, 6 * n2 + f] += mass_weight[f] * x
+    return K[0], K[1], K[2], K[3], M1
+
+
+@njit(cache=True)
+def scatter_band(Ke, rs, c0, nc, dense, Kf_dense, ku: int, n_free: int) -> np.ndarray:
+    """Upper band storage (ku + 1, n_free) of the element matrices on the free unknowns.
+
+    Element e contributes ``(Ke[e] + Ke[e]^T)/2`` gathered at the local rows ``rs[e]``
+    (its free unknowns c0[e] .. c0[e] + nc[e] - 1), or, where ``dense[e] >= 0`` (the pole
+    elements, whose free unknowns are combinations), the precomputed
+    ``Kf_dense[dense[e]]``.  Every band entry receives its contributions in element order.
+    """
+    band = np.zeros((ku + 1, n_free))
+    for e in range(Ke.shape[0]):
+        n = nc[e]
+        base = c0[e]
+        de = dense[e]
+        for a in range(n):
+            gi = base + a
+            for b in range(a, n):
+                gj = base + b
+                if de >= 0:
+                    v = Kf_dense[de, a, b]
+                else:
+                    ra, rb = rs[e, a], rs[e, b]
+                    v = 0.5 * (Ke[e, ra, rb] + Ke[e, rb, ra])
+                band[ku + gi - gj, gj] += v
+    return band
