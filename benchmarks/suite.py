@@ -35,6 +35,8 @@ from typing import Callable
 
 import numpy as np
 
+from .previous_kernel import REFERENCE_812_US
+
 #: targets of the first performance round (seconds)
 TARGETS = {
     "eval_812_us": 25.0,
@@ -104,10 +106,36 @@ def _median_call_seconds(f: Callable[[], object], min_time: float = 0.2, repeats
     return float(np.median(times))
 
 
+def _alternating_median_call_seconds(fs, min_time: float = 0.5, repeats: int = 15) -> list[float]:
+    """Median per-call time of each function in ``fs``, batches of the functions alternating."""
+    for f in fs:
+        f()
+    t = time.perf_counter()
+    fs[0]()
+    once = max(time.perf_counter() - t, 1e-7)
+    number = max(1, int(min_time / repeats / len(fs) / once))
+    times: list[list[float]] = [[] for _ in fs]
+    for _ in range(repeats):
+        for k, f in enumerate(fs):
+            t = time.perf_counter()
+            for _ in range(number):
+                f()
+            times[k].append((time.perf_counter() - t) / number)
+    return [float(np.median(ts)) for ts in times]
+
+
 # ---------------------------------------------------------------- 1. evaluations
+#: the numpy reference's energy + gradient at N = 812 on the machine the targets were set on (us)
+NUMPY_REFERENCE_812_US = 1002.0
+
+
 def bench_eval(sizes: tuple[int, ...]) -> list[dict]:
-    """Energy+gradient per second, numpy reference vs compiled kernel, and Hessian time."""
+    """Energy+gradient per second, numpy reference vs compiled kernel (and the previous,
+    fourth-round kernel), and Hessian time."""
     from discrete.energy import ElasticConstants, ShellEnergy
+    from discrete.kernels import energy_gradient
+
+    from .previous_kernel import energy_gradient_round4, round4_arguments
     from discrete.mesh import geodesic_shell, initial_positions
 
     rows = []
@@ -118,13 +146,35 @@ def bench_eval(sizes: tuple[int, ...]) -> list[dict]:
         c = ElasticConstants(150.0, 2.0)
         ref = ShellEnergy(mesh, c, backend="numpy")
         fast = ShellEnergy(mesh, c, backend="numba")
+        kern = fast.kernel
+        g, g_prev = np.empty(3 * N), np.empty(3 * N)
+        args, prev_args = kern.energy_arguments(), round4_arguments(kern)
         t_ref = _median_call_seconds(lambda: ref.value_and_gradient(x), min_time=0.5)
-        t_fast = _median_call_seconds(lambda: fast.value_and_gradient(x), min_time=0.5)
+        # the current and the previous kernel alternate batch by batch, so that both see the same load
+        t_fast, t_prev = _alternating_median_call_seconds(
+            (lambda: energy_gradient(x, *args, g), lambda: energy_gradient_round4(x, *prev_args, g_prev)),
+            min_time=1.0)
+        same_bits = bool(energy_gradient(x, *args, g) == energy_gradient_round4(x, *prev_args, g_prev)
+                         and np.array_equal(g, g_prev))
         t_hess = _median_call_seconds(lambda: fast.hessian(x), min_time=0.3, repeats=5)
-        rows.append(dict(N=N, baseline_us=t_ref * 1e6, kernel_us=t_fast * 1e6,
+        rows.append(dict(N=N, baseline_us=t_ref * 1e6, kernel_us=t_fast * 1e6, previous_kernel_us=t_prev * 1e6,
                          baseline_evals_per_s=1.0 / t_ref, kernel_evals_per_s=1.0 / t_fast,
-                         speedup=t_ref / t_fast, hessian_ms=t_hess * 1e3))
+                         speedup=t_ref / t_fast, speedup_vs_previous=t_prev / t_fast,
+                         same_bits_as_previous=same_bits, hessian_ms=t_hess * 1e3))
     return rows
+
+
+def machine_scale(eval_rows: list[dict]) -> dict | None:
+    """How much slower this machine (at this load) is than the one the targets were set on:
+    the time of the unchanged fourth-round kernel at N = 812 over its 41.6 us there. A
+    faster current kernel does not move this reference; "scaled" times divide by it."""
+    row = next((r for r in eval_rows if r["N"] == 812 and "previous_kernel_us" in r), None)
+    if row is None:
+        return None
+    return dict(reference="fourth-round energy kernel, N = 812 (benchmarks.previous_kernel)",
+                reference_us=row["previous_kernel_us"], reference_on_target_machine_us=REFERENCE_812_US,
+                factor=row["previous_kernel_us"] / REFERENCE_812_US,
+                numpy_factor=row["baseline_us"] / NUMPY_REFERENCE_812_US)
 
 
 # ---------------------------------------------------------------- 2. minimization
@@ -351,6 +401,7 @@ def run_suite(out: str | Path, quick: bool = False, sections: tuple[str, ...] | 
     if "eval" in sections:
         log("== energy + gradient evaluations")
         res["eval"] = bench_eval(cfg.eval_sizes)
+        res["machine_scale"] = machine_scale(res["eval"])
         save()
     if "minimize" in sections:
         log("== time to a converged minimum from the sphere")
@@ -430,10 +481,18 @@ def format_table(res: dict) -> str:
     if "eval" in res:
         L.append("")
         L.append("1. energy+gradient (median per call)")
-        L.append(f"{'N':>6} {'baseline us':>12} {'kernel us':>10} {'evals/s':>10} {'speedup':>8} {'Hessian ms':>11}")
+        L.append(f"{'N':>6} {'baseline us':>12} {'kernel us':>10} {'evals/s':>10} {'speedup':>8} {'prev us':>8} "
+                 f"{'x prev':>7} {'bits':>5} {'Hessian ms':>11}")
         for r in res["eval"]:
+            prev = (f"{r['previous_kernel_us']:>8.1f} {r['speedup_vs_previous']:>7.2f} "
+                    f"{'same' if r['same_bits_as_previous'] else 'DIFF':>5}") if "previous_kernel_us" in r else " " * 22
             L.append(f"{r['N']:>6} {r['baseline_us']:>12.1f} {r['kernel_us']:>10.1f} {r['kernel_evals_per_s']:>10.0f} "
-                     f"{r['speedup']:>8.1f} {r['hessian_ms']:>11.2f}")
+                     f"{r['speedup']:>8.1f} {prev} {r['hessian_ms']:>11.2f}")
+        ms = res.get("machine_scale")
+        if ms:
+            L.append(f"   machine scale: the previous kernel at N = 812 took {ms['reference_us']:.1f} us against "
+                     f"{ms['reference_on_target_machine_us']} us where the targets were set: x{ms['factor']:.2f} "
+                     f"(numpy reference: x{ms['numpy_factor']:.2f}); scaled times divide by {ms['factor']:.2f}")
     if "minimize" in res:
         L.append("")
         L.append("2. time to converged minimum from the sphere (gtol 1e-7 eps/sigma)")

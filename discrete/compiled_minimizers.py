@@ -61,7 +61,7 @@ def _absmax(a):  # pragma: no cover (jit)
 
 @njit(cache=True, fastmath=False, error_model="numpy")
 def wolfe_jit(x, f0, g0, p, alpha0, c1, c2, max_evals, eps_scale, xt, gt, gbest, gnew,
-              edges, rest, inv_rest2, faces, fadj, Cs, Cb, nrm, area, msum):  # pragma: no cover (jit)
+              edges, rest, inv_rest2, faces, fadj, Cs, Cb, bond_work, face_work):  # pragma: no cover (jit)
     """Strong-Wolfe line search robust to energy round-off, statement by statement
     :func:`discrete.minimizer_base.wolfe_line_search`. On success ``gnew`` holds the gradient at
     ``x + a p``. Returns (status, a, f, evaluations) with status 1 = found, 0 = not found,
@@ -84,7 +84,7 @@ def wolfe_jit(x, f0, g0, p, alpha0, c1, c2, max_evals, eps_scale, xt, gt, gbest,
     for _ in range(max_evals):
         for i in range(n):
             xt[i] = x[i] + a * p[i]
-        es, eb, w, ok = energy_gradient(xt, edges, rest, inv_rest2, faces, fadj, Cs, Cb, nrm, area, msum, gt)
+        es, eb, w, ok = energy_gradient(xt, edges, rest, inv_rest2, faces, fadj, Cs, Cb, bond_work, face_work, gt)
         nev += 1
         ft = es + eb + w if ok else np.inf
         d = _dot(gt, p) if np.isfinite(ft) else np.nan
@@ -157,14 +157,14 @@ def line_search_compiled(kernel: ShellKernel, x: np.ndarray, f0: float, g0: np.n
 
 
 @njit(cache=True, fastmath=False, error_model="numpy")
-def lbfgs_loop(x, edges, rest, inv_rest2, faces, fadj, Cs, Cb, nrm, area, msum,
+def lbfgs_loop(x, edges, rest, inv_rest2, faces, fadj, Cs, Cb, bond_work, face_work,
                 gtol, max_iterations, memory, L0, c1, c2, max_evals):  # pragma: no cover (jit)
     """Run L-BFGS in place on ``x`` (3N,). Returns (f, g, iterations, evaluations, reason)
     with the codes of :data:`REASONS`: 0 = gtol, 1 = max_iterations, 2 =
     line_search_failure, 3 = a non-finite energy, gradient or slope at an iterate."""
     n = x.shape[0]
     g = np.empty(n)
-    es, eb, w, ok = energy_gradient(x, edges, rest, inv_rest2, faces, fadj, Cs, Cb, nrm, area, msum, g)
+    es, eb, w, ok = energy_gradient(x, edges, rest, inv_rest2, faces, fadj, Cs, Cb, bond_work, face_work, g)
     f = es + eb + w if ok else np.inf
     nev = 1
     S = np.empty((memory, n))
@@ -225,7 +225,7 @@ def lbfgs_loop(x, edges, rest, inv_rest2, faces, fadj, Cs, Cb, nrm, area, msum,
                 p[i] = -g[i] * sc
         # ---- line search (discrete.minimizer_base.wolfe_line_search)
         found, acc_a, acc_f, nls = wolfe_jit(x, f, g, p, 1.0, c1, c2, max_evals, eps_scale, xt, gt, gbest,
-                                             gnew, edges, rest, inv_rest2, faces, fadj, Cs, Cb, nrm, area, msum)
+                                             gnew, edges, rest, inv_rest2, faces, fadj, Cs, Cb, bond_work, face_work)
         nev += nls
         if found < 0:
             reason = 3
@@ -280,14 +280,14 @@ def lbfgs_compiled(kernel: ShellKernel, x0: np.ndarray, gtol: float, max_iterati
 
 
 @njit(cache=True, fastmath=False, error_model="numpy")
-def cg_loop(x, edges, rest, inv_rest2, faces, fadj, Cs, Cb, nrm, area, msum,
+def cg_loop(x, edges, rest, inv_rest2, faces, fadj, Cs, Cb, bond_work, face_work,
              gtol, max_iterations, L0, c1, c2, max_evals):  # pragma: no cover (jit)
     """Polak-Ribiere+ CG in place on ``x``, statement by statement
     :func:`discrete.minimize.conjugate_gradient`. Returns (f, g, iterations, evaluations,
     reason) with the reason codes of :func:`lbfgs_loop`."""
     n = x.shape[0]
     g = np.empty(n)
-    es, eb, w, ok = energy_gradient(x, edges, rest, inv_rest2, faces, fadj, Cs, Cb, nrm, area, msum, g)
+    es, eb, w, ok = energy_gradient(x, edges, rest, inv_rest2, faces, fadj, Cs, Cb, bond_work, face_work, g)
     f = es + eb + w if ok else np.inf
     nev = 1
     p = np.empty(n)
@@ -313,7 +313,7 @@ def cg_loop(x, edges, rest, inv_rest2, faces, fadj, Cs, Cb, nrm, area, msum,
             for i in range(n):
                 p[i] = -g[i]
         found, a, fn, nls = wolfe_jit(x, f, g, p, alpha, c1, c2, max_evals, eps_scale, xt, gt, gbest, gnew,
-                                      edges, rest, inv_rest2, faces, fadj, Cs, Cb, nrm, area, msum)
+                                      edges, rest, inv_rest2, faces, fadj, Cs, Cb, bond_work, face_work)
         nev += nls
         if found < 0:
             reason = 3
@@ -331,7 +331,7 @@ def cg_loop(x, edges, rest, inv_rest2, faces, fadj, Cs, Cb, nrm, area, msum,
                 p[i] = -g[i]  # restart along steepest descent once
             found, a, fn, nls = wolfe_jit(x, f, g, p, 0.01 * L0 / max(_absmax(g), 1e-300), c1, c2,
                                           max_evals, eps_scale, xt, gt, gbest, gnew, edges, rest, inv_rest2,
-                                          faces, fadj, Cs, Cb, nrm, area, msum)
+                                          faces, fadj, Cs, Cb, bond_work, face_work)
             nev += nls
             if found < 0:
                 reason = 3

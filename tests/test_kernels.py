@@ -47,6 +47,32 @@ def test_kernel_matches_reference(N: int, Cs: float, Cb: float) -> None:
         np.testing.assert_array_equal(g2, g)
 
 
+@pytest.mark.parametrize("N", [32, 272, 812, 2432])
+@pytest.mark.parametrize("Cs,Cb", [(150.0, 2.0), (1.0, 1000.0)])
+def test_kernel_bits_equal_previous_single_pass_kernel(N: int, Cs: float, Cb: float) -> None:
+    # the struct-of-arrays kernel keeps every operation and summation order of the
+    # fourth-round kernel (the benchmark's baseline): equal bits, so every minimizer
+    # takes the same steps and reaches the same states
+    from benchmarks.previous_kernel import energy_gradient_round4, round4_arguments
+    from discrete.kernels import energy_gradient
+
+    mesh = geodesic_shell(N)
+    kern = make_kernel(mesh, ElasticConstants(Cs, Cb))
+    for seed, scale in ((0, 0.05), (1, 0.3)):
+        x = perturbed(N, scale, seed).ravel()
+        g_old, g_new = np.empty(3 * N), np.empty(3 * N)
+        old = energy_gradient_round4(x, *round4_arguments(kern), g_old)
+        new = energy_gradient(x, *kern.energy_arguments(), g_new)
+        assert old == new
+        np.testing.assert_array_equal(g_new, g_old)
+    x = perturbed(N, 0.05, 2)
+    x[N // 2, 2] = -0.5  # inside the wall: both refuse the same way
+    g_old, g_new = np.empty(3 * N), np.empty(3 * N)
+    assert energy_gradient_round4(x.ravel(), *round4_arguments(kern), g_old)[3] is False
+    assert energy_gradient(x.ravel(), *kern.energy_arguments(), g_new)[3] is False
+    assert not np.any(g_new) and not np.any(g_old)
+
+
 def test_kernel_gradient_is_new_array_each_call() -> None:
     # minimizers keep g and g_new side by side: a shared buffer would corrupt them
     mesh = geodesic_shell(92)
