@@ -114,21 +114,16 @@ def clipped_moments(x: np.ndarray, faces: np.ndarray, level: float) -> tuple[flo
     return float(area.sum()), m1.sum(axis=0), float(m2.sum())
 
 
-def vertex_face_incidence(faces: np.ndarray, n: int):
-    """(n, F) sparse 0/1 matrix: vertex i is a corner of face f."""
-    from scipy.sparse import csr_matrix
-
-    f = len(faces)
-    return csr_matrix((np.ones(3 * f), (faces.ravel(), np.repeat(np.arange(f), 3))), shape=(n, f))
-
-
 def neighbourhood(faces: np.ndarray, n: int, face: int, rings: int = 2) -> np.ndarray:
     """Vertices within ``rings`` topological rings of the corners of ``face``."""
-    inc = vertex_face_incidence(faces, n)
+    faces = np.asarray(faces)
     verts = np.unique(faces[face])
+    mark = np.zeros(n, dtype=bool)
     for _ in range(rings):
-        fs = np.unique(inc[verts].indices)
-        verts = np.unique(faces[fs])
+        # the faces with a corner among verts (one pass over the faces: cheaper than
+        # building the vertex-face incidence matrix for a few rings)
+        mark[verts] = True
+        verts = np.unique(faces[mark[faces].any(axis=1)])
     return verts
 
 

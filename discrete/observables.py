@@ -473,6 +473,8 @@ class Observables:
     regime: str
     polygon_order: int | None
     details: dict = field(default_factory=dict, repr=False, compare=False)
+    #: the triangle pierced by the axis at the bottom pole (:func:`poles`); not a record key
+    bottom_face: int | None = field(default=None, repr=False, compare=False)
 
     def as_dict(self) -> dict[str, Any]:
         """The contract keys as plain Python floats, ints, bools, str or None."""
@@ -546,4 +548,5 @@ def measure(x: np.ndarray, mesh: ShellMesh, Cs: float, Cb: float,
     return Observables(Gamma1=gamma1, Delta=delta, S=S, E_s=E_s, E_b=E_b, W=W, E_tot=E_s + E_b + W,
                        H1=float(H1), H2=float(H2), H=float(H1 + H2), r=r, d=d, w=w,
                        n_contact=region.n_contact, self_intersecting=self_intersecting(x, mesh.faces),
-                       min_height=z_c, regime=regime, polygon_order=order, details=details)
+                       min_height=z_c, regime=regime, polygon_order=order, details=details,
+                       bottom_face=pl.bottom_face)

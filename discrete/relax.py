@@ -249,7 +249,7 @@ def site_observables(x: np.ndarray, mesh: ShellMesh, Cs: float, Cb: float,
     degrees, see :func:`discrete.sites.contact_site`); ``details``: the observables'
     diagnostic values (contact-ring width, contact area, ...).
     """
-    from .observables import contact_centre, measure, poles
+    from .observables import contact_centre, measure
 
     x = np.asarray(x, dtype=float).reshape(-1, 3)
     site = rest_site(mesh, rest_on)
@@ -261,8 +261,7 @@ def site_observables(x: np.ndarray, mesh: ShellMesh, Cs: float, Cb: float,
     obs = measure(x, mesh, Cs, Cb, centre=centre)
     d = obs.as_dict()
     d["details"] = dict(obs.details)
-    bottom_face = poles(x, mesh.faces, centre).bottom_face
-    cs = contact_site(x, mesh, bottom_face, centre)
+    cs = contact_site(x, mesh, obs.bottom_face, centre)  # measure's poles use the same axis
     d.update({"pole_offset": offset, "on_site": bool(on_site), "contact_site": cs.kind,
               "contact_site_distance": cs.distance, "contact_angle_to_five_fold": cs.angle_to_five_fold})
     return d

@@ -144,3 +144,18 @@ def test_fresh_process_defers_f2py_but_keeps_it_usable():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stderr
     assert out.stdout.split() == ["False", "True"]
+
+
+def test_fresh_process_defers_numpy_testing_ma_polynomial_but_keeps_them_usable():
+    """scipy's clone of numpy's namespace no longer imports numpy.testing, numpy.ma and
+    numpy.polynomial; each still works on first use, also as ``from ... import``."""
+    code = ("import sys, discrete.relax, scipy.sparse.linalg, numpy as np; "
+            "print(any(m in sys.modules for m in ('unittest', 'numpy.testing._private.utils', "
+            "'numpy.ma.core', 'numpy.polynomial.polynomial'))); "
+            "np.testing.assert_array_equal(np.arange(3), [0, 1, 2]); "
+            "from numpy.ma import masked_array; "
+            "print(int(masked_array([1, 2, 3], mask=[0, 1, 0]).sum()), "
+            "float(np.polynomial.Polynomial([1, 2])(2.0)))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split() == ["False", "4", "5.0"]
