@@ -1,0 +1,190 @@
+"""Previous against current code, alternating fresh processes: ``python -m benchmarks.ab``.
+
+On a shared machine the load changes between two runs by factors of 2 to 3, so a ratio
+of two separate runs means little. Here each measurement is a fresh interpreter, run on
+the previous source tree and on the current one in turn (previous, current, previous,
+...), with the same measuring code (it uses only the public API that both trees have):
+
+* ``relax`` -- ``relax(N=812, ...)`` warm at the three benchmark points: end to end, the
+  minimization, the verdict (Hessian + lowest eigenpairs + Morse index) and the
+  observables of the final state; E_tot, Morse index and lowest eigenvalue, so that
+  the same state is checked too;
+* ``fresh`` -- ``relax(N=812, Cs=150, Cb=9)`` in a fresh interpreter (imports, call,
+  process wall time) and the number of modules it imports;
+* ``kernel`` -- energy + gradient per call at N = 812 and 2432.
+
+``python -m benchmarks.ab --previous DIR --current DIR --out ab.json [--rounds 3]``, where
+DIR is a checkout of the package (e.g. ``git archive <commit> | tar -x -C DIR``).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+POINTS = ((150.0, 9.0), (900.0, 3.0), (150.0, 2.0))
+
+_RELAX = r"""
+import json, time
+from discrete.relax import relax, site_observables
+from discrete.stability import check_stability
+from discrete.energy import ShellEnergy
+out = []
+for Cs, Cb in POINTS:
+    relax(N=812, Cs=Cs, Cb=Cb)
+    best = None
+    for _ in range(3):
+        t = time.perf_counter()
+        r = relax(N=812, Cs=Cs, Cb=Cb)
+        dt = time.perf_counter() - t
+        if best is None or dt < best[0]:
+            best = (dt, r)
+    dt, r = best
+    e = ShellEnergy(r.mesh, r.constants)
+    x = r.x.ravel()
+    tv = tobs = float("inf")
+    for _ in range(3):
+        t = time.perf_counter()
+        check_stability(e, x)
+        tv = min(tv, time.perf_counter() - t)
+        t = time.perf_counter()
+        site_observables(r.x, r.mesh, Cs, Cb)
+        tobs = min(tobs, time.perf_counter() - t)
+    d = r.as_dict()
+    out.append(dict(Cs=Cs, Cb=Cb, relax_s=dt, minimize_s=r.minimization.seconds, verdict_s=tv,
+                    observables_s=tobs, iterations=r.iterations, E_tot=d["E_tot"],
+                    morse_index=d["morse_index"], min_eigenvalue=d["min_eigenvalue"]))
+print(json.dumps(out))
+"""
+
+_FRESH = r"""
+import time, json, sys
+t0 = time.perf_counter()
+from discrete.relax import relax
+t1 = time.perf_counter()
+relax(N=812, Cs=150.0, Cb=9.0)
+t2 = time.perf_counter()
+print(json.dumps(dict(imports_s=t1 - t0, call_s=t2 - t1, modules=len(sys.modules))))
+"""
+
+_KERNEL = r"""
+import json, time
+import numpy as np
+from discrete.energy import ElasticConstants, ShellEnergy
+from discrete.mesh import geodesic_shell, initial_positions
+out = {}
+for N in (812, 2432):
+    mesh = geodesic_shell(N)
+    x = (initial_positions(mesh) + np.random.default_rng(0).normal(scale=0.01 * mesh.L0, size=(N, 3))).ravel()
+    e = ShellEnergy(mesh, ElasticConstants(150.0, 2.0), backend="numba")
+    e.value_and_gradient(x)
+    n = max(20, 400 * 812 // N)
+    ts = []
+    for _ in range(15):
+        t = time.perf_counter()
+        for _ in range(n):
+            e.value_and_gradient(x)
+        ts.append((time.perf_counter() - t) / n)
+    out[str(N)] = dict(min_us=1e6 * min(ts), median_us=1e6 * float(np.median(ts)))
+print(json.dumps(out))
+"""
+
+SECTIONS = {"relax": _RELAX.replace("POINTS", repr(POINTS)), "fresh": _FRESH, "kernel": _KERNEL}
+
+
+def _run(tree: Path, code: str) -> tuple[float, object]:
+    env = dict(os.environ, PYTHONPATH=str(tree), OPENBLAS_NUM_THREADS=os.environ.get("OPENBLAS_NUM_THREADS", "1"))
+    t = time.perf_counter()
+    run = subprocess.run([sys.executable, "-c", code], cwd=tree, env=env, capture_output=True, text=True,
+                         timeout=3600)
+    wall = time.perf_counter() - t
+    if run.returncode != 0:
+        raise RuntimeError(f"{tree}: {run.stderr.strip().splitlines()[-1:]}")
+    return wall, json.loads(run.stdout.strip().splitlines()[-1])
+
+
+def run_ab(previous: Path, current: Path, rounds: int = 3, sections: tuple[str, ...] = tuple(SECTIONS),
+           log=print) -> dict:
+    """Alternate the two trees ``rounds`` times per section; every run's numbers, in order."""
+    res: dict = {"rounds": rounds, "load_average_at_start": list(os.getloadavg()),
+                 "date_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
+    for name in sections:
+        runs: dict[str, list] = {"previous": [], "current": []}
+        for k in range(rounds):
+            for label, tree in (("previous", previous), ("current", current)):
+                # warm the numba cache of the tree once (compilation is not what is measured)
+                if k == 0 and name == sections[0]:
+                    _run(tree, "from discrete.relax import relax; relax(N=92, Cs=150.0, Cb=9.0)")
+                wall, out = _run(tree, SECTIONS[name])
+                runs[label].append(dict(process_wall_s=wall, load_average=os.getloadavg()[0], result=out))
+                log(f"{name} round {k + 1} {label}: {wall:.2f} s")
+        res[name] = runs
+    res["load_average_at_end"] = list(os.getloadavg())
+    res["summary"] = summarize(res)
+    return res
+
+
+def summarize(res: dict) -> dict:
+    """Best of the rounds per quantity, the ratio previous / current, and the state checks."""
+    out: dict = {}
+    if "relax" in res:
+        rows = []
+        for i, (Cs, Cb) in enumerate(POINTS):
+            row: dict = {"Cs": Cs, "Cb": Cb}
+            for q in ("relax_s", "minimize_s", "verdict_s", "observables_s"):
+                best = {lab: min(r["result"][i][q] for r in res["relax"][lab]) for lab in ("previous", "current")}
+                row[q] = best
+                row[q.replace("_s", "_ratio")] = best["previous"] / best["current"]
+            p, c = res["relax"]["previous"][0]["result"][i], res["relax"]["current"][0]["result"][i]
+            row["same_state"] = bool(abs(p["E_tot"] - c["E_tot"]) <= 1e-9 * abs(p["E_tot"])
+                                     and p["morse_index"] == c["morse_index"])
+            row["E_tot"] = {"previous": p["E_tot"], "current": c["E_tot"]}
+            row["morse_index"] = {"previous": p["morse_index"], "current": c["morse_index"]}
+            row["iterations"] = {"previous": p["iterations"], "current": c["iterations"]}
+            row["verdict_fraction_of_minimization"] = {
+                lab: row["verdict_s"][lab] / row["minimize_s"][lab] for lab in ("previous", "current")}
+            rows.append(row)
+        out["relax"] = rows
+    if "fresh" in res:
+        f: dict = {}
+        for q in ("imports_s", "call_s"):
+            f[q] = {lab: min(r["result"][q] for r in res["fresh"][lab]) for lab in ("previous", "current")}
+        f["process_wall_s"] = {lab: min(r["process_wall_s"] for r in res["fresh"][lab]) for lab in ("previous", "current")}
+        f["modules"] = {lab: res["fresh"][lab][0]["result"]["modules"] for lab in ("previous", "current")}
+        f["ratio"] = f["process_wall_s"]["previous"] / f["process_wall_s"]["current"]
+        out["fresh"] = f
+    if "kernel" in res:
+        k: dict = {}
+        for N in ("812", "2432"):
+            best = {lab: min(r["result"][N]["min_us"] for r in res["kernel"][lab]) for lab in ("previous", "current")}
+            med = {lab: float(np.median([r["result"][N]["median_us"] for r in res["kernel"][lab]]))
+                   for lab in ("previous", "current")}
+            k[N] = dict(min_us=best, median_us=med, ratio_min=best["previous"] / best["current"],
+                        ratio_median=med["previous"] / med["current"])
+        out["kernel"] = k
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="python -m benchmarks.ab", description=__doc__.splitlines()[0])
+    p.add_argument("--previous", type=Path, required=True, help="source tree of the previous code")
+    p.add_argument("--current", type=Path, default=Path(__file__).resolve().parent.parent,
+                   help="source tree of the current code (default: this one)")
+    p.add_argument("--rounds", type=int, default=3)
+    p.add_argument("--only", nargs="+", choices=tuple(SECTIONS), default=tuple(SECTIONS))
+    p.add_argument("--out", type=Path, required=True, help="JSON file to write")
+    a = p.parse_args(argv)
+    res = run_ab(a.previous.resolve(), a.current.resolve(), a.rounds, tuple(a.only))
+    a.out.write_text(json.dumps(res, indent=1))
+    print(json.dumps(res["summary"], indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
