@@ -15,6 +15,8 @@ def build_parser(p: argparse.ArgumentParser | None = None) -> argparse.ArgumentP
                    help=f"run only these sections ({', '.join(SECTIONS)})")
     p.add_argument("--large-sizes", type=int, nargs="+", metavar="N",
                    help="bead numbers of the 'large' section (default 812 2432 7292 21872)")
+    p.add_argument("--workers", type=int, default=2,
+                   help="processes of the sweep_cli section (default 2, one per core of the target machine)")
     p.add_argument("--out", default="bench-out", help="output directory for bench.json (default bench-out)")
     return p
 
@@ -22,7 +24,7 @@ def build_parser(p: argparse.ArgumentParser | None = None) -> argparse.ArgumentP
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     run_suite(args.out, quick=args.quick, sections=tuple(args.only) if args.only else None,
-              large_sizes=tuple(args.large_sizes) if args.large_sizes else None)
+              large_sizes=tuple(args.large_sizes) if args.large_sizes else None, sweep_workers=args.workers)
     print(f"wrote {args.out}/bench.json")
     return 0
 

@@ -367,7 +367,8 @@ class SuiteConfig:
 
 
 def run_suite(out: str | Path, quick: bool = False, sections: tuple[str, ...] | None = None,
-              log: Callable[[str], None] = print, large_sizes: tuple[int, ...] | None = None) -> dict:
+              log: Callable[[str], None] = print, large_sizes: tuple[int, ...] | None = None,
+              sweep_workers: int = 2) -> dict:
     """Run the suite, write ``out/bench.json`` and return the results.
 
     Parameters
@@ -376,6 +377,7 @@ def run_suite(out: str | Path, quick: bool = False, sections: tuple[str, ...] | 
     quick : smaller sizes and a 20-point sweep projected to 200 points
     sections : subset of :data:`SECTIONS`
     large_sizes : sizes of the ``large`` section (default 812 ... 21872, quick 812, 2432)
+    sweep_workers : processes of the ``sweep_cli`` section (the target is for 2, one per core)
     """
     cfg = SuiteConfig(quick)
     out = Path(out)
@@ -431,7 +433,7 @@ def run_suite(out: str | Path, quick: bool = False, sections: tuple[str, ...] | 
         save()
     if "sweep_cli" in sections:
         log("== shell-adhesion sweep, N = 812")
-        res["sweep_cli"] = bp.bench_sweep_cli(n_cb=8 if quick else 40)
+        res["sweep_cli"] = bp.bench_sweep_cli(n_cb=8 if quick else 40, workers=sweep_workers)
         save()
     if "fem_branch" in sections:
         log("== FEM branch C_b 50 -> 1 at C_s = 900")

@@ -34,6 +34,7 @@ def run_bench(args: argparse.Namespace) -> int:
 
     check_writable(args.out)
     run_suite(args.out, quick=args.quick, sections=tuple(args.only) if args.only else None,
-              large_sizes=tuple(args.large_sizes) if getattr(args, "large_sizes", None) else None)
+              large_sizes=tuple(args.large_sizes) if getattr(args, "large_sizes", None) else None,
+              sweep_workers=getattr(args, "workers", 2))
     print(f"wrote {args.out}/bench.json")
     return 0
