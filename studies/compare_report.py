@@ -391,6 +391,11 @@ def run_comparison(out: str | Path, plan: ComparisonPlan = QUICK, docs: str | Pa
                                  lambda item=item: local_form_energies(**item["kwargs"]), resume)
                           for item in form_items(plan.continuum_transition)]
         ctrans["rings"] = ring_moduli_rows(plan.continuum_transition)
+        from .continuum_limit import local_moduli_transition
+
+        ctrans["local_moduli"] = [cached(out, "local_moduli_transition_" + item["key"],
+                                         lambda item=item: local_moduli_transition(**item["kwargs"]), resume)
+                                  for item in local_moduli_items(plan.continuum_transition)]
 
     paths = {
         "comparison.csv": write_csv(out / "comparison.csv", rows, C.COMPARISON_COLUMNS),
@@ -416,6 +421,7 @@ def run_comparison(out: str | Path, plan: ComparisonPlan = QUICK, docs: str | Pa
             {k: v for k, v in r.items() if not isinstance(v, list)} for r in ctrans["shape"]])
         paths["local_form_energies.csv"] = write_csv(out / "local_form_energies.csv", ctrans["form"])
         paths["lattice_bending_moduli.csv"] = write_csv(out / "lattice_bending_moduli.csv", ctrans["rings"])
+        paths["local_moduli_transition.csv"] = write_csv(out / "local_moduli_transition.csv", ctrans["local_moduli"])
     figs = {}
     for Cs in sorted({t["Cs"] for t in transitions}):
         figs[f"hysteresis_Cs{Cs:g}.png"] = plot_hysteresis(out / f"hysteresis_Cs{Cs:g}.png", rows, transitions, Cs, N)
@@ -490,6 +496,18 @@ def form_items(spec: dict) -> list[dict]:
     return [{"key": f"N{N}_{site}_Cs{Cs:g}_Cb{Cb:g}",
              "kwargs": {"N": N, "rest_on": site, "Cs_ref": Cs, "Cb_ref": Cb, "n_el": cfg["n_el"]}}
             for N in cfg["form_N_values"] for site in cfg["rest_sites"]]
+
+
+def local_moduli_items(spec: dict) -> list[dict]:
+    """The transitions of the FEM with the lattice's local moduli: every C_s of the plan, N of
+    ``form_N_values``, rest site and ring width of ``local_moduli_ring_bonds``."""
+    from .continuum_limit import TRANSITION_DEFAULTS
+
+    cfg = {**TRANSITION_DEFAULTS, **spec}
+    return [{"key": f"N{N}_{site}_Cs{Cs:g}_rings{rb:g}",
+             "kwargs": {"N": N, "rest_on": site, "Cs_ref": Cs, "n_el": cfg["n_el"], "ring_bonds": rb}}
+            for Cs in cfg["Cs_ref"] for N in cfg["form_N_values"] for site in cfg["rest_sites"]
+            for rb in cfg["local_moduli_ring_bonds"]]
 
 
 def ring_moduli_rows(spec: dict) -> list[dict]:
@@ -875,6 +893,8 @@ def _render_continuum_transition(L: list, res: dict) -> None:
         _render_shape_energies(L, ct, res.get("transitions") or ())
     if ct.get("form"):
         _render_local_forms(L, ct)
+    if ct.get("local_moduli"):
+        _render_local_moduli(L, ct)
 
 
 def _site_left(row: dict) -> str:
@@ -967,6 +987,33 @@ def _render_local_forms(L: list, ct: dict) -> None:
                  f"{r['uniform_form_ratio']:.3f} | {cell(None if b is None else b - fb, '+.3f')} | "
                  f"{cell(st, '.3f')} | {cell(fs, '.3f')} | "
                  f"{cell(None if st is None or fs is None else st - fs, '+.3f')} |")
+    L.append("")
+
+
+def _render_local_moduli(L: list, ct: dict) -> None:
+    """Section 6e: the transition of the FEM that carries the lattice's local moduli."""
+    L.append("### 6e. The FEM with the lattice's local bending moduli\n")
+    L.append("The bead-sampled FEM whose bending carries the N-bead lattice's local moduli about the rest site "
+             "(`fem_shell.local_moduli`, profiles from section 6d's rings, a given number of bond lengths wide; "
+             "`studies.continuum_limit.local_moduli_transition`), against the lattice's chained sweeps and the "
+             "bead-sampled FEM with uniform moduli (section 6b). Folds as Cb_low, Cb_high, in the N = 812 "
+             "shell's C_b.\n")
+    lattice = {(r["N"], r["rest_on"], r["Cs_ref"]): r for r in ct["summary"] if r["model"] == "discrete"}
+    sampled = {(r["N"], r["rest_on"], r["Cs_ref"]): r for r in ct["summary"]
+               if r.get("variant") == "fem-bead-sampled"}
+    widths = sorted({r["ring_bonds"] for r in ct["local_moduli"]})
+    L.append("| C_s | rest on | N | lattice | bead-sampled FEM | " +
+             " | ".join(f"local moduli, rings {w:g} L0" for w in widths) + " |")
+    L.append("|---|---|---|---|---|" + "---|" * len(widths))
+    by = {(r["N"], r["rest_on"], r["Cs_ref"], r["ring_bonds"]): r for r in ct["local_moduli"]}
+
+    def ends(r):
+        return f"{_pm(r, 'Cb_low', '.2f')}, {_pm(r, 'Cb_high', '.2f')}" if r else ""
+
+    for Cs, site, N in sorted({(r["Cs_ref"], r["rest_on"], r["N"]) for r in ct["local_moduli"]}):
+        L.append(f"| {Cs:g} | {site} | {N} | {ends(lattice.get((N, site, Cs)))} | "
+                 f"{ends(sampled.get((N, site, Cs)))} | "
+                 + " | ".join(ends(by.get((N, site, Cs, w))) for w in widths) + " |")
     L.append("")
 
 

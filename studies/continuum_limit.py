@@ -144,6 +144,9 @@ TRANSITION_DEFAULTS = {
     # the first shape point, to an N beyond the minimizer's reach; and the rings of
     # polar angle (degrees) in which the local moduli are tabulated
     "form_N_values": (812, 2432, 7292, 21872),
+    # the FEM with the lattice's local moduli (local_moduli_transition) at those N, with the
+    # moduli averaged over rings this many bond lengths wide
+    "local_moduli_ring_bonds": (1.0, 2.0, 4.0),
     "ring_edges_deg": (0.0, 8.0, 16.0, 24.0, 32.0, 40.0),
 }
 TRANSITION_COLUMNS = ("N", "L0", "R", "rest_on", "Cs_ref", "model", "variant", "Cb_low", "Cb_low_err", "Cb_high",
@@ -540,6 +543,35 @@ def scaled_continuum_transition(N: int, rest_on: str, Cs_ref: float, bending_rat
     out = {"N": N, "rest_on": rest_on, "Cs_ref": Cs_ref, "bending_ratio": f_b, "stretching_ratio": f_s}
     for k in ("Cb_low", "Cb_high", "maxwell_Cb", "Cb_inflection"):
         out[k] = None if ft.get(k) is None else ft[k] / (f_b * per_ref)
+    return out
+
+
+def local_moduli_transition(N: int, rest_on: str, Cs_ref: float, *, N_ref: int = 812, n_el: int = 200,
+                            Cb_start_ref: float = 40.0, ring_bonds: float = 2.0) -> dict:
+    """The transition of the FEM that carries the N-bead lattice's local bending moduli
+    (:func:`studies.compare.lattice_moduli_profile`) and its bead-sampled adhesion, at the
+    reference shell's continuum constants: the lattice's axisymmetric image in elasticity and
+    adhesion, without its resolution of the shape. Folds, Maxwell and steepest point in the
+    reference shell's C_b.
+
+    Returns
+    -------
+    dict
+        N, rest_on, Cs_ref, ring_bonds, ``Cb_low``, ``Cb_high``, ``maxwell_Cb``,
+        ``Cb_inflection`` and ``max_residual_norm``.
+    """
+    from . import compare as C
+
+    spec = rescaled_spec(N, Cs_ref, 1.0, N_ref=N_ref)
+    Cs, per_ref = code_units(spec)
+    start = Cb_start_ref * per_ref
+    setup = C.fem_setup(N, Cs, start, adhesion="bead-sampled", rest_on=rest_on, n_el=n_el, L0=spec.L0,
+                        bending_moduli="lattice-local", ring_bonds=ring_bonds)
+    ft = C.fem_transition(setup, Cb_start=start)
+    out = {"N": N, "rest_on": rest_on, "Cs_ref": Cs_ref, "ring_bonds": ring_bonds,
+           "max_residual_norm": ft.get("max_residual_norm")}
+    for k in ("Cb_low", "Cb_high", "maxwell_Cb", "Cb_inflection"):
+        out[k] = None if ft.get(k) is None else ft[k] / per_ref
     return out
 
 

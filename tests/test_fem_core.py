@@ -8,10 +8,11 @@ import pytest
 
 from adhesion_common.potential import Z_MIN
 from fem_shell.energy import Coefficients, ShellModel, ShellModelOptions
-from fem_shell.meridian import HALF_BANDWIDTH, Meridian
+from fem_shell.meridian import Meridian
 from fem_shell.banded import band_solve, morse_index
 from fem_shell.newton import newton
 from fem_shell.shell_setup import ShellSetup
+from tests.conftest import assert_fem_derivatives
 
 NU = 1.0 / 3.0
 
@@ -20,15 +21,6 @@ def plate_constants(Yh: float, h: float, nu: float = NU) -> tuple[float, float]:
     """kappa and kappa_bar of a homogeneous plate of thickness h (docs/fem.md)."""
     kappa = Yh * h * h / (12.0 * (1.0 - nu * nu))
     return kappa, -kappa * (1.0 - nu)
-
-
-def dense(band: np.ndarray) -> np.ndarray:
-    n = band.shape[1]
-    K = np.zeros((n, n))
-    for j in range(n):
-        for i in range(max(0, j - HALF_BANDWIDTH), min(n, j + HALF_BANDWIDTH + 1)):
-            K[i, j] = band[HALF_BANDWIDTH + i - j, j]
-    return K
 
 
 @pytest.mark.parametrize("bending", ["classical", "zero-spontaneous"])
@@ -91,21 +83,8 @@ def test_tangent_and_gradient_match_finite_differences(bending):
     u0 = m.reference_state(Z_MIN)
     u = u0 + 0.01 * rng.standard_normal(m.ndof)
     u[model.fixed] = u0[model.fixed]
-    a = model.assemble(u, c, 2, apply_bc=False)
-    h = 1e-6
-    fd_g = np.empty(m.ndof)
-    fd_K = np.empty((m.ndof, m.ndof))
-    for i in range(m.ndof):
-        e = np.zeros(m.ndof)
-        e[i] = h
-        fd_g[i] = (model.energy(u + e, c) - model.energy(u - e, c)) / (2 * h)
-        fd_K[:, i] = (model.assemble(u + e, c, 1, apply_bc=False).grad
-                      - model.assemble(u - e, c, 1, apply_bc=False).grad) / (2 * h)
-    assert a.parts["E_ext"] != 0.0
-    K = dense(a.band)
-    assert np.max(np.abs(fd_g - a.grad)) <= 1e-7 * np.max(np.abs(a.grad))
-    assert np.max(np.abs(fd_K - K)) <= 1e-7 * np.max(np.abs(K))
-    assert np.max(np.abs(K - K.T)) <= 1e-12 * np.max(np.abs(K))
+    assert model.assemble(u, c, 0).parts["E_ext"] != 0.0
+    assert_fem_derivatives(model, u, c)
 
 
 def test_newton_converges_quadratically_with_adhesion():
