@@ -396,6 +396,13 @@ def run_comparison(out: str | Path, plan: ComparisonPlan = QUICK, docs: str | Pa
         ctrans["local_moduli"] = [cached(out, "local_moduli_transition_" + item["key"],
                                          lambda item=item: local_moduli_transition(**item["kwargs"]), resume)
                                   for item in local_moduli_items(plan.continuum_transition)]
+        if plan.continuum is not None:
+            from .continuum_limit import local_moduli_indentation
+
+            ctrans["local_moduli_H"] = [
+                cached(out, "local_moduli_H_" + item["key"],
+                       lambda item=item: local_moduli_indentation(**item["kwargs"]), resume)
+                for item in local_moduli_point_items(plan.continuum, plan.continuum_transition)]
 
     paths = {
         "comparison.csv": write_csv(out / "comparison.csv", rows, C.COMPARISON_COLUMNS),
@@ -422,6 +429,9 @@ def run_comparison(out: str | Path, plan: ComparisonPlan = QUICK, docs: str | Pa
         paths["local_form_energies.csv"] = write_csv(out / "local_form_energies.csv", ctrans["form"])
         paths["lattice_bending_moduli.csv"] = write_csv(out / "lattice_bending_moduli.csv", ctrans["rings"])
         paths["local_moduli_transition.csv"] = write_csv(out / "local_moduli_transition.csv", ctrans["local_moduli"])
+        if ctrans.get("local_moduli_H"):
+            paths["local_moduli_indentation.csv"] = write_csv(out / "local_moduli_indentation.csv",
+                                                              ctrans["local_moduli_H"])
     figs = {}
     for Cs in sorted({t["Cs"] for t in transitions}):
         figs[f"hysteresis_Cs{Cs:g}.png"] = plot_hysteresis(out / f"hysteresis_Cs{Cs:g}.png", rows, transitions, Cs, N)
@@ -508,6 +518,20 @@ def local_moduli_items(spec: dict) -> list[dict]:
              "kwargs": {"N": N, "rest_on": site, "Cs_ref": Cs, "n_el": cfg["n_el"], "ring_bonds": rb}}
             for Cs in cfg["Cs_ref"] for N in cfg["form_N_values"] for site in cfg["rest_sites"]
             for rb in cfg["local_moduli_ring_bonds"]]
+
+
+def local_moduli_point_items(continuum: dict, transition: dict) -> list[dict]:
+    """The continuum-limit points (N, site, C_s, C_b) of the plan, and the same points at the
+    transition plan's larger ``form_N_values``, for the FEM with the lattice's local moduli
+    at every ring width."""
+    from .continuum_limit import CONTINUUM_DEFAULTS, TRANSITION_DEFAULTS
+
+    cc, ct = {**CONTINUUM_DEFAULTS, **continuum}, {**TRANSITION_DEFAULTS, **transition}
+    Ns = sorted(set(cc["N_values"]) | set(ct["form_N_values"]))
+    return [{"key": f"N{N}_{site}_Cs{Cs:g}_Cb{Cb:g}_rings{rb:g}",
+             "kwargs": {"N": N, "rest_on": site, "Cs_ref": Cs, "Cb_ref": Cb, "n_el": cc["n_el"], "ring_bonds": rb}}
+            for N in Ns for site in cc["rest_sites"] for Cs, Cb in cc["points"]
+            for rb in ct["local_moduli_ring_bonds"]]
 
 
 def ring_moduli_rows(spec: dict) -> list[dict]:
@@ -894,7 +918,7 @@ def _render_continuum_transition(L: list, res: dict) -> None:
     if ct.get("form"):
         _render_local_forms(L, ct)
     if ct.get("local_moduli"):
-        _render_local_moduli(L, ct)
+        _render_local_moduli(L, ct, res.get("continuum") or ())
 
 
 def _site_left(row: dict) -> str:
@@ -990,8 +1014,9 @@ def _render_local_forms(L: list, ct: dict) -> None:
     L.append("")
 
 
-def _render_local_moduli(L: list, ct: dict) -> None:
-    """Section 6e: the transition of the FEM that carries the lattice's local moduli."""
+def _render_local_moduli(L: list, ct: dict, climit=()) -> None:
+    """Section 6e: the transition and the indentation of the FEM that carries the lattice's
+    local moduli, against the lattice (sections 6b and 6)."""
     L.append("### 6e. The FEM with the lattice's local bending moduli\n")
     L.append("The bead-sampled FEM whose bending carries the N-bead lattice's local moduli about the rest site "
              "(`fem_shell.local_moduli`, profiles from section 6d's rings, a given number of bond lengths wide; "
@@ -1014,6 +1039,30 @@ def _render_local_moduli(L: list, ct: dict) -> None:
         L.append(f"| {Cs:g} | {site} | {N} | {ends(lattice.get((N, site, Cs)))} | "
                  f"{ends(sampled.get((N, site, Cs)))} | "
                  + " | ".join(ends(by.get((N, site, Cs, w))) for w in widths) + " |")
+    L.append("")
+    points = ct.get("local_moduli_H") or []
+    if not points:
+        return
+    L.append("H/R from the sphere at the continuum-limit points (section 6), the same FEM against the lattice "
+             "(pole-balanced, as published) and the bead-sampled FEM with uniform moduli:\n")
+    rows = {(r["N"], r["rest_on"], r["Cs_ref"], r["Cb_ref"], r["variant"]): r for r in climit
+            if r.get("variant") in ("discrete", "fem-bead-sampled")}
+    widths = sorted({r["ring_bonds"] for r in points})
+    by = {(r["N"], r["rest_on"], r["Cs_ref"], r["Cb_ref"], r["ring_bonds"]): r for r in points}
+    L.append("| C_s, C_b | rest on | N | lattice | bead-sampled FEM | " +
+             " | ".join(f"local moduli, rings {w:g} L0" for w in widths) + " |")
+    L.append("|---|---|---|---|---|" + "---|" * len(widths))
+
+    def h(r):
+        if not r:
+            return ""
+        return f"{r['H_over_R']:.4f}" + ("" if r.get("converged", True) else " (not converged)")
+
+    for Cs, Cb, site, N in sorted({(r["Cs_ref"], r["Cb_ref"], r["rest_on"], r["N"]) for r in points},
+                                  key=lambda k: (-k[0], k[1], k[2], k[3])):
+        L.append(f"| {Cs:g}, {Cb:g} | {site} | {N} | {h(rows.get((N, site, Cs, Cb, 'discrete')))} | "
+                 f"{h(rows.get((N, site, Cs, Cb, 'fem-bead-sampled')))} | "
+                 + " | ".join(h(by.get((N, site, Cs, Cb, w))) for w in widths) + " |")
     L.append("")
 
 

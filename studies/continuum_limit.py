@@ -575,6 +575,22 @@ def local_moduli_transition(N: int, rest_on: str, Cs_ref: float, *, N_ref: int =
     return out
 
 
+def local_moduli_indentation(N: int, rest_on: str, Cs_ref: float, Cb_ref: float, *, N_ref: int = 812,
+                             n_el: int = 200, ring_bonds: float = 2.0) -> dict:
+    """The equilibrium reached from the sphere by the FEM with the N-bead lattice's local
+    bending moduli and bead-sampled adhesion (:func:`local_moduli_transition`'s model) at one
+    point of the reference shell: H/R and the convergence measure."""
+    from . import compare as C
+
+    spec = rescaled_spec(N, Cs_ref, Cb_ref, N_ref=N_ref)
+    Cs, Cb = code_units(spec)
+    eq = C.fem_state(C.fem_setup(N, Cs, Cb, adhesion="bead-sampled", rest_on=rest_on, n_el=n_el, L0=spec.L0,
+                                 bending_moduli="lattice-local", ring_bonds=ring_bonds))
+    return {"N": N, "rest_on": rest_on, "Cs_ref": Cs_ref, "Cb_ref": Cb_ref, "ring_bonds": ring_bonds,
+            "H_over_R": eq.observables["H"] / spec.R, "converged": eq.converged, "stop_reason": eq.reason,
+            "grad_norm": eq.residual_norm}
+
+
 def shape_prediction(N: int, rest_on: str, Cs_ref: float, Cb_ref: float, n_el: int = 200) -> dict:
     """:func:`continuum_shape_energies` on the FEM's buckled state and the transition its
     two energy ratios predict (:func:`scaled_continuum_transition`), as one record: the

@@ -126,3 +126,23 @@ def test_fem_setup_local_moduli_options():
     assert S.model().energy(S.meridian().reference_state(Z_MIN), S.coefficients()) == pytest.approx(
         fem_setup(92, 100.0, 5.0, adhesion="bead-sampled", n_el=20).model().energy(
             S.meridian().reference_state(Z_MIN), S.coefficients()), rel=1e-12)
+
+
+def test_local_moduli_report_tables_render_every_row():
+    """Section 6e lists every computed transition and indentation beside the lattice's and
+    the bead-sampled FEM's rows, and flags an unconverged state."""
+    from studies.compare_report import _render_local_moduli
+
+    trans = [{"N": 812, "rest_on": "five-fold", "Cs_ref": 900.0, "ring_bonds": w, "Cb_low": 3.0 + w / 10,
+              "Cb_high": 4.5} for w in (1.0, 2.0)]
+    points = [{"N": 812, "rest_on": "five-fold", "Cs_ref": 900.0, "Cb_ref": 5.0, "ring_bonds": w,
+               "H_over_R": 0.025 + w / 1000, "converged": w == 1.0} for w in (1.0, 2.0)]
+    summary = [{"N": 812, "rest_on": "five-fold", "Cs_ref": 900.0, "model": "discrete", "variant": "discrete",
+                "Cb_low": 3.3, "Cb_low_err": 0.1, "Cb_high": 4.7, "Cb_high_err": 0.1}]
+    climit = [{"N": 812, "rest_on": "five-fold", "Cs_ref": 900.0, "Cb_ref": 5.0, "variant": "discrete",
+               "H_over_R": 0.0262, "converged": True}]
+    lines: list = []
+    _render_local_moduli(lines, {"summary": summary, "local_moduli": trans, "local_moduli_H": points}, climit)
+    text = "\n".join(lines)
+    assert "3.10, 4.50" in text and "3.20, 4.50" in text and "3.30 +- 0.1" in text
+    assert "| 0.0262 |" in text and "0.0260" in text and "0.0270 (not converged)" in text
