@@ -54,6 +54,8 @@ FULL_GROUPS = (
     ("pole-balanced", "five-fold", 2432),
     ("true-minimum", "five-fold", 812), ("true-minimum", "six-fold", 812),
     ("pole-balanced", "six-fold", 2432),
+    ("true-minimum", "five-fold", 272), ("true-minimum", "six-fold", 272),
+    ("true-minimum", "five-fold", 92), ("true-minimum", "six-fold", 92),
 )
 QUICK_GROUPS = (
     ("pole-balanced", "five-fold", 812), ("pole-balanced", "six-fold", 812),
@@ -81,6 +83,9 @@ class Plan:
         (None: ``cs_factors_large``).
     cs_factors_true_minimum : tuple of float or None
         The same for the ``true-minimum`` groups at N <= 812 (None: ``cs_factors``).
+    cs_refine : tuple of (int, str, float)
+        Extra factors (N, protocol, factor) for the groups of that N and protocol (refining
+        or extending a bracket of the critical point), at N <= 812.
     cb_max, cb_min : float
         C_b range at N = 812 (scaled by (N/812)^1.2 for other N).
     num : int
@@ -112,6 +117,10 @@ class Plan:
     # transition study (700 included) enters the critical point, as in the pole-balanced groups
     cs_factors_true_minimum: tuple | None = (100.0, 250.0, 300.0, 350.0, 500.0, 700.0, 900.0, 150.0, 200.0, 175.0,
                                              125.0)
+    # N = 92: halve the brackets of both starts' ends (five-fold 125-150, six-fold 100-125);
+    # the true minima at N = 92 and 272: below 100, where the six-fold start still jumps
+    cs_refine: tuple = ((92, "pole-balanced", 112.5), (92, "pole-balanced", 137.5), (92, "true-minimum", 75.0),
+                        (92, "true-minimum", 50.0), (272, "true-minimum", 75.0), (272, "true-minimum", 50.0))
     cb_max: float = 50.0
     cb_min: float = 1.0
     num: int = 10
@@ -159,6 +168,7 @@ class Plan:
             facs = self.cs_factors_true_minimum
         else:
             facs = self.cs_factors
+        facs = tuple(facs) + tuple(c for n, pr, c in self.cs_refine if n == N and pr == protocol and c not in facs)
         return [round(c * f, 6) for c in facs]
 
     def cb_range(self, N: int) -> tuple[float, float]:

@@ -19,15 +19,21 @@ buckled one (docs/model.md, regimes), each located by bisection in C_b to a rela
   of E_tot of the two branches, each interpolated (PCHIP in ln C_b) over the loop.
 
 In each of the three sequences the grid step where the regime changes (unbuckled to
-buckled, :func:`is_buckled`) is bisected; a midpoint joins the side whose H it is
-nearer. A step *persists* when it does
+buckled, :func:`is_buckled`: an inverted bottom whose cap the lattice resolves, its ring of
+contact beyond the first neighbour shell of the pole) is bisected; a midpoint joins the
+side whose H it is nearer. A step *persists* when it does
 not shrink under two further halvings of its bracket (a finite jump keeps its size, a
 continuous rise shrinks with the bracket). A line is ``discontinuous`` when the loop is
 open beyond the bisection precision (``Cb_spinodal_high / Cb_spinodal_low - 1 >
 rel_tol``, :data:`LOOP_RESOLUTION`) and a branch ends in a persistent jump; otherwise
-the two branches cross the steep part at the same C_b and it is ``continuous``.
+the two branches cross the steep part at the same C_b and it is ``continuous``. A loop
+whose up branch is another buckled branch than the one the unbuckled branch snaps into
+(:func:`same_branch`; a deeper cap at the grid's smallest C_b) is no loop of the
+transition: the line is then discontinuous when the unbuckled branch ends in a persistent
+jump.
 
-:func:`critical_point` locates the end of the discontinuous transitions along C_s: the
+:func:`critical_point` locates the end of the discontinuous transitions, coming from large
+C_s (:func:`cs_bracket`): the
 mean-field forms (jump)^2 linear in C_s and (loop width)^(2/3) linear in C_s, each
 extrapolated to zero and checked (:func:`extrapolate`), and the direct bracket between
 the computed continuous and discontinuous lines (:func:`cs_bracket`); the spread of the
@@ -60,9 +66,26 @@ PERSISTENCE_HALVINGS = 2
 LOOP_RESOLUTION = 1.0
 
 
+#: an inverted bottom is resolved by the lattice when its ring of contact lies outside the
+#: first neighbour shell of the bottom vertex: r > (1 + sqrt 3)/2 L0, midway between the
+#: first (L0) and the second (sqrt 3 L0) neighbour distance of the triangular lattice.
+#: Inside it the "inverted" region is the pole bead alone (its ring of contact is the pole's
+#: neighbours, r = 0.74 to 1.1 L0 measured at N = 92 and 272) or one triangle (r = 1.23 L0):
+#: a dimple of the lattice, whose regime label can read buckled (H2 > H1/2) although no
+#: cap of the shell has inverted. A cap with a ring of beads inside its contact has r >= 1.50
+#: L0 (every stored state of the full run; none lies between 1.30 and 1.45 L0).
+RESOLVED_RING_IN_L0 = 0.5 * (1.0 + math.sqrt(3.0))
+
+
 def is_buckled(rec: dict) -> bool:
-    """The bottom has inverted (the regime label is isotropic, anisotropic or multi)."""
-    return rec.get("regime") in BUCKLED
+    """The bottom has inverted (the regime label is isotropic, anisotropic or multi) and the
+    lattice resolves the inverted cap: its ring of contact lies beyond the first neighbour
+    shell of the pole, r > :data:`RESOLVED_RING_IN_L0` L0 (a state without a measured ring
+    keeps its label)."""
+    if rec.get("regime") not in BUCKLED:
+        return False
+    r, L0 = rec.get("r"), rec.get("L0")
+    return r is None or L0 is None or r > RESOLVED_RING_IN_L0 * L0
 
 
 class MissingPoint(LookupError):
@@ -204,6 +227,31 @@ def locate_step(store: PointStore, seq: list[dict], chain: str, line: dict, rel_
     return Step(a, b, vis, jumps)
 
 
+def same_branch(lo: Step, hi: Step, buckled: list[dict], rel_tol: float) -> bool | None:
+    """Whether the buckled branch followed up from small C_b (``buckled``, its states) is
+    the branch the unbuckled branch snaps into at its end (the lower spinodal ``lo``).
+
+    The grid's smallest C_b can start the up branch on a deeper buckled state than the one
+    the transition reaches (at N = 92 a cap whose ring of contact is the third bead ring
+    instead of the second), and that branch ends in a jump of its own. The branch is the
+    transition's when, at the C_b of the first state past the lower spinodal (``lo.b``), its
+    H (PCHIP in ln C_b through ``buckled``) is nearer H of that state than that state is to
+    the last unbuckled one (``lo.a``): the rule by which the bisection assigns a midpoint
+    to a side. False as well when the up branch ends (``hi``) below the lower spinodal by
+    more than the loop resolution: then no state of either branch would exist between the
+    two ends, so the state the unbuckled branch snaps into is not on the up branch. None
+    when ``lo.b`` lies outside the C_b range of ``buckled`` otherwise (both ends at one C_b
+    within the bisection precision: a continuous line).
+    """
+    if hi.Cb / lo.Cb - 1.0 < -LOOP_RESOLUTION * rel_tol:
+        return False
+    cbs = [r["Cb"] for r in buckled]
+    if len(buckled) < 2 or not min(cbs) <= lo.b["Cb"] <= max(cbs):
+        return None
+    Hu = float(_interp([dict(r, H=_H(r)) for r in buckled], "H")(math.log(lo.b["Cb"])))
+    return bool(abs(Hu - _H(lo.b)) < abs(_H(lo.b) - _H(lo.a)))
+
+
 def _chain(store: PointStore, line: dict, cbs: list[float], start: dict | None, stop_when_buckled: bool | None
            ) -> list[dict]:
     """Chained continuation over ``cbs`` (each point from the previous state); stops after the
@@ -291,6 +339,7 @@ class LineResult:
     n_off_site: int = 0
     n_off_site_buckled: int = 0
     loop_on_site: bool | None = None
+    loop_same_branch: bool | None = None
 
     def row(self) -> dict:
         return {k: getattr(self, k) for k in TRANSITION_COLUMNS}
@@ -300,7 +349,7 @@ class LineResult:
 TRANSITION_COLUMNS = ("N", "Cs", "protocol", "rest_on", "kind", "Cb_jump_from_sphere", "dH_over_R",
                       "Cb_spinodal_low", "Cb_spinodal_high", "Cb_equal_energy", "dH_over_R_equal_energy",
                       "H_over_R_transition", "jump_persists", "rel_tol", "n_saddles", "n_not_converged", "n_off_site",
-                      "n_off_site_buckled", "loop_on_site")
+                      "n_off_site_buckled", "loop_on_site", "loop_same_branch")
 
 
 def analyse_line(out: str | Path, N: int, Cs: float, rest_on: str = "five-fold", protocol: str = "pole-balanced",
@@ -378,12 +427,18 @@ def analyse_line(out: str | Path, N: int, Cs: float, rest_on: str = "five-fold",
         res.loop_brackets = {"low": [lo.a["Cb"], lo.b["Cb"]], "high": [hi.a["Cb"], hi.b["Cb"]],
                              "dH_low": lo.dH, "dH_high": hi.dH, "low_persists": lo.persists,
                              "high_persists": hi.persists}
+        res.loop_same_branch = same_branch(lo, hi, buckled, rel_tol)
     # each spinodal is known to rel_tol / 8 (its final bracket is rel_tol / 4 wide): a loop
     # wider than rel_tol is resolved four times over
     open_loop = (lo is not None and hi is not None and (lo.persists or hi.persists)
                  and res.Cb_spinodal_high / res.Cb_spinodal_low - 1.0 > LOOP_RESOLUTION * rel_tol)
+    # the up branch is another buckled branch: its end is no end of this transition's loop,
+    # and the line is discontinuous when the unbuckled branch ends in a persistent jump
+    other_branch = res.loop_same_branch is False
+    open_loop = open_loop and not other_branch
+    beyond = bool(other_branch and lo.persists)
     # a chained branch that never leaves its regime puts that end of the loop beyond the range
-    beyond = (lo is None) != (hi is None) and ((lo or hi).persists or bool(st and st.persists))
+    beyond = beyond or ((lo is None) != (hi is None) and ((lo or hi).persists or bool(st and st.persists)))
     if lo is None and hi is None:
         res.kind = "none"
     elif open_loop or beyond:
@@ -507,7 +562,8 @@ def extrapolate(name: str, cs: list[float], y: list[float | None], power: float,
     when the root is negative or not finite, or when it falls outside ``cs_range``
     (:func:`critical_point` passes the smallest computed C_s and the smallest C_s where a
     jump was seen: an extrapolation beyond the data is not a measurement, and a root above
-    an observed jump is contradicted by it).
+    an observed jump is contradicted by it), or when its error exceeds half the width of
+    ``cs_range`` (it says no more than the range does).
     """
     ok = [(c, v) for c, v in zip(cs, y) if v is not None and math.isfinite(v) and v > 0]
     if len(ok) < MIN_FIT_LINES:
@@ -528,13 +584,18 @@ def extrapolate(name: str, cs: list[float], y: list[float | None], power: float,
         est.reason = f"root {root:.4g} is not positive"
     elif not cs_range[0] <= root <= cs_range[1]:
         est.reason = f"root {root:.4g} outside the Cs range {cs_range[0]:g}-{cs_range[1]:g}"
+    elif not err <= 0.5 * (cs_range[1] - cs_range[0]):
+        # the root must lie in cs_range anyway: an error wider than that says nothing more
+        est.reason = f"error {err:.2g} exceeds half the Cs range {cs_range[0]:g}-{cs_range[1]:g}"
     return est
 
 
 def site_loop(l: LineResult) -> bool:
-    """The line's hysteresis loop belongs to its start site: both branch ends are on it (a
-    branch that rolled onto another site ends where that site's branch ends)."""
-    return l.loop_on_site is not False
+    """The line's hysteresis loop belongs to its start site and to its transition: both
+    branch ends are on the site (a branch that rolled onto another site ends where that
+    site's branch ends) and the up branch is the one the unbuckled branch snaps into
+    (:func:`same_branch`)."""
+    return l.loop_on_site is not False and l.loop_same_branch is not False
 
 
 def has_jump(l: LineResult) -> bool:
@@ -546,11 +607,24 @@ def has_jump(l: LineResult) -> bool:
 
 
 def cs_bracket(lines: list[LineResult]) -> tuple[float | None, float | None]:
-    """The direct bracket of C_s_c: the largest C_s whose transition is continuous below the
-    smallest C_s with a jump, and that smallest C_s (None where missing)."""
-    hi = min((l.Cs for l in lines if has_jump(l)), default=None)
-    lo = max((l.Cs for l in lines if l.kind != "none" and not has_jump(l) and (hi is None or l.Cs < hi)),
-             default=None)
+    """The direct bracket of C_s_c, read from large C_s down: the smallest C_s of the run of
+    lines with a jump that starts at the largest C_s with one, and the largest C_s below it
+    whose transition is continuous (None where missing).
+
+    The discontinuous transitions end at C_s_c coming from large C_s (C_s plays the
+    temperature of a van der Waals fluid); a line with a jump below a continuous one is no
+    part of that run (e.g. the true minima's jump from a state on one lattice site to a state
+    on another at the smallest C_s of N = 272 and 92) and does not move the bracket.
+    """
+    ls = sorted((l for l in lines if l.kind != "none"), key=lambda l: -l.Cs)
+    while ls and not has_jump(ls[0]):
+        ls.pop(0)
+    hi = lo = None
+    for l in ls:
+        if not has_jump(l):
+            lo = l.Cs
+            break
+        hi = l.Cs
     return lo, hi
 
 
@@ -611,8 +685,9 @@ def critical_point(lines: list[LineResult], fit_points: int = 4) -> dict | None:
     lines = [l for l in lines if l.kind != "none"]
     if not lines:
         return None
-    disc = sorted((l for l in lines if has_jump(l)), key=lambda l: l.Cs)[:fit_points]
     lo, hi = cs_bracket(lines)
+    # the run of lines with a jump that ends at C_s_c (cs_bracket), its smallest C_s first
+    disc = sorted((l for l in lines if has_jump(l) and (hi is None or l.Cs >= hi)), key=lambda l: l.Cs)[:fit_points]
     # from the smallest C_s computed to the smallest C_s with an observed jump
     cs_range = (min(l.Cs for l in lines), hi if hi is not None else max(l.Cs for l in lines))
     cs = [l.Cs for l in disc]
@@ -622,11 +697,13 @@ def critical_point(lines: list[LineResult], fit_points: int = 4) -> dict | None:
            extrapolate("loop", cs, [math.log(l.Cb_spinodal_high / l.Cb_spinodal_low)
                                     if l.Cb_spinodal_high and l.Cb_spinodal_low and site_loop(l) else None
                                     for l in disc], 2.0 / 3.0, cs_range)]
-    off = sum(1 for l in disc if not site_loop(l))
-    if off:   # say why the loop views have fewer lines
-        for e in est[1:]:
-            if e.reason:
-                e.reason += f", {off} of {len(disc)} loops end off the start site"
+    off = sum(1 for l in disc if l.loop_on_site is False)
+    other = sum(1 for l in disc if l.loop_on_site is not False and l.loop_same_branch is False)
+    for e in est[1:]:   # say why the loop views have fewer lines
+        if e.reason and off:
+            e.reason += f", {off} of {len(disc)} loops end off the start site"
+        if e.reason and other:
+            e.reason += f", {other} of {len(disc)} loops end on another buckled branch"
     used = [e for e in est if e.valid]
     if lo is not None and hi is not None:
         bracket = Estimate("bracket", 0.5 * (lo + hi), 0.5 * (hi - lo), 2)

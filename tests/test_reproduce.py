@@ -150,6 +150,14 @@ def test_critical_point_rejects_unphysical_extrapolations():
     cp = critical_point(lines)
     assert "jump_sphere: root" in cp["rejected"] and "outside" in cp["rejected"]
     assert cp["estimates"].startswith("bracket=") and (cp["Cs_c"], cp["Cs_c_err"]) == (275.0, 25.0)
+    # an extrapolation whose error exceeds half the range it must lie in says nothing more
+    # (scattered jumps whose fit puts the root at 201 inside the range 100-300, +- 168)
+    for lr, sign in zip(sorted(disc, key=lambda l: l.Cs), (1, -1, 1, -1, 1)):
+        lr.dH_over_R = math.sqrt(4e-4 * (lr.Cs - 265.0) + 0.02 * sign)
+    cp = critical_point(lines)
+    rejected = dict(e.split(": ", 1) for e in cp["rejected"].split(";"))
+    assert "exceeds half the Cs range" in rejected.get("jump_sphere", ""), cp["rejected"]
+    assert cp["estimates"].startswith("bracket=")
 
 
 def test_critical_point_adds_the_bracket_when_the_extrapolation_misses_it():
@@ -195,9 +203,11 @@ def test_point_store_reuses_finished_points(tmp_path):
 
 
 def test_line_analysis_is_consistent_and_resumable(tmp_path):
-    # N = 32 and four grid points: the mechanics of the analysis, not the physics
+    # N = 92 (the smallest lattice whose inverted cap has a ring of beads inside its contact,
+    # studies.transitions.RESOLVED_RING_IN_L0) and four grid points: the mechanics of the
+    # analysis, not the physics
     out = tmp_path
-    res = analyse_line(out, 32, 40.0, cb_max=0.5, cb_min=0.02, num=4, loop_points=1)
+    res = analyse_line(out, 92, 30.0, cb_max=0.5, cb_min=0.07, num=4, loop_points=1)
     assert res.kind in ("continuous", "discontinuous")
     br = line_branches(out, res)
     assert br["sphere"] and br["unbuckled"] and br["buckled"]
@@ -215,7 +225,7 @@ def test_line_analysis_is_consistent_and_resumable(tmp_path):
     # a rerun computes nothing and gives the same answer
     store = PointStore(out)
     n = len(store.done)
-    again = analyse_line(out, 32, 40.0, cb_max=0.5, cb_min=0.02, num=4, loop_points=1)
+    again = analyse_line(out, 92, 30.0, cb_max=0.5, cb_min=0.07, num=4, loop_points=1)
     assert len(PointStore(out).done) == n and again.row() == res.row()
     saved = json.loads((out / "line.json").read_text())
     assert saved["Cb_spinodal_low"] == res.Cb_spinodal_low
@@ -373,3 +383,59 @@ def test_a_loop_that_rolled_off_the_start_site_does_not_count():
     assert "bracket=" in cp["estimates"]
     on = critical_point(_mean_field_lines())
     assert (on["Cs_bracket_low"], on["Cs_bracket_high"]) == (150.0, 200.0) and "bracket" not in on["estimates"]
+
+
+def test_a_dimple_of_the_pole_bead_is_not_a_buckled_cap():
+    # the rule's threshold lies between the first (L0) and second (sqrt 3 L0) neighbour
+    # distances of the lattice; it scales with L0 and leaves states without a ring alone
+    from studies.transitions import RESOLVED_RING_IN_L0
+
+    assert 1.0 < RESOLVED_RING_IN_L0 < math.sqrt(3.0)
+    for L0 in (0.1, 0.05):
+        inverted = {"regime": "anisotropic", "L0": L0, "H": 0.06, "R": 0.25}
+        assert not is_buckled(dict(inverted, r=1.0 * L0))            # ring of contact = the pole's neighbours
+        assert is_buckled(dict(inverted, r=math.sqrt(3.0) * L0))     # a ring of beads inside the contact
+        assert is_buckled(dict(inverted, r=None))
+        assert not is_buckled({"regime": "disk", "L0": L0, "r": 5 * L0})
+
+
+def _step(cb_a, H_a, cb_b, H_b):
+    from studies.transitions import Step
+
+    return Step({"Cb": cb_a, "H": H_a, "R": 1.0}, {"Cb": cb_b, "H": H_b, "R": 1.0}, [], [abs(H_b - H_a)])
+
+
+def test_a_loop_ends_on_the_branch_the_unbuckled_shell_snaps_into():
+    from studies.transitions import same_branch
+
+    # the unbuckled branch ends at Cb = 1.0, jumping from H = 0.2 to 0.5
+    lo = _step(1.0, 0.2, 0.99, 0.5)
+    hi = _step(1.2, 0.25, 1.19, 0.45)                      # the up branch ends above: an open loop
+    on = [{"Cb": c, "H": 0.5 - 0.3 * (c - 0.99), "R": 1.0} for c in (0.5, 0.8, 1.1, 1.19)]
+    deep = [dict(r, H=r["H"] + 0.5) for r in on]          # a deeper branch: its H is another lattice step down
+    assert same_branch(lo, hi, on, rel_tol=0.01) is True
+    assert same_branch(lo, hi, deep, rel_tol=0.01) is False
+    # an up branch that ends below the lower spinodal (beyond the precision) is another branch
+    assert same_branch(lo, _step(0.9, 0.25, 0.89, 0.45), [r for r in on if r["Cb"] <= 0.89], rel_tol=0.01) is False
+    # both ends at one C_b within the precision (a continuous line): undetermined
+    assert same_branch(lo, _step(1.0, 0.2, 0.995, 0.21), [r for r in on if r["Cb"] < 0.9], rel_tol=0.01) is None
+    # such a loop is no loop of the transition: its line enters the critical point by its jump alone
+    lines = _mean_field_lines()
+    for lr in lines:
+        if lr.Cs == 200.0:
+            lr.loop_same_branch, lr.jump_persists = False, False
+    cp = critical_point(lines)
+    assert (cp["Cs_bracket_low"], cp["Cs_bracket_high"]) == (200.0, 300.0)
+
+
+def test_an_isolated_jump_below_a_continuous_line_does_not_move_the_end():
+    # the discontinuous run comes down from large C_s and ends between 150 and 200; a jump at
+    # C_s = 100 below the continuous line at 150 belongs to something else
+    lines = _mean_field_lines()
+    ref = critical_point(_mean_field_lines())
+    for lr in lines:
+        if lr.Cs == 100.0:
+            lr.kind, lr.jump_persists, lr.dH_over_R = "continuous", True, 0.3
+    cp = critical_point(lines)
+    assert (cp["Cs_bracket_low"], cp["Cs_bracket_high"]) == (150.0, 200.0)
+    assert cp["Cs_c"] == pytest.approx(ref["Cs_c"]) and cp["n_lines"] == ref["n_lines"]
