@@ -233,7 +233,7 @@ def fem_row(eq, branch: str = "", variant: str | None = None) -> dict:
     Eb0 = fem_sphere_bending(S)
     sampled = hasattr(S, "bead_s")
     row = {k: None for k in COMPARISON_COLUMNS}
-    row.update(model="fem", variant=variant or ("fem-bead-sampled" if sampled else "fem"), mapping=S.mapping,
+    row.update(model="fem", variant=variant or _setup_variant(S), mapping=S.mapping,
                bending=S.bending, adhesion="bead-sampled" if sampled else "smeared",
                rest_on=S.site if sampled else "", protocol="", branch=branch, N=S.N, R=S.R, Cs=S.Cs, Cb=S.Cb,
                h=S.continuum().h, E_b_sphere=Eb0, dE_b=o["E_b"] - Eb0, converged=eq.converged,
@@ -510,9 +510,23 @@ CRITICAL_COLUMNS = ("model", "variant", "mapping", "bending", "rest_on", "N", "C
                     "converged", "method", "n_el")
 
 
+def fem_variant(adhesion: str = "smeared", bending_moduli: str = "uniform") -> str:
+    """The FEM's label in comparison tables: ``fem``, ``fem-bead-sampled`` or, with the
+    lattice's local bending moduli, ``fem-local-moduli``."""
+    if bending_moduli == "lattice-local":
+        return "fem-local-moduli"
+    return "fem-bead-sampled" if adhesion == "bead-sampled" else "fem"
+
+
+def _setup_variant(setup) -> str:
+    return fem_variant("bead-sampled" if hasattr(setup, "bead_s") else "smeared",
+                       "lattice-local" if hasattr(setup, "beta_ss") else "uniform")
+
+
 def fem_critical_point(N: int, *, adhesion: str = "smeared", rest_on: str = "five-fold",
                        bending: str = "zero-spontaneous", n_el: int = 200, xtol: float = 1e-5,
-                       n_steps: int = 70, mapping: str = DEFAULT_MAPPING) -> dict:
+                       n_steps: int = 70, mapping: str = DEFAULT_MAPPING, bending_moduli: str = "uniform",
+                       ring_bonds: float = 2.0) -> dict:
     """The FEM's cusp (:func:`fem_shell.api.locate_cusp`) as a critical_points.csv row.
 
     Errors: the cusp is converged in the mesh to ~1e-5 relative at n_el = 200
@@ -525,12 +539,12 @@ def fem_critical_point(N: int, *, adhesion: str = "smeared", rest_on: str = "fiv
     R = _radius(N)
     # the cusp scales like C_s ~ N (the shell's area in bonds); bracket generously
     Cs_scale = 162.4 * N / 812.0
-    S = fem_setup(N, 900.0, 40.0, adhesion=adhesion, rest_on=rest_on, bending=bending, n_el=n_el, mapping=mapping)
+    S = fem_setup(N, 900.0, 40.0, adhesion=adhesion, rest_on=rest_on, bending=bending, n_el=n_el, mapping=mapping,
+                  bending_moduli=bending_moduli, ring_bonds=ring_bonds)
     c = api.locate_cusp(S, Cs_bracket=(0.35 * Cs_scale, 3.0 * Cs_scale), xtol=xtol, n_steps=n_steps,
                         Cb_start=40.0 * N / 812.0)
     rel = max(xtol, 1e-5)
-    row = {"model": "fem", "variant": "fem-bead-sampled" if adhesion == "bead-sampled" else "fem",
-           "mapping": S.mapping, "bending": bending, "rest_on": rest_on if adhesion == "bead-sampled" else "",
+    row = {"model": "fem", "variant": fem_variant(adhesion, bending_moduli), "mapping": S.mapping, "bending": bending, "rest_on": rest_on if adhesion == "bead-sampled" else "",
            "N": N, "Cs_c": c.Cs_c, "Cb_c": c.Cb_c, "H_over_R_c": c.H_over_R_c, "h_over_R_c": c.h_over_R_c,
            "H_over_h_c": c.H_over_h_c, "converged": c.converged, "method": "cusp (fold merger)"}
     for k in ("Cs_c", "Cb_c", "H_over_R_c", "h_over_R_c", "H_over_h_c"):
@@ -541,7 +555,8 @@ def fem_critical_point(N: int, *, adhesion: str = "smeared", rest_on: str = "fiv
 
 def fem_critical_series(N: int, *, adhesion: str = "smeared", rest_on: str = "five-fold",
                         bending: str = "zero-spontaneous", mapping: str = DEFAULT_MAPPING,
-                        n_els: Sequence[int] = (100, 200, 400), xtol: float = 1e-5, log=None) -> dict:
+                        n_els: Sequence[int] = (100, 200, 400), xtol: float = 1e-5, log=None,
+                        bending_moduli: str = "uniform", ring_bonds: float = 2.0) -> dict:
     """The FEM cusp on a series of meshes, as one critical_points.csv row.
 
     The value is the finest mesh's; ``*_err`` is the largest deviation of a coarser mesh
@@ -557,9 +572,9 @@ def fem_critical_series(N: int, *, adhesion: str = "smeared", rest_on: str = "fi
         t0 = time.perf_counter()
         try:
             r = fem_critical_point(N, adhesion=adhesion, rest_on=rest_on, bending=bending, n_el=n_el, xtol=xtol,
-                                   mapping=mapping)
+                                   mapping=mapping, bending_moduli=bending_moduli, ring_bonds=ring_bonds)
         except Exception as exc:  # a failed cusp is reported, not hidden
-            r = {"model": "fem", "variant": "fem-bead-sampled" if adhesion == "bead-sampled" else "fem",
+            r = {"model": "fem", "variant": fem_variant(adhesion, bending_moduli),
                  "mapping": canonical_mapping(mapping), "bending": bending,
                  "rest_on": rest_on if adhesion == "bead-sampled" else "", "N": N, "converged": False,
                  "method": f"cusp failed at n_el={n_el}: {exc}"}
@@ -639,7 +654,7 @@ def fem_transition(setup, Cb_start: float | None = None) -> dict:
 
     fp = api.fold_pair(setup, Cb_start=Cb_start)
     sampled = hasattr(setup, "bead_s")
-    return {"model": "fem", "variant": "fem-bead-sampled" if sampled else "fem", "mapping": setup.mapping,
+    return {"model": "fem", "variant": _setup_variant(setup), "mapping": setup.mapping,
             "rest_on": setup.site if sampled else "", "N": setup.N, "Cs": setup.Cs,
             "Cb_low": fp.Cb_low, "Cb_high": fp.Cb_high, "H_low": fp.H_low, "H_high": fp.H_high,
             "maxwell_Cb": api.maxwell_cb(fp) if fp.Cb_low is not None else None,

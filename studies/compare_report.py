@@ -93,6 +93,7 @@ class ComparisonPlan:
     critical_N: tuple = (812,)
     critical_n_el: tuple = (100,)
     critical_bead_sampled: tuple = ()
+    critical_local_moduli: tuple = ()
     discrete_critical_csv: str | None = DISCRETE_CRITICAL_CSV
     cusp_xtol: float = 1e-3
     n_el: int = 100
@@ -128,7 +129,8 @@ QUICK = ComparisonPlan(points=((900.0, 5.0),), Cb_down=(5.0, 4.0, 3.3, 2.7, 2.0,
                        critical_n_el=(100,))
 FULL = ComparisonPlan(
     ladder_Cs=None, sweeps=FULL_SWEEPS, mappings=("lattice", "measured"), critical_N=(92, 272, 812, 2432),
-    critical_n_el=(60, 100), critical_bead_sampled=("five-fold",), cusp_xtol=1e-3, n_el=200,
+    critical_n_el=(60, 100), critical_bead_sampled=("five-fold",), critical_local_moduli=("five-fold", "six-fold"),
+    cusp_xtol=1e-3, n_el=200,
     fem_Cb_start=40.0, imperfection={"n_el": 100}, continuum={},
     continuum_transition={}, quick=False)
 
@@ -350,6 +352,12 @@ def run_comparison(out: str | Path, plan: ComparisonPlan = QUICK, docs: str | Pa
                                lambda n=n, site=site: C.fem_critical_series(
                                    n, adhesion="bead-sampled", rest_on=site, n_els=plan.critical_n_el[-1:],
                                    xtol=plan.cusp_xtol, log=log),
+                               resume))
+        for site in plan.critical_local_moduli:
+            crit.append(cached(out, f"cusp_N{n}_local-moduli_{site}",
+                               lambda n=n, site=site: C.fem_critical_series(
+                                   n, adhesion="bead-sampled", rest_on=site, n_els=plan.critical_n_el[-1:],
+                                   xtol=plan.cusp_xtol, log=log, bending_moduli="lattice-local"),
                                resume))
     discrete_crit = discrete_critical_rows(plan.discrete_critical_csv, plan.mappings) \
         if plan.discrete_critical_csv else []
