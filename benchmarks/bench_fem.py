@@ -174,29 +174,63 @@ def bench_fourier(n_el: int = 200, modes: int = 12) -> dict:
 def _bench_fourier_branch(S, modes: int, t_newton: float, n_points: int = 6, step: float = 0.98) -> dict:
     """Along a branch (C_b = 3 * 0.98^k, flattened, C_s = 900): per point the cold analysis,
     the warm-started one (previous point's modes and shift: one band LDL^T per harmonic),
-    the verdict-only inertia count (one band LDL^T per harmonic), and the m-independent
-    parts, all as ratios to a Newton iteration; the warm and cold eigenvalues' agreement."""
+    the verdict-only inertia count (one band LDL^T per harmonic), the m-independent parts
+    and their pieces, all as ratios to a Newton iteration OF THE SAME EQUILIBRIUM (the
+    Newton solve from the previous branch point to this one, per iteration, timed in the
+    same run); the warm and cold eigenvalues' agreement."""
     from fem_shell import api, fourier
+    from fem_shell.newton import newton
 
     model = S.model()
-    states, coefs = [], []
+    P = S.problem("Cb", log=False)
+    states, coefs, cbs = [], [], []
     u = None
     for k in range(n_points):
         St = S.with_(Cb=S.Cb * step ** k)
         u = api.solve_equilibrium(St, u0=u).u
         states.append(u)
         coefs.append(St.coefficients())
-    cold, warm, verdict, parts, diff, fact, iters, nwarm = [], [], [], [], 0.0, [], [], 0
+        cbs.append(St.Cb)
+    keys = ("newton_iteration", "cold", "warm", "verdict", "parts", "hessians", "element_parts",
+            "element_parts_numpy_reference", "blocks", "factorizations")
+    t = {k: [] for k in keys}
+    diff, fact, iters, nwarm, newton_its = 0.0, [], [], 0, []
     same_verdict = True
     prev = fourier.analyze(model, states[0], coefs[0], modes=modes)
-    for u, c in zip(states[1:], coefs[1:]):
+    fourier.harmonic_negatives(model, states[0], coefs[0], modes=modes)  # warm-up (compilation)
+    for k in range(1, n_points):
+        u, c = states[k], coefs[k]
         res = {}
-        cold.append(_median_time(lambda: res.__setitem__("c", fourier.analyze(model, u, c, modes=modes)), repeat=3))
-        warm.append(_median_time(lambda: res.__setitem__("w", fourier.analyze(model, u, c, modes=modes, previous=prev)),
-                                 repeat=3))
-        verdict.append(_median_time(lambda: res.__setitem__("v", fourier.harmonic_negatives(model, u, c, modes=modes)),
-                                    repeat=3))
-        parts.append(_median_time(lambda: fourier.harmonic_parts(model, u, c), repeat=3))
+
+        def run_newton(k=k):
+            res["n"] = newton(P, states[k - 1], cbs[k])
+
+        tn = _median_time(run_newton, repeat=5) / max(res["n"].iterations, 1)
+        newton_its.append(res["n"].iterations)
+        t["newton_iteration"].append(tn)
+        t["cold"].append(_median_time(lambda: res.__setitem__("c", fourier.analyze(model, u, c, modes=modes)),
+                                      repeat=3))
+        t["warm"].append(_median_time(lambda: res.__setitem__("w", fourier.analyze(model, u, c, modes=modes,
+                                                                                   previous=prev)), repeat=3))
+        t["verdict"].append(_median_time(lambda: res.__setitem__("v", fourier.harmonic_negatives(model, u, c,
+                                                                                                 modes=modes)),
+                                         repeat=5))
+        t["parts"].append(_median_time(lambda: fourier.harmonic_parts(model, u, c), repeat=5))
+        t["hessians"].append(_median_time(lambda: fourier.pointwise_hessians(model, u, c), repeat=5))
+        H = fourier.pointwise_hessians(model, u, c)
+        t["element_parts"].append(_median_time(lambda: fourier.harmonic_parts(model, u, c, H), repeat=5))
+        t["element_parts_numpy_reference"].append(
+            _median_time(lambda: fourier.harmonic_parts_reference(model, u, c, H), repeat=3))
+
+        def blocks():
+            parts = fourier.harmonic_parts(model, u, c, H)
+            return [fourier.harmonic_block(model, u, c, m, cls, parts=parts)
+                    for m in range(modes + 1) for cls in (("A", "B") if m == 0 else ("A",))]
+
+        t["blocks"].append(_median_time(blocks, repeat=3) - t["element_parts"][-1])
+        blks = blocks()
+        t["factorizations"].append(_median_time(lambda: [fourier._negatives_band(b.Kb, b.Mb, -1e-9) for b in blks],
+                                                repeat=5))
         diff = max(diff, float(np.max(np.abs(res["w"].lowest - res["c"].lowest) / np.abs(res["c"].lowest))))
         fact += [s.info.get("factorizations") for s in res["w"].spectra]
         iters += [s.info.get("iterations") for s in res["w"].spectra]
@@ -204,15 +238,15 @@ def _bench_fourier_branch(S, modes: int, t_newton: float, n_points: int = 6, ste
         same_verdict = same_verdict and bool(np.array_equal(res["v"], res["c"].negatives))
         prev = res["w"]
     med = lambda x: float(np.median(x))  # noqa: E731
-    return {"Cb": [S.Cb * step ** k for k in range(n_points)], "cold_s": med(cold), "warm_s": med(warm),
-            "verdict_s": med(verdict), "harmonic_parts_s": med(parts),
-            "ratio_cold_to_newton_iteration": med(cold) / t_newton,
-            "ratio_warm_to_newton_iteration": med(warm) / t_newton,
-            "ratio_verdict_to_newton_iteration": med(verdict) / t_newton,
-            "ratio_parts_to_newton_iteration": med(parts) / t_newton,
-            "warm_blocks": nwarm, "blocks": len(fact), "warm_factorizations_per_block": fact,
-            "warm_iterations_per_block": iters, "max_rel_diff_warm_vs_cold": diff,
-            "verdict_equals_negatives_of_spectra": same_verdict}
+    out = {"Cb": cbs, "newton_iteration_s": med(t["newton_iteration"]), "newton_iterations": newton_its,
+           "newton_iteration_s_at_Cb50_from_the_sphere": t_newton}
+    for k in keys[1:]:
+        out[f"{k}_s"] = med(t[k])
+        out[f"ratio_{k}_to_newton_iteration"] = med(np.array(t[k]) / np.array(t["newton_iteration"]))
+    out.update({"warm_blocks": nwarm, "blocks": len(fact), "warm_factorizations_per_block": fact,
+                "warm_iterations_per_block": iters, "max_rel_diff_warm_vs_cold": diff,
+                "verdict_equals_negatives_of_spectra": same_verdict})
+    return out
 
 
 def bench_branch(n_el: int = 200) -> dict:

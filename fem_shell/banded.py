@@ -356,6 +356,29 @@ def band_ldlt_factor(ab: np.ndarray, ku: int) -> tuple[np.ndarray, int]:
         for k in range(ku + 1):
             if j + k < n:
                 W[j, k] = ab[ku - k, j + k]
+    return W, _ldlt_in_place(W, ku)
+
+
+@njit(cache=True)
+def band_ldlt_factor_shifted(Kb: np.ndarray, Mb: np.ndarray, sigma: float, ku: int) -> tuple[np.ndarray, int]:
+    """:func:`band_ldlt_factor` of ``K - sigma M`` for two upper band storages whose last
+    ``ku + 1`` rows hold the band (``Kb[-(ku + 1):]``): the same factors as forming the
+    difference first, without the temporaries."""
+    n = Kb.shape[1]
+    top = Kb.shape[0] - 1 - ku
+    W = np.zeros((n, ku + 1))
+    for j in range(n):
+        for k in range(ku + 1):
+            if j + k < n:
+                W[j, k] = Kb[top + ku - k, j + k] - sigma * Mb[top + ku - k, j + k]
+    return W, _ldlt_in_place(W, ku)
+
+
+@njit(cache=True)
+def _ldlt_in_place(W: np.ndarray, ku: int) -> int:
+    """Band LDL^T without pivoting of the lower columns W (W[j, a] = A[j + a, j]) in place:
+    W[j, 0] = D_j, W[j, a] = L[j + a, j]; returns the number of negative pivots."""
+    n = W.shape[0]
     neg = 0
     for j in range(n):
         d = W[j, 0]
@@ -368,7 +391,7 @@ def band_ldlt_factor(ab: np.ndarray, ku: int) -> tuple[np.ndarray, int]:
         for a in range(1, ku + 1):
             if j + a < n:
                 W[j, a] /= d
-    return W, neg
+    return neg
 
 
 @njit(cache=True)
@@ -397,28 +420,42 @@ def band_ldlt_solve(W: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 @njit(cache=True)
-def _sym_band_matvec_t(ab: np.ndarray, Xt: np.ndarray) -> np.ndarray:
+def _sym_band_matmat(ab: np.ndarray, X: np.ndarray) -> np.ndarray:
+    """A X for the symmetric matrix of an upper band storage, X (n, k) row-major.
+
+    Diagonals that are zero throughout are skipped (the harmonic metric M couples only
+    equal fields: 3 of its 18 diagonals are nonzero); every entry of the product receives
+    its terms in the order of the diagonals, so skipping adds nothing but exact zeros."""
     ku = ab.shape[0] - 1
-    k, n = Xt.shape
-    Yt = np.zeros((k, n))
-    for c in range(k):
-        x = Xt[c]
-        y = Yt[c]
-        d = ab[ku]
-        for j in range(n):
-            y[j] += d[j] * x[j]
-        for a in range(1, ku + 1):
-            v = ab[ku - a]
-            for j in range(a, n):
-                y[j - a] += v[j] * x[j]
-                y[j] += v[j] * x[j - a]
-    return Yt
+    n, k = X.shape
+    Y = np.zeros((n, k))
+    for a in range(ku + 1):
+        row = ab[ku - a]
+        nonzero = False
+        for j in range(a, n):
+            if row[j] != 0.0:
+                nonzero = True
+                break
+        if not nonzero:
+            continue
+        if a == 0:
+            for j in range(n):
+                v = row[j]
+                for c in range(k):
+                    Y[j, c] += v * X[j, c]
+            continue
+        for j in range(a, n):
+            v = row[j]
+            for c in range(k):
+                Y[j - a, c] += v * X[j, c]
+                Y[j, c] += v * X[j - a, c]
+    return Y
 
 
 def sym_band_matvec(ab: np.ndarray, X: np.ndarray) -> np.ndarray:
     """A X for the symmetric matrix of an upper band storage ``ab[ku + i - j, j] = A[i, j]``
     (i <= j); X of shape (n, k)."""
-    return _sym_band_matvec_t(np.ascontiguousarray(ab), np.ascontiguousarray(np.asarray(X, dtype=float).T)).T
+    return _sym_band_matmat(np.ascontiguousarray(ab), np.ascontiguousarray(np.asarray(X, dtype=float)))
 
 
 @njit(cache=True)

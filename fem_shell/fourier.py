@@ -44,10 +44,10 @@ from scipy.sparse.linalg import LinearOperator, eigsh
 
 from adhesion_common.errors import ParameterError
 
-from .banded import band_ldlt_factor as _band_ldlt, band_ldlt_solve as _band_ldlt_solve
-from .banded import band_ldlt_solve_block, sym_band_matvec
+from .banded import band_ldlt_solve as _band_ldlt_solve
+from .banded import band_ldlt_factor_shifted, band_ldlt_solve_block, sym_band_matvec
 from .energy import Coefficients, ShellModel
-from .fourier_kernels import element_parts, scatter_band
+from .fourier_kernels import combine_bands, element_parts, occupied_bandwidth, scatter_band
 from .fourier_density import (FIELD_NAMES, NF, NLOC, _FIELD_MAP, energy_3d,  # noqa: F401  (re-exported)
                               pointwise_hessians, pointwise_hessians_reference)
 
@@ -395,7 +395,9 @@ class HarmonicParts:
         b = self._bands[key]
         if m == 0:
             return b
-        return math.pi * (b[0] + m * b[1] + (m * m) * b[2]), math.pi * b[3]
+        if len(b) == 4:   # the metric pi M1 is the same for every m of this transform
+            self._bands[key] = b = b + (math.pi * b[3],)
+        return combine_bands(b[0], b[1], b[2], float(m)), b[4]
 
 
 def _selection_maps() -> tuple[np.ndarray, np.ndarray]:
@@ -557,9 +559,18 @@ def _near_null(Kb, Mb, v, exact: list, iterations: int = 3) -> np.ndarray:
     return x
 
 
+def _shifted_ldlt(Kb: np.ndarray, Mb: np.ndarray, shift: float) -> tuple[np.ndarray, int]:
+    """Band LDL^T of K - shift M and its negative count, on the bandwidth the pair occupies.
+
+    The m = 0 blocks (three unknowns per node) use 8 of the storage's 17 superdiagonals;
+    the elimination on the empty ones only subtracts exact zeros, so the trimmed factors
+    are those of the full storage (4x cheaper there)."""
+    return band_ldlt_factor_shifted(Kb, Mb, float(shift), occupied_bandwidth(Kb, Mb))
+
+
 def _negatives_band(Kb: np.ndarray, Mb: np.ndarray, shift: float) -> int:
     """Number of eigenvalues of (K, M) below ``shift`` (inertia of K - shift M, band LDL^T)."""
-    return int(_band_ldlt(np.ascontiguousarray(Kb - shift * Mb), KU6)[1])
+    return int(_shifted_ldlt(Kb, Mb, shift)[1])
 
 
 @dataclass
@@ -592,13 +603,13 @@ def _shift_below(Kb, Mb, tau0: float):
     """A shift sigma < lambda_min with K - sigma M factorized (band LDL^T without negative
     pivots: the proof), within about 2x of lambda_min when that is negative."""
     tau = tau0
-    W, nneg = _band_ldlt(np.ascontiguousarray(Kb + tau * Mb), KU6)
+    W, nneg = _shifted_ldlt(Kb, Mb, -tau)
     if nneg == 0:
         return -tau, W
     lo = tau
     for _ in range(80):
         tau *= 4.0
-        W, nneg = _band_ldlt(np.ascontiguousarray(Kb + tau * Mb), KU6)
+        W, nneg = _shifted_ldlt(Kb, Mb, -tau)
         if nneg == 0:
             break
         lo = tau
@@ -607,7 +618,7 @@ def _shift_below(Kb, Mb, tau0: float):
     hi, Whi = tau, W
     for _ in range(3):   # log-bisection: a shift close to lambda_min speeds up the iteration
         mid = math.sqrt(lo * hi)
-        W, nneg = _band_ldlt(np.ascontiguousarray(Kb + mid * Mb), KU6)
+        W, nneg = _shifted_ldlt(Kb, Mb, -mid)
         if nneg == 0:
             hi, Whi = mid, W
         else:
@@ -615,9 +626,21 @@ def _shift_below(Kb, Mb, tau0: float):
     return -hi, Whi
 
 
+def _cached(block: HarmonicBlock, name: str, f):
+    """f() computed once per block and per band array (a replaced Kb or Mb recomputes)."""
+    key = (name, id(block.Kb), id(block.Mb))
+    if key not in block._sparse:
+        block._sparse[key] = f()
+    return block._sparse[key]
+
+
 def _zero_mode_basis(block: HarmonicBlock):
     """M-orthonormal basis Vo of the symmetry modes' span and M Vo (rolling = rotation on an
     undeformed sphere, hence the rank test)."""
+    return _cached(block, "zero_mode_basis", lambda: _zero_mode_basis_of(block))
+
+
+def _zero_mode_basis_of(block: HarmonicBlock):
     V = block.zero_modes
     if not V.shape[1]:
         return V, V
@@ -666,7 +689,7 @@ def _complement_and_shift(block: HarmonicBlock):
 
 def _symmetry_rayleigh(block: HarmonicBlock, Vo: np.ndarray) -> list:
     """Rayleigh quotients of the M-orthonormal symmetry modes (a shift above one counts it)."""
-    return [float(v @ _band_matvec(block.Kb, v)) for v in Vo.T]
+    return _cached(block, "symmetry_rayleigh", lambda: [float(v @ _band_matvec(block.Kb, v)) for v in Vo.T])
 
 
 def _clears_symmetry_modes(s1: float, zray: list, scale: float) -> bool:
@@ -679,7 +702,7 @@ def _proven_shift(block: HarmonicBlock, s1: float, zray: list):
     """Band LDL^T of K - s1 M if its inertia proves that no eigenvalue of the complement of
     the symmetry modes lies below s1 (negative count = symmetry modes below s1), else None."""
     expected = sum(1 for z in zray if z < s1)
-    W1, nneg = _band_ldlt(np.ascontiguousarray(block.Kb - s1 * block.Mb), KU6)
+    W1, nneg = _shifted_ldlt(block.Kb, block.Mb, s1)
     if nneg == expected and np.all(W1[:, 0] != 0.0):
         return W1
     return None
@@ -731,7 +754,7 @@ def _subspace_eigs(block: HarmonicBlock, k: int, start: np.ndarray | None = None
     zray = _symmetry_rayleigh(block, Vo)
     shifted = warm
     theta_old = None
-    absK, floor, res_old = np.abs(Kb), None, None
+    floor, res_old = None, None
     info = {"shift": sigma, "iterations": 0, "shift_refined": warm, "factorizations": 1, "warm": warm}
     if shift_hint is not None and not warm:
         info["factorizations"] += 1
@@ -744,9 +767,12 @@ def _subspace_eigs(block: HarmonicBlock, k: int, start: np.ndarray | None = None
         info["iterations"] = it
         done = bool(np.all(res <= tol))
         if not done and (res.max() < 1e-6 or (res_old is not None and np.all(res > 0.5 * res_old))):
-            # the round-off floor of the residual, eps | |K| |x| | against |K x|
-            floor = np.finfo(float).eps * np.linalg.norm(_band_matvec(absK, np.abs(X[:, :k])), axis=0) / \
-                np.maximum(np.linalg.norm(KX[:, :k], axis=0), 1e-300)
+            # the round-off floor of the residual, eps | |K| |x| | against |K x| (once: it
+            # changes little between iterations that are this close)
+            if floor is None:
+                absK = np.abs(Kb)
+                floor = np.finfo(float).eps * np.linalg.norm(_band_matvec(absK, np.abs(X[:, :k])), axis=0) / \
+                    np.maximum(np.linalg.norm(KX[:, :k], axis=0), 1e-300)
             stalled = res_old is not None and bool(np.all(res > 0.5 * res_old))
             done = bool(np.all(res <= 30.0 * floor)) or (stalled and res.max() < 1e-8)
         if done:
@@ -810,7 +836,7 @@ def block_spectrum(block: HarmonicBlock, k: int = 3, method: str = "subspace",
         raise ParameterError(f"method must be 'subspace' or 'arpack', got {method!r}")
     Kb, Mb, V = block.Kb, block.Mb, block.zero_modes
     n = Kb.shape[1]
-    kn = _band_abs_rowsum_max(Kb)
+    kn = _band_abs_rowsum_max(Kb) if V.shape[1] else 1.0
     zres = {name: float(np.linalg.norm(_band_matvec(Kb, V[:, j])) / (kn * np.linalg.norm(V[:, j])))
             for j, name in enumerate(block.zero_names)}
     nz = _zero_mode_basis(block)[0].shape[1]

@@ -305,3 +305,26 @@ def scatter_band(Ke, rs, c0, nc, dense, Kf_dense, ku: int, n_free: int) -> np.nd
                     v = 0.5 * (Ke[e, ra, rb] + Ke[e, rb, ra])
                 band[ku + gi - gj, gj] += v
     return band
+
+
+@njit(cache=True)
+def combine_bands(B0: np.ndarray, B1: np.ndarray, B2: np.ndarray, m: float) -> np.ndarray:
+    """``pi ((B0 + m B1) + m^2 B2)`` elementwise (the band of harmonic m >= 1), in the
+    operation order of the numpy expression, without its temporaries."""
+    out = np.empty_like(B0)
+    mm = m * m
+    for i in range(B0.shape[0]):
+        for j in range(B0.shape[1]):
+            out[i, j] = np.pi * ((B0[i, j] + m * B1[i, j]) + mm * B2[i, j])
+    return out
+
+
+@njit(cache=True)
+def occupied_bandwidth(Kb: np.ndarray, Mb: np.ndarray) -> int:
+    """The highest superdiagonal with a nonzero entry in K or M (upper band storage)."""
+    ku = Kb.shape[0] - 1
+    for top in range(ku + 1):
+        for j in range(Kb.shape[1]):
+            if Kb[top, j] != 0.0 or Mb[top, j] != 0.0:
+                return ku - top
+    return 0

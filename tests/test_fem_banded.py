@@ -104,3 +104,45 @@ def test_eigenpair_on_graded_matrix_agrees_with_bisection():
     lam2, _ = lowest_eigenpair(_band(A), 1.01 * lam, vec)
     assert lam == pytest.approx(lam_b, rel=2e-7)
     assert lam2 == pytest.approx(lam_b, rel=2e-7)
+
+
+def _upper(A: np.ndarray, ku: int) -> np.ndarray:
+    """Upper symmetric band storage ``ab[ku + i - j, j] = A[i, j]`` (i <= j)."""
+    n = A.shape[0]
+    ab = np.zeros((ku + 1, n))
+    for j in range(n):
+        for i in range(max(0, j - ku), j + 1):
+            ab[ku + i - j, j] = A[i, j]
+    return ab
+
+
+def test_shifted_band_kernels_of_the_harmonic_blocks():
+    """The kernels of the harmonic blocks: the product with a band whose diagonals are
+    partly zero (as the metric's) equals the dense product; the fused factorization of
+    K - sigma M equals the factorization of the formed difference bitwise, also on a
+    storage wider than the occupied band (as the m = 0 blocks), and its inertia is that of
+    the dense pencil; the solve inverts it."""
+    from fem_shell.banded import band_ldlt_factor, band_ldlt_factor_shifted, band_ldlt_solve_block, sym_band_matvec
+    from fem_shell.fourier_kernels import occupied_bandwidth
+
+    rng = np.random.default_rng(7)
+    n, ku, wide = 60, 5, 9
+    K = np.zeros((n, n))
+    for i in range(n):
+        for j in range(i, min(n, i + ku + 1)):
+            K[i, j] = K[j, i] = rng.normal()
+    K += 4.0 * np.eye(n)
+    M = np.diag(1.0 + rng.random(n))
+    for i in range(n - 3):   # the metric couples every third unknown only
+        M[i, i + 3] = M[i + 3, i] = 0.1
+    Kb, Mb = _upper(K, wide), _upper(M, wide)
+    X = rng.normal(size=(n, 3))
+    assert np.allclose(sym_band_matvec(Mb, X), M @ X, rtol=0, atol=1e-13)
+    assert np.allclose(sym_band_matvec(Kb, X), K @ X, rtol=0, atol=1e-13)
+    assert occupied_bandwidth(Kb, Mb) == ku
+    sigma = 1.7
+    W_full, neg_full = band_ldlt_factor(np.ascontiguousarray(Kb - sigma * Mb), wide)
+    W, neg = band_ldlt_factor_shifted(Kb, Mb, sigma, ku)
+    assert np.array_equal(W, W_full[:, :ku + 1]) and not np.any(W_full[:, ku + 1:])
+    assert neg == neg_full == int(np.sum(sl.eigh(K, M, eigvals_only=True) < sigma))
+    assert np.allclose((K - sigma * M) @ band_ldlt_solve_block(W, X), X, rtol=0, atol=1e-9)
