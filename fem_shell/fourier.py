@@ -541,19 +541,25 @@ def _near_null(Kb, Mb, v, exact: list, iterations: int = 3) -> np.ndarray:
     mode, whose eigenvalue is smaller by many orders.
     """
     scale = float(np.max(np.abs(Kb[KU6])) / np.max(Mb[KU6]))
-    lu = _BandLU(Kb + 1e-9 * scale * Mb)
+    # K + 1e-9 scale M is positive definite unless the harmonic is strongly unstable: then
+    # the band LDL^T without pivoting is backward stable; otherwise LU with pivoting
+    W, nneg = _shifted_ldlt(Kb, Mb, -1e-9 * scale)
+    if nneg == 0:
+        solve = lambda b: _band_ldlt_solve(W, b)  # noqa: E731
+    else:
+        solve = _BandLU(Kb + 1e-9 * scale * Mb).solve
     E = np.column_stack(exact) if exact else np.zeros((len(v), 0))
     Mv = lambda x: _band_matvec(Mb, x)  # noqa: E731
+    ME = Mv(E) if E.shape[1] else None
 
     def orth(x):
         if E.shape[1]:
-            ME = Mv(E)
             x = x - E @ np.linalg.solve(E.T @ ME, ME.T @ x)
         return x / math.sqrt(float(x @ Mv(x)))
 
     x = orth(np.asarray(v, dtype=float))
     for _ in range(iterations):
-        x = orth(lu.solve(Mv(x)))
+        x = orth(solve(Mv(x)))
     if x @ Mv(v) < 0:
         x = -x
     return x
