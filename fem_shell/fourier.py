@@ -657,11 +657,13 @@ def _zero_mode_basis_of(block: HarmonicBlock):
     return Vo, _band_matvec(block.Mb, Vo)
 
 
-def _rayleigh_ritz(Kb, Mb, Y):
-    """Ritz values (ascending) and M-orthonormal Ritz vectors of (K, M) on span(Y)."""
+def _rayleigh_ritz(Kb, Mb, Y, KY=None, MY=None):
+    """Ritz values (ascending) and M-orthonormal Ritz vectors of (K, M) on span(Y)
+    (``KY``, ``MY``: the products, if known)."""
     import scipy.linalg as sl
 
-    KY, MY = _band_matvec(Kb, Y), _band_matvec(Mb, Y)
+    KY = _band_matvec(Kb, Y) if KY is None else KY
+    MY = _band_matvec(Mb, Y) if MY is None else MY
     A, B = Y.T @ KY, Y.T @ MY
     A, B = 0.5 * (A + A.T), 0.5 * (B + B.T)
     theta, C = sl.eigh(A, B)
@@ -766,8 +768,16 @@ def _subspace_eigs(block: HarmonicBlock, k: int, start: np.ndarray | None = None
         info["factorizations"] += 1
     MX = _band_matvec(Mb, X)
     for it in range(1, maxit + 1):
-        X = proj(solve(proj_t(MX)))
-        theta, X, KX, MX = _rayleigh_ritz(Kb, Mb, X)
+        rhs = proj_t(MX)
+        X = proj(solve(rhs))
+        if nz == 0:
+            # (K - sigma M) X = rhs: K X from the solve, no product with the stiff K (the
+            # residuals below are then those of the solve, accurate to its backward error,
+            # the order of the round-off floor eps |K| |x| of a product)
+            MY = _band_matvec(Mb, X)
+            theta, X, KX, MX = _rayleigh_ritz(Kb, Mb, X, KY=rhs + sigma * MY, MY=MY)
+        else:
+            theta, X, KX, MX = _rayleigh_ritz(Kb, Mb, X)
         R = KX[:, :k] - MX[:, :k] * theta[None, :k]
         res = np.linalg.norm(R, axis=0) / np.maximum(np.linalg.norm(KX[:, :k], axis=0), 1e-300)
         info["iterations"] = it
@@ -780,7 +790,12 @@ def _subspace_eigs(block: HarmonicBlock, k: int, start: np.ndarray | None = None
                 floor = np.finfo(float).eps * np.linalg.norm(_band_matvec(absK, np.abs(X[:, :k])), axis=0) / \
                     np.maximum(np.linalg.norm(KX[:, :k], axis=0), 1e-300)
             stalled = res_old is not None and bool(np.all(res > 0.5 * res_old))
-            done = bool(np.all(res <= 30.0 * floor)) or (stalled and res.max() < 1e-8)
+            # the Ritz values from the solves (no symmetry modes) settle to 1e-11 one or two
+            # iterations before the residuals reach their floor; the eigenvalue error is
+            # then of the order of the last change
+            settled = nz == 0 and theta_old is not None and \
+                bool(np.all(np.abs(theta[:k] - theta_old[:k]) <= 1e-11 * np.abs(theta[:k])))
+            done = bool(np.all(res <= 30.0 * floor)) or (stalled and res.max() < 1e-8) or settled
         if done:
             info["residual"] = float(res.max())
             info["residual_floor"] = float(floor.max()) if floor is not None else 0.0
