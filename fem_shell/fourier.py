@@ -224,15 +224,11 @@ class HarmonicBlock:
 
     @property
     def K(self) -> sp.csr_matrix:
-        if "K" not in self._sparse:
-            self._sparse["K"] = _band_to_sparse(self.Kb)
-        return self._sparse["K"]
+        return _cached(self, "K", lambda: _band_to_sparse(self.Kb))
 
     @property
     def M(self) -> sp.csr_matrix:
-        if "M" not in self._sparse:
-            self._sparse["M"] = _band_to_sparse(self.Mb)
-        return self._sparse["M"]
+        return _cached(self, "M", lambda: _band_to_sparse(self.Mb))
 
 
 @lru_cache(maxsize=32)
@@ -634,10 +630,11 @@ def _shift_below(Kb, Mb, tau0: float):
 
 def _cached(block: HarmonicBlock, name: str, f):
     """f() computed once per block and per band array (a replaced Kb or Mb recomputes)."""
-    key = (name, id(block.Kb), id(block.Mb))
-    if key not in block._sparse:
-        block._sparse[key] = f()
-    return block._sparse[key]
+    hit = block._sparse.get(name)
+    if hit is None or hit[0] is not block.Kb or hit[1] is not block.Mb:
+        hit = (block.Kb, block.Mb, f())
+        block._sparse[name] = hit
+    return hit[2]
 
 
 def _zero_mode_basis(block: HarmonicBlock):

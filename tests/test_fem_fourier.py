@@ -288,6 +288,20 @@ def test_compiled_parts_equal_the_numpy_reference(adhering):
             assert a.negatives == b.negatives
 
 
+def test_a_replaced_band_is_not_served_from_the_block_caches(adhering):
+    """A block caches what it derives from its bands (sparse forms, the symmetry modes'
+    quotients); replacing Kb (twice the stiffness) doubles every eigenvalue, by both solvers."""
+    S, eq, model, c, H = adhering
+    for m in (0, 1, 2):
+        blk = fourier.harmonic_block(model, eq.u, c, m, "A", hessians=H)
+        a = fourier.block_spectrum(blk, k=1)
+        fourier.block_spectrum(blk, k=1, method="arpack")
+        blk.Kb = 2.0 * blk.Kb
+        for method in ("subspace", "arpack"):
+            b = fourier.block_spectrum(blk, k=1, method=method)
+            assert abs(b.values[0] - 2.0 * a.values[0]) < 1e-7 * abs(a.values[0]), (m, method)
+
+
 def test_translation_and_axial_rotation_are_exact_zero_modes(adhering):
     S, eq, model, c, H = adhering
     s1 = fourier.block_spectrum(fourier.harmonic_block(model, eq.u, c, 1, "A", hessians=H), k=2)
