@@ -22,6 +22,7 @@ from fem_shell.newton import newton
 from fem_shell.plate import plate_compression
 from fem_shell.problem import ShellProblem
 from fem_shell.shell_setup import ShellSetup
+from tests.conftest import band_to_dense
 
 NU = 1.0 / 3.0
 
@@ -35,22 +36,13 @@ def adhering(request):
     return S, eq, model, c, fourier.pointwise_hessians(model, eq.u, c)
 
 
-def _dense_band(band: np.ndarray) -> np.ndarray:
-    n = band.shape[1]
-    K = np.zeros((n, n))
-    for j in range(n):
-        for i in range(max(0, j - 8), min(n, j + 9)):
-            K[i, j] = band[8 + i - j, j]
-    return K
-
-
 def test_m0_block_is_the_axisymmetric_tangent(adhering):
     S, eq, model, c, H = adhering
     blk = fourier.harmonic_block(model, eq.u, c, 0, "A", hessians=H)
     K6 = (blk.T @ blk.K @ blk.T.T).toarray()
     idx = (6 * np.arange(model.m.n_nodes)[:, None] + np.arange(3)[None, :]).ravel()
     K3 = K6[np.ix_(idx, idx)][np.ix_(model.free, model.free)]
-    Kax = _dense_band(model.assemble(eq.u, c, order=2, apply_bc=False).band)[np.ix_(model.free, model.free)]
+    Kax = band_to_dense(model.assemble(eq.u, c, order=2, apply_bc=False).band)[np.ix_(model.free, model.free)]
     assert np.max(np.abs(K3 - Kax)) < 1e-12 * np.max(np.abs(Kax))
 
 
@@ -92,7 +84,7 @@ def test_m0_block_is_the_tangent_of_a_plate_compressed_state(plate_state):
     K6 = (blk.T @ blk.K @ blk.T.T).toarray()
     idx = (6 * np.arange(model.m.n_nodes)[:, None] + np.arange(3)[None, :]).ravel()
     K3 = K6[np.ix_(idx, idx)][np.ix_(model.free, model.free)]
-    Kax = _dense_band(model.assemble(u, c, order=2, apply_bc=False).band)[np.ix_(model.free, model.free)]
+    Kax = band_to_dense(model.assemble(u, c, order=2, apply_bc=False).band)[np.ix_(model.free, model.free)]
     assert np.max(np.abs(K3 - Kax)) < 1e-12 * np.max(np.abs(Kax))
     z = model.m.full.fields(u[model.m.elem_dofs])[2]
     for height in (model.opt.plate_height, model.opt.floor_height):
