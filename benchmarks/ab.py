@@ -98,7 +98,7 @@ print(json.dumps(out))
 SECTIONS = {"relax": _RELAX.replace("POINTS", repr(POINTS)), "fresh": _FRESH, "kernel": _KERNEL}
 
 
-def _run(tree: Path, code: str) -> tuple[float, object]:
+def _run(tree: Path, code: str, parse: bool = True) -> tuple[float, object]:
     env = dict(os.environ, PYTHONPATH=str(tree), OPENBLAS_NUM_THREADS=os.environ.get("OPENBLAS_NUM_THREADS", "1"))
     t = time.perf_counter()
     run = subprocess.run([sys.executable, "-c", code], cwd=tree, env=env, capture_output=True, text=True,
@@ -106,7 +106,7 @@ def _run(tree: Path, code: str) -> tuple[float, object]:
     wall = time.perf_counter() - t
     if run.returncode != 0:
         raise RuntimeError(f"{tree}: {run.stderr.strip().splitlines()[-1:]}")
-    return wall, json.loads(run.stdout.strip().splitlines()[-1])
+    return wall, json.loads(run.stdout.strip().splitlines()[-1]) if parse else None
 
 
 def run_ab(previous: Path, current: Path, rounds: int = 3, sections: tuple[str, ...] = tuple(SECTIONS),
@@ -120,7 +120,7 @@ def run_ab(previous: Path, current: Path, rounds: int = 3, sections: tuple[str, 
             for label, tree in (("previous", previous), ("current", current)):
                 # warm the numba cache of the tree once (compilation is not what is measured)
                 if k == 0 and name == sections[0]:
-                    _run(tree, "from discrete.relax import relax; relax(N=92, Cs=150.0, Cb=9.0)")
+                    _run(tree, "from discrete.relax import relax; relax(N=92, Cs=150.0, Cb=9.0)", parse=False)
                 wall, out = _run(tree, SECTIONS[name])
                 runs[label].append(dict(process_wall_s=wall, load_average=os.getloadavg()[0], result=out))
                 log(f"{name} round {k + 1} {label}: {wall:.2f} s")

@@ -242,6 +242,30 @@ def test_per_bead_and_per_face_fields_sum_to_energies(mesh92):
     assert pa.sum() == pytest.approx(adhesion_energy(x), rel=1e-12)
 
 
+def test_neighbourhood_rings_are_the_topological_rings(mesh92):
+    # ring by ring: the corners of every face touching the previous set (set logic)
+    from discrete.geometry import neighbourhood
+
+    faces = np.asarray(mesh92.faces)
+    for face, rings in ((0, 1), (17, 2), (len(faces) - 1, 3)):
+        verts = set(faces[face].tolist())
+        for _ in range(rings):
+            verts = {int(v) for f in faces if verts & set(f.tolist()) for v in f}
+        assert neighbourhood(faces, mesh92.N, face, rings=rings).tolist() == sorted(verts)
+
+
+@pytest.mark.parametrize("kind", ["pole", "rolled"])
+def test_measure_reports_the_bottom_face_of_its_poles(mesh812, kind):
+    # site_observables takes the bottom face from measure instead of a second poles() pass
+    from discrete.observables import contact_centre, poles
+
+    x = flattened(mesh812, 2.0, None if kind == "pole" else ROLLS[1])
+    c = contact_centre(x, mesh812.faces, mesh812.L0)
+    obs = measure(x, mesh812, 150.0, 2.0, centre=c)
+    assert obs.bottom_face == poles(x, mesh812.faces, c).bottom_face
+    assert "bottom_face" not in obs.as_dict()
+
+
 # ---------------------------------------------------------------- self-intersection
 def test_sphere_and_synthetic_shapes_do_not_self_intersect(mesh812):
     assert not self_intersecting(initial_positions(mesh812), mesh812.faces)
