@@ -68,11 +68,15 @@ def previous_verdict(H, x: np.ndarray, k: int = 4, eig_tol: float = 1e-4) -> tup
 
 
 def _best_of(f, repeats: int) -> tuple[float, object]:
+    """The shortest of ``repeats`` calls of ``f`` and that call's result (so that times
+    the result carries, e.g. the minimization's, belong to the same call)."""
     best, out = math.inf, None
     for _ in range(repeats):
         t = time.perf_counter()
-        out = f()
-        best = min(best, time.perf_counter() - t)
+        res = f()
+        dt = time.perf_counter() - t
+        if dt < best:
+            best, out = dt, res
     return best, out
 
 
