@@ -109,9 +109,11 @@ class Plan:
     groups: tuple = FULL_GROUPS
     cs_factors: tuple = (100.0, 300.0, 500.0, 700.0, 900.0, 150.0, 200.0, 250.0, 275.0, 325.0, 350.0, 400.0, 125.0,
                          175.0)
-    cs_factors_large: tuple = (175.0, 225.0, 275.0, 350.0, 500.0)
-    # the six-fold start ends near 110-175 (times N/812) at N = 92 to 812
-    cs_factors_large_six_fold: tuple | None = (125.0, 150.0, 175.0, 200.0, 225.0, 275.0)
+    # 250: halves the five-fold bracket (225, 275) at N = 2432
+    cs_factors_large: tuple = (175.0, 225.0, 275.0, 350.0, 500.0, 250.0)
+    # the six-fold start ends near 110-175 (times N/812) at N = 92 to 812; 187.5 halves its
+    # bracket (175, 200) at N = 2432
+    cs_factors_large_six_fold: tuple | None = (125.0, 150.0, 175.0, 200.0, 225.0, 275.0, 187.5)
     # the true-minimum lines bracket both starts' ends: the five-fold one near 250-300, the
     # six-fold one (true minima: between 100 and 150) from 100 to 250; every line of the
     # transition study (700 included) enters the critical point, as in the pole-balanced groups
@@ -513,7 +515,8 @@ def study_critical_points(plan: Plan, out: Path) -> StudyResult:
             a.set_xlabel("C_s (eps)"), a.set_ylabel(lab, fontsize=8), a.set_ylim(bottom=0), a.set_xlim(left=0)
             a.set_title(f"N={n}", fontsize=9)
         ax[0].legend(fontsize=6)
-    fig.suptitle("lines with a jump; open: loop ends off the start site (not used); band: Cs_c +- error",
+    fig.suptitle("lines with a jump; open: loop ends off the start site or on another buckled branch (not used); "
+                 "band: Cs_c +- error",
                  fontsize=8)
     sr = StudyResult("3. Critical point", "per row")
     sr.figures.append(_save(fig, out, "fig3_critical_point_fits"))
@@ -534,13 +537,17 @@ def study_critical_points(plan: Plan, out: Path) -> StudyResult:
     sr.tables.append(t)
     sr.text = ("Estimators of Cs_c: zeros of linear fits in C_s of (dH/R)^2 of the jump from the sphere "
                "(`jump_sphere`), of (dH/R)^2 between the branches at equal energy (`jump_equal_energy`) and of "
-               "(ln Cb_high/Cb_low)^(2/3) (`loop`), over the four lines with a jump of smallest C_s. An estimator "
+               "(ln Cb_high/Cb_low)^(2/3) (`loop`), over the four lines of smallest C_s of the run of lines with "
+               "a jump that comes down from large C_s. An estimator "
                "is rejected (with its reason) when it rests on fewer than three lines, when its form does not grow "
-               "with C_s, or when its root is negative, below the smallest C_s computed or above the smallest C_s "
-               "with an observed jump. The bracket is the largest continuous and the smallest discontinuous C_s "
-               "computed; when the mean of the valid extrapolations falls outside it, the bracket (midpoint, half "
+               "with C_s, when its root is negative, below the smallest C_s computed or above the smallest C_s "
+               "of that run, or when its error exceeds half that range. The bracket is the smallest C_s of the "
+               "run and the largest continuous C_s below it; when the mean of the valid extrapolations falls "
+               "outside it, or only one is valid, the bracket (midpoint, half "
                "width) joins the estimators, and without a valid extrapolation it is the result. Cs_c is the mean "
-               "of the estimators used, its error half their spread and their rms error in quadrature.")
+               "of the estimators used, its error half their spread and their rms error in quadrature. Loops "
+               "that end off the start site or on another buckled branch than the one the unbuckled shell "
+               "snaps into are not used.")
     return sr
 
 
