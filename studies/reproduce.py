@@ -109,11 +109,11 @@ class Plan:
     groups: tuple = FULL_GROUPS
     cs_factors: tuple = (100.0, 300.0, 500.0, 700.0, 900.0, 150.0, 200.0, 250.0, 275.0, 325.0, 350.0, 400.0, 125.0,
                          175.0)
-    # 250: halves the five-fold bracket (225, 275) at N = 2432
-    cs_factors_large: tuple = (175.0, 225.0, 275.0, 350.0, 500.0, 250.0)
-    # the six-fold start ends near 110-175 (times N/812) at N = 92 to 812; 187.5 halves its
-    # bracket (175, 200) at N = 2432
-    cs_factors_large_six_fold: tuple | None = (125.0, 150.0, 175.0, 200.0, 225.0, 275.0, 187.5)
+    # 250 and 237.5: bisect the five-fold bracket (225, 275) at N = 2432
+    cs_factors_large: tuple = (175.0, 225.0, 275.0, 350.0, 500.0, 250.0, 237.5)
+    # the six-fold start ends near 110-175 (times N/812) at N = 92 to 812; 187.5 and 193.75
+    # bisect its bracket (175, 200) at N = 2432
+    cs_factors_large_six_fold: tuple | None = (125.0, 150.0, 175.0, 200.0, 225.0, 275.0, 187.5, 193.75)
     # the true-minimum lines bracket both starts' ends: the five-fold one near 250-300, the
     # six-fold one (true minima: between 100 and 150) from 100 to 250; every line of the
     # transition study (700 included) enters the critical point, as in the pole-balanced groups
