@@ -472,6 +472,16 @@ def bond_meridian_directions(mesh: ShellMesh, rest_on: str = "five-fold") -> tup
     return theta, t_s / n, t_p / n
 
 
+def _ring_edges(edges_deg) -> np.ndarray:
+    """Validated ring boundaries (degrees): at least two, increasing, within [0, 180]."""
+    edges = np.asarray(edges_deg, dtype=float)
+    if edges.ndim != 1 or len(edges) < 2 or not np.all(np.isfinite(edges)) or np.any(np.diff(edges) <= 0) \
+            or edges[0] < 0 or edges[-1] > 180:
+        raise ParameterError(f"edges_deg must be at least two increasing angles within [0, 180] degrees; "
+                             f"got {list(edges_deg)}")
+    return edges
+
+
 def ring_bending_moduli(N: int, rest_on: str = "five-fold",
                         edges_deg: tuple = tuple(range(0, 64, 4)), L0: float = DEFAULT_L0) -> list[dict]:
     """The lattice's local bending moduli in rings of polar angle about the rest site.
@@ -495,11 +505,7 @@ def ring_bending_moduli(N: int, rest_on: str = "five-fold",
     edges_deg : sequence of float
         The rings' bounding polar angles (degrees), increasing, within [0, 180].
     """
-    edges = np.asarray(edges_deg, dtype=float)
-    if edges.ndim != 1 or len(edges) < 2 or not np.all(np.isfinite(edges)) or np.any(np.diff(edges) <= 0) \
-            or edges[0] < 0 or edges[-1] > 180:
-        raise ParameterError(f"edges_deg must be at least two increasing angles within [0, 180] degrees; "
-                             f"got {list(edges_deg)}")
+    edges = _ring_edges(edges_deg)
     h = hinge_curvature_forms(geodesic_shell(N, L0), rest_on)
     edges = np.deg2rad(edges)
     rows = []
@@ -512,4 +518,42 @@ def ring_bending_moduli(N: int, rest_on: str = "five-fold",
                      "theta_hi_deg": math.degrees(hi), "hinges": int(inside.sum()),
                      "kappa_ss": float(2 * M[0, 0] / k0), "kappa_pp": float(2 * M[1, 1] / k0),
                      "kappa_sp_cross": float(2 * M[0, 1] / (-k0 / 3))})
+    return rows
+
+
+def ring_stretching_moduli(N: int, rest_on: str = "five-fold",
+                           edges_deg: tuple = tuple(range(0, 64, 4)), L0: float = DEFAULT_L0) -> list[dict]:
+    """The lattice's local stretching moduli in rings of polar angle about the rest site.
+
+    Each bond's energy ``C_s/2 eps_b^2`` under a uniform small strain (e_ss, e_pp) of the
+    ring is ``C_s/2 (t_s^2 e_ss + t_p^2 e_pp)^2``
+    (:func:`bond_meridian_directions`). Summed over the ring and divided by its reference
+    area, it gives ``C_ss``, ``C_pp`` and the cross coefficient ``C_sp``. Returned relative to
+    the uniform lattice of the lattice mapping: ``Yh / (1 - nu^2) = 9 C_s / (4 sqrt(3) L0^2)``
+    for ``C_ss`` and ``C_pp``, and nu times that for ``C_sp``.
+
+    Parameters
+    ----------
+    N, rest_on, edges_deg, L0
+        As :func:`ring_bending_moduli`.
+
+    Returns
+    -------
+    list of dict
+        One row per ring: N, rest_on, theta_lo_deg, theta_hi_deg, bonds, ``stretch_ss``,
+        ``stretch_pp``, ``stretch_sp_cross``.
+    """
+    edges = _ring_edges(edges_deg)
+    mesh = geodesic_shell(N, L0)
+    theta, t_s, t_p = bond_meridian_directions(mesh, rest_on)
+    c11 = 9.0 / (4.0 * math.sqrt(3.0) * mesh.L0 ** 2)     # per C_s
+    rows = []
+    for lo, hi in zip(np.deg2rad(edges[:-1]), np.deg2rad(edges[1:])):
+        inside = (theta >= lo) & (theta < hi)
+        area = 2 * math.pi * mesh.R**2 * (math.cos(lo) - math.cos(hi))
+        a, b = t_s[inside] ** 2, t_p[inside] ** 2
+        rows.append({"N": int(N), "rest_on": rest_on, "theta_lo_deg": math.degrees(lo),
+                     "theta_hi_deg": math.degrees(hi), "bonds": int(inside.sum()),
+                     "stretch_ss": float((a * a).sum() / area / c11), "stretch_pp": float((b * b).sum() / area / c11),
+                     "stretch_sp_cross": float((a * b).sum() / area / (c11 / 3.0))})
     return rows

@@ -1,4 +1,5 @@
-"""The shell FEM with the bending moduli of a lattice: direction-dependent and varying along the meridian.
+"""The shell FEM with the bending (and optionally stretching) moduli of a lattice: direction-dependent and
+varying along the meridian.
 
 A triangulated shell is not the uniform isotropic plate of the lattice formulas. To leading
 order in the curvature, each hinge's bending energy is a quadratic form of the local curvature
@@ -23,6 +24,11 @@ The lattice is not force-free either: it carries the same kind of bending prestr
 is linear in kappa, so continuation in C_b and its parameter derivative are unchanged. The
 adhesion is the bead-sampled one of :mod:`fem_shell.bead_adhesion`, which makes this the
 axisymmetric image of the lattice's elasticity and adhesion together.
+
+The stretching counterpart is optional. The bonds' energy under a uniform small strain of a ring
+gives local membrane moduli relative to the uniform lattice, ``alpha_ss``, ``alpha_pp`` and
+``alpha_sp``. With them the membrane density becomes
+``Yh/(2 (1 - nu^2)) [alpha_ss e_s^2 + alpha_pp e_p^2 + 2 nu alpha_sp e_s e_p]``.
 """
 from __future__ import annotations
 
@@ -51,10 +57,15 @@ class LocalModuliModel(BeadSampledModel):
         linearly interpolated between these nodes and held constant beyond them.
     beta_ss, beta_pp, beta_sp : (K,) arrays
         The lattice's moduli relative to the uniform lattice (dimensionless).
+    alpha_ss, alpha_pp, alpha_sp : (K,) arrays, optional
+        The lattice's local stretching moduli relative to the uniform lattice
+        (:func:`discrete.elastic_constants.ring_stretching_moduli`): the membrane density
+        becomes ``Yh/(2 (1 - nu^2)) [alpha_ss e_s^2 + alpha_pp e_p^2 + 2 nu alpha_sp e_s e_p]``.
+        Omitted: the uniform membrane.
     """
 
     def __init__(self, meridian, options, s_points, weights, density, moduli_s, beta_ss, beta_pp,
-                 beta_sp) -> None:
+                 beta_sp, alpha_ss=None, alpha_pp=None, alpha_sp=None) -> None:
         super().__init__(meridian, options, s_points, weights, density)
         if options.bending != "zero-spontaneous":
             raise ParameterError("local bending moduli need the zero-spontaneous bending measure "
@@ -71,9 +82,23 @@ class LocalModuliModel(BeadSampledModel):
         self._d_sp = -(_profile(ms, prof[2], Q.s) - 1.0) / 3.0
         ks0, kp0 = Q.dpsi0, Q.sin_psi0 / Q.r0
         self._sphere = 0.5 * self._d_ss * ks0 ** 2 + 0.5 * self._d_pp * kp0 ** 2 + self._d_sp * ks0 * kp0
+        self._stretch = None
+        alphas = (alpha_ss, alpha_pp, alpha_sp)
+        if any(a is not None for a in alphas):
+            al = [np.asarray(a, dtype=float) if a is not None else None for a in alphas]
+            if any(a is None or a.shape != ms.shape or not np.all(np.isfinite(a)) for a in al) \
+                    or not all(np.all(a > 0) for a in al[:2]):
+                raise ParameterError("alpha_ss, alpha_pp, alpha_sp must all be given with the shape of moduli_s; "
+                                     "alpha_ss and alpha_pp finite and > 0, alpha_sp finite")
+            nu = options.nu
+            # (a, b, c): the membrane's added coefficients of e_s^2/2, e_p^2/2 and e_s e_p, per Yh/(1 - nu^2)
+            self._stretch = (_profile(ms, al[0], Q.s) - 1.0, _profile(ms, al[1], Q.s) - 1.0,
+                             nu * (_profile(ms, al[2], Q.s) - 1.0))
 
     def _full_point(self, q: np.ndarray, c, order: int):
         dens, G, H = super()._full_point(q, c, order)
+        if self._stretch is not None and c.Yh != 0.0:
+            self._add_membrane(q, c, order, dens, G, H)
         if c.kappa == 0.0:
             return dens, G, H
         Q = self.m.full
@@ -99,6 +124,46 @@ class LocalModuliModel(BeadSampledModel):
         H[4, 4] += Ak * (dpp * dkp * dkp - m_p * sn * inv_r0)
         return dens, G, H
 
+    def _add_membrane(self, q, c, order, dens, G, H) -> None:
+        """Add the local stretching moduli's difference from the uniform membrane in place.
+
+        Reissner strains ``e_s = r' cos psi + z' sin psi - a0`` and ``e_p = r / r0 - 1``, as in
+        :func:`fem_shell.energy.membrane_bending_point`; zero at the reference, so the term
+        vanishes there."""
+        Q = self.m.full
+        r, dr, dz, psi = q[0], q[1], q[3], q[4]
+        cs, sn = np.cos(psi), np.sin(psi)
+        inv_r0 = 1.0 / Q.r0
+        es = dr * cs + dz * sn - Q.a0
+        ep = r * inv_r0 - 1.0
+        gg = dz * cs - dr * sn                       # d e_s / d psi
+        A = 2.0 * np.pi * Q.r0 * c.Yh / (1.0 - self.opt.nu ** 2)
+        a, b, cc = self._stretch
+        dens["E_s"] = dens["E_s"] + A * (0.5 * a * es * es + 0.5 * b * ep * ep + cc * es * ep)
+        if order == 0:
+            return
+        ses = A * (a * es + cc * ep)
+        sep = A * (b * ep + cc * es)
+        G[0] += sep * inv_r0
+        G[1] += ses * cs
+        G[3] += ses * sn
+        G[4] += ses * gg
+        if order < 2:
+            return
+        d_es = {1: cs, 3: sn, 4: gg}
+        for i, di in d_es.items():
+            for j, dj in d_es.items():
+                H[i, j] += A * a * di * dj
+            H[i, 0] += A * cc * di * inv_r0
+            H[0, i] += A * cc * di * inv_r0
+        H[0, 0] += A * b * inv_r0 * inv_r0
+        # geometric part: dF/de_s times the second derivatives of e_s
+        H[1, 4] += -ses * sn
+        H[4, 1] += -ses * sn
+        H[3, 4] += ses * cs
+        H[4, 3] += ses * cs
+        H[4, 4] += -ses * (es + Q.a0)
+
 
 @dataclass(frozen=True)
 class LocalModuliSetup(BeadSampledSetup):
@@ -118,16 +183,21 @@ class LocalModuliSetup(BeadSampledSetup):
     beta_ss: tuple = ()
     beta_pp: tuple = ()
     beta_sp: tuple = ()
+    alpha_ss: tuple = ()
+    alpha_pp: tuple = ()
+    alpha_sp: tuple = ()
 
     def model(self) -> LocalModuliModel:
         base = super().model()
+        alphas = [np.asarray(a) if len(a) else None for a in (self.alpha_ss, self.alpha_pp, self.alpha_sp)]
         return LocalModuliModel(self.meridian(), base.opt, base.s_points, base.weights, base.density,
                                 np.asarray(self.moduli_s), np.asarray(self.beta_ss), np.asarray(self.beta_pp),
-                                np.asarray(self.beta_sp))
+                                np.asarray(self.beta_sp), *alphas)
 
     def record(self) -> dict:
         d = super().record()
-        for k in ("moduli_s", "beta_ss", "beta_pp", "beta_sp"):
+        for k in ("moduli_s", "beta_ss", "beta_pp", "beta_sp", "alpha_ss", "alpha_pp", "alpha_sp"):
             d.pop(k, None)
         d["bending_moduli"] = "lattice-local"
+        d["stretching_moduli"] = "lattice-local" if len(self.alpha_ss) else "uniform"
         return d

@@ -15,13 +15,14 @@ from fem_shell.meridian import Meridian
 from tests.conftest import assert_fem_derivatives
 
 
-def _models(profile):
+def _models(profile, stretching=None):
     m = Meridian(0.75, 12)
     opt = ShellModelOptions(bending="zero-spontaneous")
     beads = np.linspace(0.0, 0.6, 7)
     args = (m, opt, beads, np.ones(len(beads)), 10.0)
     s = np.linspace(0.0, m.length, 9)
-    return m, BeadSampledModel(*args), LocalModuliModel(*args, s, *profile(s))
+    extra = () if stretching is None else stretching(s)
+    return m, BeadSampledModel(*args), LocalModuliModel(*args, s, *profile(s), *extra)
 
 
 def _state(m, model):
@@ -53,6 +54,37 @@ def test_local_moduli_gradient_and_tangent_match_finite_differences():
     m, _, model = _models(_varying)
     u = _state(m, model)
     assert_fem_derivatives(model, u, C)
+
+
+def _stretching(s):
+    return 1.0 - 0.25 * np.sin(2 * s), 1.0 + 0.3 * np.cos(s), 1.0 + 0.4 * s
+
+
+def test_local_stretching_moduli_derivatives_and_density():
+    """With the stretching profiles too: gradient and tangent equal finite differences, the
+    added membrane energy is the orthotropic density written out from the Reissner strains,
+    uniform profiles change nothing, and the reference state costs nothing."""
+    m, base, model = _models(_varying, _stretching)
+    u = _state(m, model)
+    assert_fem_derivatives(model, u, C)
+    _, _, bend_only = _models(_varying)
+    Q = m.full
+    q = Q.fields(u[m.elem_dofs])
+    es = q[1] * np.cos(q[4]) + q[3] * np.sin(q[4]) - Q.a0
+    ep = q[0] / Q.r0 - 1
+    nodes = np.linspace(0.0, m.length, 9)
+    a_ss, a_pp, a_sp = (np.interp(Q.s, nodes, p) for p in _stretching(nodes))
+    Cm = C.Yh / (1 - model.opt.nu ** 2)
+    want = np.sum(2 * np.pi * Q.r0 * Q.w * 0.5 * Cm * ((a_ss - 1) * es**2 + (a_pp - 1) * ep**2
+                                                       + 2 * model.opt.nu * (a_sp - 1) * es * ep))
+    got = model.assemble(u, C, 0).parts["E_s"] - bend_only.assemble(u, C, 0).parts["E_s"]
+    assert got == pytest.approx(want, rel=1e-12)
+    ones = lambda s: (np.ones_like(s),) * 3  # noqa: E731
+    _, _, uniform = _models(_varying, ones)
+    np.testing.assert_allclose(uniform.assemble(u, C, 2).band, bend_only.assemble(u, C, 2).band,
+                               rtol=0, atol=1e-12 * np.abs(bend_only.assemble(u, C, 2).band).max())
+    u0 = m.reference_state(Z_MIN)
+    assert model.assemble(u0, C, 0).parts["E_s"] == pytest.approx(base.assemble(u0, C, 0).parts["E_s"], abs=1e-12)
 
 
 def test_local_moduli_energy_is_the_orthotropic_density():
@@ -121,6 +153,10 @@ def test_fem_setup_local_moduli_options():
         fem_setup(92, 100.0, 5.0, adhesion="bead-sampled", bending_moduli="anisotropic")
     with pytest.raises(ParameterError, match="bead-sampled"):
         fem_setup(92, 100.0, 5.0, bending_moduli="lattice-local")
+    with pytest.raises(ParameterError, match="stretching_moduli"):
+        fem_setup(92, 100.0, 5.0, adhesion="bead-sampled", stretching_moduli="soft")
+    T = fem_setup(92, 100.0, 5.0, adhesion="bead-sampled", stretching_moduli="lattice-local", n_el=20)
+    assert T.record()["stretching_moduli"] == "lattice-local" and set(T.beta_ss) == {1.0}
     S = fem_setup(92, 100.0, 5.0, adhesion="bead-sampled", bending_moduli="lattice-local", n_el=20)
     assert S.record()["bending_moduli"] == "lattice-local"
     assert S.model().energy(S.meridian().reference_state(Z_MIN), S.coefficients()) == pytest.approx(

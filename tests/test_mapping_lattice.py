@@ -170,3 +170,26 @@ def test_the_lattice_around_a_five_fold_vertex_bends_more_easily_along_meridians
     gaps = [r["kappa_pp"] - r["kappa_ss"] for r in five]
     assert min(gaps) > 0.1
     assert abs(gaps[1] - gaps[0]) < 0.5 * gaps[0]
+
+
+def test_ring_stretching_moduli_sum_to_a_uniform_dilation():
+    """Under a uniform dilation every bond strains alike, so the rings' stretching moduli,
+    weighted by area, must give back one bond's energy per bond: an identity of the
+    aggregation and of the bonds' meridian directions (t_s^2 + t_p^2 = 1)."""
+    import math
+
+    from discrete.elastic_constants import ring_stretching_moduli
+    from discrete.mesh import geodesic_shell
+
+    N = 272
+    mesh = geodesic_shell(N)
+    edges = tuple(np.linspace(0.0, 180.0, 13))
+    rows = ring_stretching_moduli(N, "five-fold", edges)
+    c11 = 9.0 / (4.0 * math.sqrt(3.0) * mesh.L0**2)
+    total = 0.0
+    for r in rows:
+        lo, hi = math.radians(r["theta_lo_deg"]), math.radians(r["theta_hi_deg"])
+        area = 2 * math.pi * mesh.R**2 * (math.cos(lo) - math.cos(hi))
+        total += area * c11 * (r["stretch_ss"] + r["stretch_pp"] + 2 * r["stretch_sp_cross"] / 3)
+    assert total == pytest.approx(len(mesh.edges), rel=1e-12)
+    assert sum(r["bonds"] for r in rows) == len(mesh.edges)
