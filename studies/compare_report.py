@@ -456,6 +456,8 @@ def run_comparison(out: str | Path, plan: ComparisonPlan = QUICK, docs: str | Pa
         figs["imperfection.png"] = plot_imperfection(out / "imperfection.png", imperf, perfect)
     if ctrans is not None and ctrans["states"]:
         figs["continuum_transition.png"] = plot_continuum_transition(out / "continuum_transition.png", ctrans)
+    if ctrans is not None and ctrans.get("rings"):
+        figs["lattice_moduli.png"] = plot_lattice_moduli(out / "lattice_moduli.png", plan.rest_sites)
     result = {"decompositions": decomps, "transitions": transitions, "transition_decomposition": tdec,
               "spheres": spheres, "rows": rows, "critical": crit_all, "imperfection": imperf,
               "continuum": climit, "continuum_transition": ctrans, "seconds": time.perf_counter() - t0, "plan": plan, "resumed": resume}
@@ -985,6 +987,7 @@ def _render_local_forms(L: list, ct: dict) -> None:
              "frame, relative to the uniform lattice's kappa = sqrt(3) C_b / 2 "
              "(`ring_bending_moduli`; `lattice_bending_moduli.csv`). kappa_ss is what a circular rim about "
              "the site costs, kappa_pp the bending around it.\n")
+    L.append("![local moduli](lattice_moduli.png)\n")
     rings = ct.get("rings") or []
     bands = sorted({(r["theta_lo_deg"], r["theta_hi_deg"]) for r in rings})
     if rings:
@@ -1118,6 +1121,49 @@ def _pm(row: dict, key: str, fmt: str) -> str:
 
 def _pct(v: float | None) -> str:
     return "-" if v is None else f"{100 * v:.0f} %"
+
+
+def plot_lattice_moduli(path: Path, sites=("five-fold", "six-fold"), Ns=(2432, 7292, 21872),
+                        ring_bonds: float = 3.0, max_deg: float = 60.0) -> Path:
+    """The lattice's local moduli about each rest site against the polar angle: bending
+    (kappa_ss, kappa_pp; :func:`discrete.elastic_constants.ring_bending_moduli`) and
+    stretching (:func:`discrete.elastic_constants.ring_stretching_moduli`), relative to
+    the uniform lattice, one line per N, over rings ``ring_bonds`` bond lengths wide (a
+    narrower ring samples too few hinges to average the lattice's pattern)."""
+    import math
+
+    import numpy as np
+
+    from discrete.elastic_constants import ring_bending_moduli, ring_stretching_moduli
+    from discrete.mesh import geodesic_shell
+
+    plt = _plt()
+    fig, axes = plt.subplots(2, len(sites), figsize=(4.6 * len(sites), 6.4), sharex=True, squeeze=False)
+    for j, site in enumerate(sites):
+        for k, N in enumerate(Ns):
+            m = geodesic_shell(N)
+            width = math.degrees(ring_bonds * m.L0 / m.R)
+            edges = tuple(np.arange(0.0, max_deg + 0.5 * width, width))
+            bend = ring_bending_moduli(N, site, edges)
+            st = ring_stretching_moduli(N, site, edges)
+            th = [0.5 * (r["theta_lo_deg"] + r["theta_hi_deg"]) for r in bend]
+            for ax, rows, keys in ((axes[0, j], bend, ("kappa_ss", "kappa_pp")),
+                                   (axes[1, j], st, ("stretch_ss", "stretch_pp"))):
+                for key, ls, mk in zip(keys, ("-", "--"), ("o", "s")):
+                    ax.plot(th, [r[key] for r in rows], ls, marker=mk, ms=2.5, color=f"C{k}", lw=1,
+                            label=f"N = {N}, {key.split('_')[1]}")
+        axes[0, j].set_title(f"rest on {site}")
+        axes[0, j].set_ylabel("bending modulus / uniform lattice")
+        axes[1, j].set_ylabel("stretching modulus / uniform lattice")
+        axes[1, j].set_xlabel(f"polar angle from the site (degrees; rings {ring_bonds:g} L0 wide)")
+        for ax in axes[:, j]:
+            ax.axhline(1.0, color="0.6", lw=0.6)
+            ax.set_ylim(0.7, 1.35)
+    axes[0, 0].legend(fontsize=6, ncol=2)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return Path(path)
 
 
 def plot_imperfection(path: Path, imperf: dict, perfect: dict | None = None) -> Path:

@@ -182,3 +182,14 @@ def test_local_moduli_report_tables_render_every_row():
     text = "\n".join(lines)
     assert "3.10, 4.50" in text and "3.20, 4.50" in text and "3.30 +- 0.1" in text
     assert "| 0.0262 |" in text and "0.0260" in text and "0.0270 (not converged)" in text
+
+
+def test_lattice_moduli_figure_is_drawn(tmp_path):
+    """The local-moduli figure is written and is not blank (its pixels vary)."""
+    import matplotlib.image as mpimg
+
+    from studies.compare_report import plot_lattice_moduli
+
+    path = plot_lattice_moduli(tmp_path / "moduli.png", Ns=(272,))
+    img = mpimg.imread(path)
+    assert img.shape[0] > 100 and img.std() > 0.05
