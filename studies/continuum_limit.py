@@ -21,6 +21,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass
+from functools import lru_cache
 
 from adhesion_common.errors import check_positive_finite
 from adhesion_common.mapping import DEFAULT_MAPPING, continuum_to_discrete, discrete_to_continuum
@@ -342,6 +343,19 @@ def continuum_transition(N: int, rest_on: str, Cs_ref: float, Cb_down_ref: Seque
 PROFILE_S_OVER_R = (0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 1.0, 1.5, math.pi)
 
 
+@lru_cache(maxsize=8)
+def _smeared_fem_state(N: int, Cs_ref: float, Cb_ref: float, N_ref: int, n_el: int, state: str):
+    """The smeared FEM's equilibrium at the reference shell's point in the N-bead shell's
+    units: (spec, C_s, C_b, equilibrium). It does not depend on the rest site, so the
+    lattice's functionals on both sites (:func:`continuum_shape_energies`,
+    :func:`local_form_energies`) share one solve; callers only read it."""
+    from . import compare as C
+
+    spec = rescaled_spec(N, Cs_ref, Cb_ref, N_ref=N_ref)
+    Cs, Cb = code_units(spec)
+    return spec, Cs, Cb, C.fem_state(C.fem_setup(N, Cs, Cb, n_el=n_el, L0=spec.L0), state)
+
+
 def continuum_shape_energies(N: int, rest_on: str, Cs_ref: float, Cb_ref: float, *, N_ref: int = 812,
                              n_el: int = 200, state: str = "buckled") -> dict:
     """The same shape under both energy functionals: the FEM's equilibrium at the reference
@@ -384,9 +398,7 @@ def continuum_shape_energies(N: int, rest_on: str, Cs_ref: float, Cb_ref: float,
 
     from . import compare as C
 
-    spec = rescaled_spec(N, Cs_ref, Cb_ref, N_ref=N_ref)
-    Cs, Cb = code_units(spec)
-    eq = C.fem_state(C.fem_setup(N, Cs, Cb, n_el=n_el, L0=spec.L0), state)
+    spec, Cs, Cb, eq = _smeared_fem_state(N, Cs_ref, Cb_ref, N_ref, n_el, state)
     o = eq.observables
     mesh = geodesic_shell(N, spec.L0)
     x_ref = resting_positions(mesh, rest_on)
@@ -486,9 +498,7 @@ def local_form_energies(N: int, rest_on: str, Cs_ref: float, Cb_ref: float, *, N
 
     from . import compare as C
 
-    spec = rescaled_spec(N, Cs_ref, Cb_ref, N_ref=N_ref)
-    Cs, Cb = code_units(spec)
-    eq = C.fem_state(C.fem_setup(N, Cs, Cb, n_el=n_el, L0=spec.L0), "buckled")
+    spec, Cs, Cb, eq = _smeared_fem_state(N, Cs_ref, Cb_ref, N_ref, n_el, "buckled")
     s, ks, kp, dA, ls, lp = _fem_curvatures(eq.setup, eq.u, stretches=True)
     order = np.argsort(s)
     mesh = geodesic_shell(N, spec.L0)
