@@ -170,10 +170,13 @@ class BeadSampledSetup(ShellSetup):
         if len(self.bead_s) == 0:
             raise ParameterError("bead_s must list the reference arclengths of the beads")
 
+    def _bead_model_args(self) -> tuple:
+        """(meridian, options, s_points, weights, density) of the bead-sampled model."""
+        return (self.meridian(), ShellSetup.model(self).opt, np.asarray(self.bead_s), np.ones(len(self.bead_s)),
+                self.coefficients().adhesion / self.eps)
+
     def model(self) -> BeadSampledModel:
-        base = super().model()
-        return BeadSampledModel(self.meridian(), base.opt, np.asarray(self.bead_s),
-                                np.ones(len(self.bead_s)), self.coefficients().adhesion / self.eps)
+        return BeadSampledModel(*self._bead_model_args())
 
     def record(self) -> dict:
         d = super().record()

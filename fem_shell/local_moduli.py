@@ -97,13 +97,16 @@ class LocalModuliModel(BeadSampledModel):
 
     def _full_point(self, q: np.ndarray, c, order: int):
         dens, G, H = super()._full_point(q, c, order)
-        if self._stretch is not None and c.Yh != 0.0:
-            self._add_membrane(q, c, order, dens, G, H)
+        stretch = self._stretch is not None and c.Yh != 0.0
+        if not stretch and c.kappa == 0.0:
+            return dens, G, H
+        cs, sn = np.cos(q[4]), np.sin(q[4])
+        if stretch:
+            self._add_membrane(q, cs, sn, c, order, dens, G, H)
         if c.kappa == 0.0:
             return dens, G, H
         Q = self.m.full
-        psi, ks = q[4], q[5]
-        sn, cs = np.sin(psi), np.cos(psi)
+        ks = q[5]
         inv_r0 = 1.0 / Q.r0
         kp = sn * inv_r0
         Ak = 2.0 * np.pi * Q.r0 * c.kappa
@@ -124,15 +127,14 @@ class LocalModuliModel(BeadSampledModel):
         H[4, 4] += Ak * (dpp * dkp * dkp - m_p * sn * inv_r0)
         return dens, G, H
 
-    def _add_membrane(self, q, c, order, dens, G, H) -> None:
+    def _add_membrane(self, q, cs, sn, c, order, dens, G, H) -> None:
         """Add the local stretching moduli's difference from the uniform membrane in place.
 
         Reissner strains ``e_s = r' cos psi + z' sin psi - a0`` and ``e_p = r / r0 - 1``, as in
         :func:`fem_shell.energy.membrane_bending_point`; zero at the reference, so the term
         vanishes there."""
         Q = self.m.full
-        r, dr, dz, psi = q[0], q[1], q[3], q[4]
-        cs, sn = np.cos(psi), np.sin(psi)
+        r, dr, dz = q[0], q[1], q[3]
         inv_r0 = 1.0 / Q.r0
         es = dr * cs + dz * sn - Q.a0
         ep = r * inv_r0 - 1.0
@@ -188,11 +190,9 @@ class LocalModuliSetup(BeadSampledSetup):
     alpha_sp: tuple = ()
 
     def model(self) -> LocalModuliModel:
-        base = super().model()
         alphas = [np.asarray(a) if len(a) else None for a in (self.alpha_ss, self.alpha_pp, self.alpha_sp)]
-        return LocalModuliModel(self.meridian(), base.opt, base.s_points, base.weights, base.density,
-                                np.asarray(self.moduli_s), np.asarray(self.beta_ss), np.asarray(self.beta_pp),
-                                np.asarray(self.beta_sp), *alphas)
+        return LocalModuliModel(*self._bead_model_args(), np.asarray(self.moduli_s), np.asarray(self.beta_ss),
+                                np.asarray(self.beta_pp), np.asarray(self.beta_sp), *alphas)
 
     def record(self) -> dict:
         d = super().record()
