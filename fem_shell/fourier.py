@@ -45,8 +45,8 @@ from scipy.sparse.linalg import LinearOperator, eigsh
 from adhesion_common.errors import ParameterError
 
 from .banded import band_ldlt_solve as _band_ldlt_solve
-from .banded import (band_ldlt_factor_shifted, band_ldlt_solve_block, quadratic_family_inertias,
-                     sym_band_matvec)
+from .banded import (band_ldlt_factor_shifted, band_ldlt_solve_block, quadratic_family_factor,
+                     quadratic_family_inertias, sym_band_matvec)
 from .energy import Coefficients, ShellModel, pinned_key
 from .fourier_kernels import combine_bands, element_parts, occupied_bandwidth, scatter_band
 from .fourier_density import (FIELD_NAMES, NF, NLOC, _FIELD_MAP, energy_3d,  # noqa: F401  (re-exported)
@@ -491,19 +491,7 @@ def harmonic_block(model: ShellModel, u: np.ndarray, c: Coefficients, m: int, cl
     plan = _scatter_plan(model.m.n_nodes, mk, kc, model.opt.fix_bottom_z, pinned)
     Kb, Mb = parts.bands(m, cls, plan)
     modes = rigid_modes(model, u, m, cls)
-    wall = c.adhesion != 0.0 or (c.plate_stiffness != 0.0 and (model.opt.plate_height is not None
-                                                              or model.opt.floor_height is not None))
-    names = []
-    if m == 1 and cls == "A" and pinned:
-        # the probes hold material points: neither a translation nor a rotation about a
-        # horizontal axis nor rolling (which moves the material under the probes) is a symmetry
-        names = []
-    elif m == 1 and cls == "A":
-        names = ["translation", "rolling"] if wall else ["translation", "rotation", "rolling"]
-    elif m == 0 and cls == "B":
-        names = ["rotation_z"]
-    elif m == 0 and cls == "A" and not wall and not model.opt.fix_bottom_z and not pinned:
-        names = ["translation_z"]
+    names = _symmetry_names(model, c, m, cls)
     roll = T.T @ modes["rolling"] if "rolling" in modes else None
     cols = []
     for k in names:
@@ -513,6 +501,24 @@ def harmonic_block(model: ShellModel, u: np.ndarray, c: Coefficients, m: int, cl
         cols.append(v)
     V = np.column_stack(cols) if cols else np.zeros((T.shape[1], 0))
     return HarmonicBlock(m=m, cls=cls, Kb=Kb, Mb=Mb, T=T, zero_modes=V, zero_names=names, rolling=roll)
+
+
+def _symmetry_names(model: ShellModel, c: Coefficients, m: int, cls: str) -> list:
+    """The symmetry modes of harmonic (m, cls) removed from its spectrum (:func:`rigid_modes`)."""
+    wall = c.adhesion != 0.0 or (c.plate_stiffness != 0.0 and (model.opt.plate_height is not None
+                                                              or model.opt.floor_height is not None))
+    pinned = pinned_key(model.opt.pinned_poles)
+    if m == 1 and cls == "A" and pinned:
+        # the probes hold material points: neither a translation nor a rotation about a
+        # horizontal axis nor rolling (which moves the material under the probes) is a symmetry
+        return []
+    if m == 1 and cls == "A":
+        return ["translation", "rolling"] if wall else ["translation", "rotation", "rolling"]
+    if m == 0 and cls == "B":
+        return ["rotation_z"]
+    if m == 0 and cls == "A" and not wall and not model.opt.fix_bottom_z and not pinned:
+        return ["translation_z"]
+    return []
 
 
 # ---------------------------------------------------------------------------- spectra
@@ -997,13 +1003,73 @@ def analyze(model: ShellModel, u: np.ndarray, c: Coefficients, modes: int = 12, 
 _VERDICT_SHIFT = 1e-12
 
 
+def _verdict_shift(zray: list, scale: float) -> float:
+    """The verdict's shift: ``-max(1e-12 scale, 10 |z|)`` over the round-off-sized
+    (< 1e-9 scale) Rayleigh quotients z of the symmetry modes."""
+    return -max([_VERDICT_SHIFT * scale] + [10.0 * abs(z) for z in zray if abs(z) < 1e-9 * scale])
+
+
 def _block_negatives(blk: HarmonicBlock) -> int:
     """Negative eigenvalues of one block outside its symmetry modes (the verdict of
     :func:`harmonic_negatives`)."""
     Vo, _, _, scale = _complement(blk)
     zray = _symmetry_rayleigh(blk, Vo)
-    sigma = -max([_VERDICT_SHIFT * scale] + [10.0 * abs(z) for z in zray if abs(z) < 1e-9 * scale])
+    sigma = _verdict_shift(zray, scale)
     return _negatives_band(blk.Kb, blk.Mb, sigma) - sum(1 for z in zray if z < sigma)
+
+
+@lru_cache(maxsize=32)
+def _family_range(n_nodes: int, fix_bottom_z: bool, pinned: str) -> tuple[int, int]:
+    """The free unknowns of m >= 2 within those of m = 1: the columns ``lo .. hi - 1`` of the
+    m = 1 pole transform are those of m >= 2 (the nodes off the axis; the poles add the
+    m = 1 combinations before and after), so the m >= 2 matrices are principal
+    submatrices of the m = 1 ones, bands included."""
+    T1 = _pole_transform(n_nodes, 1, "A", fix_bottom_z, pinned).tocsc()
+    T2 = _pole_transform(n_nodes, 2, "A", fix_bottom_z, pinned).tocsc()
+    rows1 = T1.indices[T1.indptr[:-1]]
+    lo = int(np.searchsorted(rows1, NF))                      # columns of the bottom pole node
+    hi = lo + T2.shape[1]
+    if (T1[:, lo:hi] != T2).nnz:
+        raise RuntimeError("the m >= 2 unknowns are not a contiguous block of the m = 1 ones")
+    return lo, hi
+
+
+def _rolling_negatives(model: ShellModel, u: np.ndarray, c: Coefficients, bands: tuple, T: sp.csr_matrix,
+                       names: list, W: np.ndarray, nneg: int, sigma: float) -> int | None:
+    """The m = 1 verdict from the factors ``W`` of ``K - sigma M`` at the default shift
+    (``nneg`` negative pivots), or None if the reference path must decide.
+
+    The verdict's shift depends on the symmetry modes only through their Rayleigh
+    quotients z (:func:`_verdict_shift`): translations and rotations are exact fields;
+    the discrete rolling mode is the near-null vector closest to the rolling field,
+    here ONE inverse-iteration step with these factors (its eigenvalue is separated from
+    the rest of the spectrum by a factor (lambda_1 - sigma)/(lambda_roll - sigma),
+    about 1e5 / |sigma|, the reference's three steps at a shift -1e-9 |K|/|M| by
+    about 1e5 / (1e-9 |K|/|M|) each).  Where the shift that these z give is the default
+    one, the count is that of ``W`` (bitwise the reference's factorization); otherwise
+    the band is factored at that shift.  Factors with negative pivots (an unstable
+    m = 1, where an unpivoted solve is not backward stable) leave it to the reference
+    path (None).
+    """
+    if nneg or np.any(W[:, 0] == 0.0):
+        return None
+    modes = rigid_modes(model, u, 1, "A")
+    Kb = combine_bands(bands[0], bands[1], bands[2], 1.0)
+    Mb = bands[3]
+    exact = [T.T @ modes[k] for k in names if k != "rolling"]
+    E = np.column_stack(exact)
+    ME = _band_matvec(Mb, E)
+    x = _band_ldlt_solve(W, _band_matvec(Mb, T.T @ modes["rolling"]))
+    x = x - E @ np.linalg.solve(E.T @ ME, ME.T @ x)
+    x /= math.sqrt(float(x @ _band_matvec(Mb, x)))
+    cols = [x if k == "rolling" else exact.pop(0) for k in names]
+    blk = HarmonicBlock(m=1, cls="A", Kb=Kb, Mb=Mb, T=T, zero_modes=np.column_stack(cols), zero_names=names)
+    Vo, _, _, scale = _complement(blk)
+    zray = _symmetry_rayleigh(blk, Vo)
+    s1 = _verdict_shift(zray, scale)
+    if s1 != sigma:
+        nneg = _negatives_band(Kb, Mb, s1)
+    return int(nneg) - sum(1 for z in zray if z < s1)
 
 
 def harmonic_negatives(model: ShellModel, u: np.ndarray, c: Coefficients, modes: int = 12) -> np.ndarray:
@@ -1016,25 +1082,35 @@ def harmonic_negatives(model: ShellModel, u: np.ndarray, c: Coefficients, modes:
     may sit below: it is the discrete mode itself, its quotient its eigenvalue); m = 0
     sums both classes.  No eigenvalues are computed.
 
-    m = 0 and 1 (symmetry modes) go through their blocks; every m >= 2 (no symmetry
-    mode, one pole transform) through one compiled pass
-    (:func:`fem_shell.banded.quadratic_family_inertias`) over the m-independent bands,
-    which combines, shifts and factors without a band or a block per m: the same
-    counts as :func:`harmonic_negatives_reference` (test).
+    m = 0 goes through its blocks; every m >= 1 through the compiled factorization of
+    the m-independent bands (:func:`fem_shell.banded.quadratic_family_factor`), which
+    combines, shifts and factors without a band or a block per m, the m >= 2 ones on the
+    principal submatrix of the m = 1 unknowns (:func:`_family_range`).  At m = 1 the
+    symmetry modes' Rayleigh quotients come from the exact fields and one solve with
+    the verdict's own factors (:func:`_rolling_negatives`).  The same counts as
+    :func:`harmonic_negatives_reference` (tests).
     """
     if int(modes) != modes or modes < 0:
         raise ParameterError(f"modes must be an integer >= 0, got {modes!r}")
     parts = harmonic_parts(model, u, c)
-    out = []
-    for m in range(min(int(modes), 1) + 1):
-        out.append(sum(_block_negatives(harmonic_block(model, u, c, m, cls, parts=parts))
-                       for cls in (("A", "B") if m == 0 else ("A",))))
-    if modes >= 2:
+    out = [sum(_block_negatives(harmonic_block(model, u, c, 0, cls, parts=parts)) for cls in ("A", "B"))]
+    if modes >= 1:
         pinned = pinned_key(model.opt.pinned_poles)
-        plan = _scatter_plan(model.m.n_nodes, 2, "A", model.opt.fix_bottom_z, pinned)
-        B0, B1, B2, Mb = parts.scattered(2, "A", plan)
-        out.extend(int(x) for x in quadratic_family_inertias(B0, B1, B2, Mb, np.arange(2, int(modes) + 1),
-                                                            _VERDICT_SHIFT))
+        key = (model.m.n_nodes, model.opt.fix_bottom_z, pinned)
+        plan = _scatter_plan(key[0], 1, "A", *key[1:])
+        bands = parts.scattered(1, "A", plan)
+        n1 = bands[0].shape[1]
+        W, nneg, sigma = quadratic_family_factor(*bands, 1.0, _VERDICT_SHIFT, 0, n1)
+        names = _symmetry_names(model, c, 1, "A")
+        n_m1 = int(nneg) if not names else _rolling_negatives(model, u, c, bands, _pole_transform(key[0], 1, "A", *key[1:]),
+                                                               names, W, int(nneg), float(sigma))
+        if n_m1 is None:
+            n_m1 = _block_negatives(harmonic_block(model, u, c, 1, "A", parts=parts))
+        out.append(n_m1)
+    if modes >= 2:
+        lo, hi = _family_range(*key)
+        out.extend(int(x) for x in quadratic_family_inertias(*bands, np.arange(2, int(modes) + 1),
+                                                            _VERDICT_SHIFT, lo, hi))
     return np.array(out)
 
 

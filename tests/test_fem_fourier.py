@@ -643,3 +643,57 @@ def test_the_harmonic_analysis_refuses_the_lattice_image_it_does_not_model(modul
     smeared = fem_setup(92, 150.0, 9.0, n_el=40)
     e2 = api.solve_equilibrium(smeared)
     assert fourier.pointwise_hessians(smeared.model(), e2.u, smeared.coefficients())[0].shape[0] == 40
+
+
+def test_m2_bands_are_a_principal_submatrix_of_the_m1_bands(adhering):
+    """The m >= 2 unknowns are a contiguous block of the m = 1 ones: their bands are the
+    m = 1 bands on those columns (bitwise), and the family factorization on that range
+    is that of the separately scattered m >= 2 bands (factors, counts and shift bitwise)."""
+    from fem_shell.banded import quadratic_family_factor
+    from fem_shell.energy import pinned_key
+
+    S, eq, model, c, H = adhering
+    key = (model.m.n_nodes, model.opt.fix_bottom_z, pinned_key(model.opt.pinned_poles))
+    parts = fourier.harmonic_parts(model, eq.u, c, H)
+    b1 = parts.scattered(1, "A", fourier._scatter_plan(key[0], 1, "A", *key[1:]))
+    b2 = parts.scattered(2, "A", fourier._scatter_plan(key[0], 2, "A", *key[1:]))
+    lo, hi = fourier._family_range(*key)
+    ku = fourier.KU6
+    j = np.arange(hi - lo)
+    inside = (ku - np.arange(ku + 1))[:, None] <= j[None, :]     # row index i = j - (ku - r) >= 0
+    for a, b in zip(b1, b2):
+        assert np.array_equal(np.where(inside, a[:, lo:hi], 0.0), b)
+    for m in (2.0, 7.0):
+        W1, n1, s1 = quadratic_family_factor(*b1, m, 1e-12, lo, hi)
+        W2, n2, s2 = quadratic_family_factor(*b2, m, 1e-12, 0, hi - lo)
+        assert np.array_equal(W1, W2) and n1 == n2 and s1 == s2
+
+
+@pytest.mark.parametrize("n_el", [10, 14, 20])
+def test_verdict_with_the_rolling_mode_from_its_own_factors(n_el):
+    """The m = 1 verdict with the rolling near-null vector from one solve with the verdict's
+    factors equals the reference (three inverse iterations on a factorization of their
+    own) on coarse meshes, where the rolling quotient sets the shift (10 and 14 elements),
+    and where it lies far below it and is subtracted (20 elements, C_s = 100)."""
+    for Cs, Cb in ((900.0, 3.0), (100.0, 1.5), (300.0, 10.0)):
+        S = ShellSetup(N=812, Cs=Cs, Cb=Cb, n_el=n_el)
+        model, c = S.model(), S.coefficients()
+        u = api.solve_equilibrium(S).u
+        assert np.array_equal(fourier.harmonic_negatives(model, u, c, modes=3),
+                              fourier.harmonic_negatives_reference(model, u, c, modes=3))
+
+
+def test_verdict_equals_the_reference_along_a_branch_with_unstable_harmonics():
+    """Along the buckled branch at C_s = 100 (pole-distance sweep, 30 elements), where the
+    polygonal harmonics m = 4, 5, ... become unstable one after the other, the verdict
+    counts the same negatives per harmonic as the block-by-block reference at every state."""
+    S = ShellSetup(N=812, Cs=100.0, Cb=1.2, n_el=30)
+    sw = api.pole_distance_sweep(S, H_end_over_R=1.05, n_steps=4)
+    P, model = S.problem("Cb", log=True), S.model()
+    unstable = set()
+    for u, lnCb in zip(sw.states, np.log(sw.Cb)):
+        c = P.coefficients(lnCb)
+        neg = fourier.harmonic_negatives(model, u, c)
+        assert np.array_equal(neg, fourier.harmonic_negatives_reference(model, u, c))
+        unstable |= {int(m) for m in np.nonzero(neg)[0]}
+    assert len(unstable) >= 4 and min(unstable) >= 2
