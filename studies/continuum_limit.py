@@ -605,18 +605,22 @@ def local_moduli_transition(N: int, rest_on: str, Cs_ref: float, *, N_ref: int =
 
 
 def local_moduli_indentation(N: int, rest_on: str, Cs_ref: float, Cb_ref: float, *, N_ref: int = 812,
-                             n_el: int = 200, ring_bonds: float = 2.0) -> dict:
+                             n_el: int = 200, ring_bonds: float = 2.0, stretching_moduli: str = "uniform") -> dict:
     """The equilibrium reached from the sphere by the FEM with the N-bead lattice's local
-    bending moduli and bead-sampled adhesion (:func:`local_moduli_transition`'s model) at one
-    point of the reference shell: H/R and the convergence measure."""
+    bending moduli and bead-sampled adhesion (:func:`local_moduli_transition`'s model; with
+    ``stretching_moduli = "lattice-local"`` also its local membrane moduli) at one point of
+    the reference shell: H/R, the contact radius d (sigma, contact tolerance 0.1 L0) and the
+    convergence measure."""
     from . import compare as C
 
     spec = rescaled_spec(N, Cs_ref, Cb_ref, N_ref=N_ref)
     Cs, Cb = code_units(spec)
     eq = C.fem_state(C.fem_setup(N, Cs, Cb, adhesion="bead-sampled", rest_on=rest_on, n_el=n_el, L0=spec.L0,
-                                 bending_moduli="lattice-local", ring_bonds=ring_bonds))
+                                 bending_moduli="lattice-local", ring_bonds=ring_bonds,
+                                 stretching_moduli=stretching_moduli))
     return {"N": N, "rest_on": rest_on, "Cs_ref": Cs_ref, "Cb_ref": Cb_ref, "ring_bonds": ring_bonds,
-            "H_over_R": eq.observables["H"] / spec.R, "converged": eq.converged, "stop_reason": eq.reason,
+            "stretching_moduli": stretching_moduli, "H_over_R": eq.observables["H"] / spec.R,
+            "d": eq.observables.get("d"), "converged": eq.converged, "stop_reason": eq.reason,
             "grad_norm": eq.residual_norm}
 
 
@@ -948,3 +952,117 @@ def stretched_image_indentation(N: int, rest_on: str, Cs_ref: float, Cb_ref: flo
             "parity": refinement_parity(N), "stretching_ratio": f,
             "H_over_R_image": eqs[0].observables["H"] / spec.R, "H_over_R_scaled": eqs[1].observables["H"] / spec.R,
             "converged": all(q.converged for q in eqs)}
+
+
+def parity_scaled_lattice(N: int, rest_on: str, Cs_ref: float, Cb_ref: float, stretching_ratio: float, *,
+                          N_ref: int = 812, prestress: bool = True) -> dict:
+    """The direct test of the refinement parity: the lattice itself minimized with C_s divided
+    by its stretching ratio on the continuum's flattened shape (``stretching_ratio`` from
+    :func:`stretched_image_indentation`), so that its stretching stiffness on that deformation
+    is the continuum's.
+
+    If the lattice's H alternates with the parity of the refinement level because of that
+    stiffness alone, the rescaled lattice's deviation from the (unscaled) bead-sampled FEM no
+    longer alternates; what is left is the lattice's departure from its image at the
+    continuum's stretching stiffness (:func:`parity_convergence` of these rows' ``H_over_R``
+    against the bead-sampled FEM of :func:`continuum_limit_rows`).
+
+    Parameters
+    ----------
+    N, rest_on, Cs_ref, Cb_ref, N_ref
+        As :func:`continuum_limit_rows`.
+    stretching_ratio : float
+        The lattice's stretching energy of the continuum's shape over the continuum's (> 0).
+    prestress : bool
+        False cancels the lattice's reference bending prestress
+        (:func:`studies.compare.discrete_state`; the uncompiled minimizer, minutes per state
+        from N = 7292).
+
+    Returns
+    -------
+    dict
+        N, L0, R, rest_on, Cs_ref, Cb_ref, parity, stretching_ratio, prestress, ``Cs`` (the lattice's C_s
+        in its own units, already divided by the ratio), ``Cb``, ``H_over_R``, ``d`` (sigma),
+        the convergence measure (``converged``, ``stop_reason``, ``grad_norm``), ``on_site``,
+        ``iterations`` and ``seconds``.
+    """
+    import time
+
+    from . import compare as C
+
+    f = check_positive_finite("stretching_ratio", stretching_ratio)
+    spec = rescaled_spec(N, Cs_ref, Cb_ref, N_ref=N_ref)
+    Cs, Cb = code_units(spec)
+    t0 = time.perf_counter()
+    rec, _ = C.discrete_state(N, Cs / f, Cb, rest_on, L0=spec.L0, prestress=prestress, check=False)
+    return {"N": N, "L0": spec.L0, "R": spec.R, "rest_on": rest_on, "Cs_ref": Cs_ref, "Cb_ref": Cb_ref,
+            "parity": refinement_parity(N), "stretching_ratio": f, "prestress": prestress, "Cs": Cs / f, "Cb": Cb,
+            "H_over_R": rec["H"] / spec.R, "d": rec.get("d"), "converged": rec["converged"],
+            "stop_reason": rec["stop_reason"], "grad_norm": rec["grad_norm"], "on_site": rec.get("on_site"),
+            "iterations": rec.get("iterations"), "seconds": time.perf_counter() - t0}
+
+
+#: the lattice's continuum image built up one local modulus at a time
+#: (:func:`local_moduli_shares`): the bead-sampled FEM with uniform moduli, with the lattice's
+#: ring-averaged bending moduli, the same with the cross coefficient (the one that carries the
+#: Gaussian modulus) kept uniform, with the local stretching moduli only, and with both
+LOCAL_SHARE_VARIANTS = ("uniform", "bending", "bending-uniform-cross", "stretching", "both")
+
+
+def local_moduli_shares(N: int, rest_on: str, Cs_ref: float, Cb_ref: float, *, N_ref: int = 812,
+                        n_el: int = 200, ring_bonds: float = 2.0, tols: Sequence[float] = ()) -> dict:
+    """How much of the lattice's departure from its isotropic continuum image each of its
+    ring-averaged local moduli accounts for, at one point of the reference shell.
+
+    The bead-sampled FEM at the reference shell's continuum constants is solved from the sphere
+    with each variant of :data:`LOCAL_SHARE_VARIANTS`
+    (:func:`fem_shell.lattice_image.lattice_moduli_profile`, rings ``ring_bonds`` bond lengths
+    wide). ``bending-uniform-cross`` keeps the local ``beta_ss`` and ``beta_pp`` but a uniform
+    ``beta_sp``: the cross term ``-beta_sp kappa/3 k_s k_p`` is where the lattice's Gaussian
+    modulus (-4 kappa / 3) enters, and on a closed surface a uniform Gaussian modulus does
+    not change the equilibrium, so that variant's difference to ``bending`` is the share of the
+    Gaussian modulus' local variation. The local-moduli sphere is not stress-free where the
+    moduli vary along the meridian: that bending prestress is part of these variants.
+
+    Parameters
+    ----------
+    N, rest_on, Cs_ref, Cb_ref, N_ref, n_el, ring_bonds
+        As :func:`local_moduli_indentation`.
+    tols : sequence of float
+        Further contact tolerances (sigma) at which to measure d of every variant.
+
+    Returns
+    -------
+    dict
+        N, L0, rest_on, Cs_ref, Cb_ref, ring_bonds; per variant ``H_over_R``, ``d`` (sigma, the
+        default tolerance 0.1 L0), ``d_at_tol`` (one per ``tols``), ``converged``,
+        ``grad_norm`` (each a dict keyed by variant).
+    """
+    import dataclasses
+
+    from fem_shell.observables import indentation
+
+    from . import compare as C
+
+    spec = rescaled_spec(N, Cs_ref, Cb_ref, N_ref=N_ref)
+    Cs, Cb = code_units(spec)
+
+    def setup(bending, stretching):
+        return C.fem_setup(N, Cs, Cb, adhesion="bead-sampled", rest_on=rest_on, n_el=n_el, L0=spec.L0,
+                           bending_moduli=bending, stretching_moduli=stretching, ring_bonds=ring_bonds)
+
+    local = setup("lattice-local", "uniform")
+    setups = {"uniform": setup("uniform", "uniform"), "bending": local,
+              "bending-uniform-cross": dataclasses.replace(local, beta_sp=(1.0,) * len(local.beta_sp)),
+              "stretching": setup("uniform", "lattice-local"), "both": setup("lattice-local", "lattice-local")}
+    out = {"N": N, "L0": spec.L0, "rest_on": rest_on, "Cs_ref": Cs_ref, "Cb_ref": Cb_ref, "ring_bonds": ring_bonds,
+           "tols": list(tols), "H_over_R": {}, "d": {}, "d_at_tol": {}, "converged": {}, "grad_norm": {}}
+    for name in LOCAL_SHARE_VARIANTS:
+        eq = C.fem_state(setups[name])
+        m = eq.setup.model().m
+        out["H_over_R"][name] = eq.observables["H"] / spec.R
+        out["d"][name] = eq.observables.get("d")
+        out["d_at_tol"][name] = [indentation(m, eq.u, L0=spec.L0, tol=t)["d"] for t in tols]
+        out["converged"][name] = eq.converged
+        out["grad_norm"][name] = eq.residual_norm
+    return out

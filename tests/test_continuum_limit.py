@@ -347,3 +347,47 @@ def test_continuum_report_renders_the_rates_and_the_parity_test():
     conv = [ln for ln in lines if ln.startswith("| 900, 5 | six-fold | H_over_R |")]
     assert len(conv) == 1 and "812, 2432, 7292, 21872" in conv[0]
     assert len([ln for ln in lines if ln.startswith("| 900, 5 | six-fold | 21872 | odd |")]) == 1
+
+
+def test_parity_scaled_lattice_indents_more_where_its_stiffness_is_lowered():
+    """The lattice minimized with C_s divided by a stretching ratio f: at f = 1 it is the
+    continuum-limit row's lattice, a ratio above 1 (a stiffer lattice, so a softer C_s) gives
+    a deeper indentation and one below 1 a shallower one; every state converged on its site."""
+    from adhesion_common.errors import ParameterError
+    from studies.continuum_limit import continuum_limit_rows, parity_scaled_lattice
+
+    row = next(r for r in continuum_limit_rows(272, "six-fold", 300.0, 5.0, N_ref=272, n_el=60, prestress_free=False)
+               if r["variant"] == "discrete")
+    h = {}
+    for f in (0.9, 1.0, 1.1):
+        r = parity_scaled_lattice(272, "six-fold", 300.0, 5.0, f, N_ref=272)
+        assert r["converged"] and r["on_site"] and r["grad_norm"] < 1e-6
+        assert r["Cs"] == pytest.approx(row["Cs"] / f, rel=1e-12)
+        h[f] = r["H_over_R"]
+    assert h[1.0] == pytest.approx(row["H_over_R"], rel=1e-6)
+    assert h[0.9] < h[1.0] < h[1.1]
+    with pytest.raises(ParameterError, match="stretching_ratio"):
+        parity_scaled_lattice(272, "six-fold", 300.0, 5.0, 0.0, N_ref=272)
+
+
+def test_local_moduli_shares_build_the_image_one_modulus_at_a_time():
+    """The variants of the lattice's image are the models they name: the uniform one is the
+    bead-sampled FEM of the continuum-limit rows, the local bending one the local-moduli FEM,
+    'both' the local-moduli FEM with its stretching moduli; a uniform cross coefficient
+    changes the local bending image; d at a larger contact tolerance is larger."""
+    from studies.continuum_limit import continuum_limit_rows, local_moduli_indentation, local_moduli_shares
+
+    kw = dict(N_ref=92, n_el=60)
+    r = local_moduli_shares(272, "five-fold", 300.0, 5.0, tols=(0.005, 0.02), **kw)
+    assert all(r["converged"].values())
+    bead = next(x for x in continuum_limit_rows(272, "five-fold", 300.0, 5.0, discrete=False, **kw)
+                if x["variant"] == "fem-bead-sampled")
+    assert r["H_over_R"]["uniform"] == pytest.approx(bead["H_over_R"], rel=1e-9)
+    for name, sm in (("bending", "uniform"), ("both", "lattice-local")):
+        ref = local_moduli_indentation(272, "five-fold", 300.0, 5.0, stretching_moduli=sm, **kw)
+        assert r["H_over_R"][name] == pytest.approx(ref["H_over_R"], rel=1e-9)
+        assert r["d"][name] == pytest.approx(ref["d"], rel=1e-9)
+    assert abs(r["H_over_R"]["bending-uniform-cross"] / r["H_over_R"]["bending"] - 1.0) > 1e-4
+    for name in r["d_at_tol"]:
+        lo, hi = r["d_at_tol"][name]
+        assert lo < hi
