@@ -373,7 +373,7 @@ def run_comparison(out: str | Path, plan: ComparisonPlan = QUICK, docs: str | Pa
         kw = dict(plan.imperfection)
         kw.setdefault("n_el", plan.n_el)
         imperf = cached(out, f"imperfection_N{N}", lambda: imperfection_study(N, log=log, **kw), resume)
-    climit = cparity = None
+    climit = cparity = cplat = cshares = None
     if plan.continuum is not None:
         from .continuum_limit import continuum_limit_rows, stretched_image_indentation
 
@@ -384,6 +384,15 @@ def run_comparison(out: str | Path, plan: ComparisonPlan = QUICK, docs: str | Pa
         cparity = [cached(out, "continuum_parity_" + item["key"],
                           lambda item=item: stretched_image_indentation(**item["kwargs"]), resume)
                    for item in parity_items(plan.continuum)]
+        from .continuum_limit import local_moduli_shares, parity_scaled_lattice
+
+        ratio = {(p["N"], p["rest_on"], p["Cs_ref"], p["Cb_ref"]): p["stretching_ratio"] for p in cparity}
+        cplat = [cached(out, "continuum_parity_lattice_" + item["key"],
+                        lambda item=item: parity_scaled_lattice(stretching_ratio=ratio[item["ratio_key"]],
+                                                                **item["kwargs"]), resume)
+                 for item in parity_lattice_items(plan.continuum) if item["ratio_key"] in ratio]
+        cshares = [cached(out, "local_shares_" + item["key"], lambda item=item: local_moduli_shares(**item["kwargs"]),
+                          resume) for item in local_share_items(plan.continuum)]
     ctrans = None
     if plan.continuum_transition is not None:
         from .continuum_limit import continuum_transition, shape_prediction
@@ -439,6 +448,11 @@ def run_comparison(out: str | Path, plan: ComparisonPlan = QUICK, docs: str | Pa
 
         paths["continuum_limit.csv"] = write_csv(out / "continuum_limit.csv", climit, CONTINUUM_COLUMNS)
         paths["continuum_parity.csv"] = write_csv(out / "continuum_parity.csv", cparity)
+        paths["continuum_parity_lattice.csv"] = write_csv(out / "continuum_parity_lattice.csv", cplat)
+        paths["local_moduli_shares.csv"] = write_csv(out / "local_moduli_shares.csv", [
+            {**{k: v for k, v in r.items() if not isinstance(v, (dict, list))},
+             **{f"{q}_{name}": r[q][name] for q in ("H_over_R", "d", "converged") for name in r[q]}}
+            for r in cshares])
     if ctrans is not None:
         from .continuum_limit import TRANSITION_COLUMNS
 
@@ -476,7 +490,8 @@ def run_comparison(out: str | Path, plan: ComparisonPlan = QUICK, docs: str | Pa
         figs["lattice_moduli.png"] = plot_lattice_moduli(out / "lattice_moduli.png", plan.rest_sites)
     result = {"decompositions": decomps, "transitions": transitions, "transition_decomposition": tdec,
               "spheres": spheres, "rows": rows, "critical": crit_all, "imperfection": imperf,
-              "continuum": climit, "continuum_parity": cparity, "continuum_transition": ctrans, "seconds": time.perf_counter() - t0, "plan": plan, "resumed": resume}
+              "continuum": climit, "continuum_parity": cparity,
+              "continuum_parity_lattice": cplat, "local_shares": cshares, "continuum_transition": ctrans, "seconds": time.perf_counter() - t0, "plan": plan, "resumed": resume}
     report = render_report(result)
     paths["comparison.md"] = out / "comparison.md"
     paths["comparison.md"].write_text(report, encoding="utf-8")
@@ -624,6 +639,34 @@ def parity_items(spec: dict) -> list[dict]:
     return [{"key": f"N{N}_{site}_Cs{Cs:g}_Cb{Cb:g}",
              "kwargs": {"N": N, "rest_on": site, "Cs_ref": Cs, "Cb_ref": Cb, "n_el": cfg["n_el"]}}
             for N in cfg["parity_N_values"] for site in cfg["rest_sites"] for Cs, Cb in cfg["parity_points"]]
+
+
+def parity_lattice_items(spec: dict) -> list[dict]:
+    """The lattice with C_s divided by its parity stretching ratio
+    (:func:`studies.continuum_limit.parity_scaled_lattice`), one cache entry per (N, site, point,
+    prestress); ``ratio_key`` names the parity item whose ratio it takes."""
+    from .continuum_limit import CONTINUUM_DEFAULTS
+
+    cfg = {**CONTINUUM_DEFAULTS, **spec}
+    return [{"key": f"N{N}_{site}_Cs{Cs:g}_Cb{Cb:g}" + ("" if pre else "_no_prestress"),
+             "ratio_key": (N, site, Cs, Cb),
+             "kwargs": {"N": N, "rest_on": site, "Cs_ref": Cs, "Cb_ref": Cb, "prestress": pre}}
+            for N in cfg["parity_lattice_N_values"] for site in cfg["rest_sites"] for Cs, Cb in cfg["parity_points"]
+            for pre in ((True, False) if N <= cfg["no_prestress_max_N"] else (True,))]
+
+
+def local_share_items(spec: dict) -> list[dict]:
+    """The bead-sampled FEM built up one local modulus at a time
+    (:func:`studies.continuum_limit.local_moduli_shares`), one cache entry per (N, site, point,
+    ring width)."""
+    from .continuum_limit import CONTINUUM_DEFAULTS
+
+    cfg = {**CONTINUUM_DEFAULTS, **spec}
+    return [{"key": f"N{N}_{site}_Cs{Cs:g}_Cb{Cb:g}_rings{rb:g}",
+             "kwargs": {"N": N, "rest_on": site, "Cs_ref": Cs, "Cb_ref": Cb, "n_el": cfg["n_el"], "ring_bonds": rb,
+                        "tols": tuple(cfg["share_tols"])}}
+            for N in cfg["share_N_values"] for site in cfg["rest_sites"] for Cs, Cb in cfg["parity_points"]
+            for rb in cfg["share_ring_bonds"]]
 
 
 def _decomp_row(d: C.Decomposition) -> dict:
@@ -946,6 +989,10 @@ def _render_continuum(L: list, res: dict) -> None:
     _render_convergence(L, res["continuum"])
     if res.get("continuum_parity"):
         _render_parity(L, res["continuum_parity"], res["continuum"])
+    if res.get("continuum_parity_lattice"):
+        _render_parity_lattice(L, res["continuum_parity_lattice"], res["continuum"])
+    if res.get("local_shares"):
+        _render_local_shares(L, res["local_shares"], res["continuum"])
 
 
 def _rate_cell(rate: dict) -> str:
@@ -987,8 +1034,7 @@ def _render_convergence(L: list, rows: list) -> None:
 
 
 def _render_parity(L: list, parity: list, rows: list) -> None:
-    lattice = {(r["rest_on"], r["Cs_ref"], r["Cb_ref"], r["N"]): r for r in rows or ()
-               if r.get("variant") == "discrete" and r.get("converged")}
+    lattice = _continuum_by_variant(rows, "discrete")
     L.append("The parity test (`studies.continuum_limit.stretched_image_indentation`): the smeared FEM's "
              "flattened equilibrium mapped onto the N-bead lattice without minimizing; `stretching` is the "
              "lattice's springs' energy of that shape over the FEM's, `image` the bead-sampled FEM's H/R, "
@@ -1001,6 +1047,84 @@ def _render_parity(L: list, parity: list, rows: list) -> None:
                  f"{'even' if p['parity'] == 0 else 'odd'} | {p['stretching_ratio']:.4f} | {p['H_over_R_image']:.5f} | "
                  f"{p['H_over_R_scaled']:.5f}{'' if p.get('converged') else ' (not converged)'} | "
                  f"{'-' if lat is None else format(lat['H_over_R'], '.5f')} |")
+    L.append("")
+
+
+def _continuum_by_variant(rows: list, variant: str) -> dict:
+    return {(r["rest_on"], r["Cs_ref"], r["Cb_ref"], r["N"]): r for r in rows or ()
+            if r.get("variant") == variant and r.get("converged") and r.get("mapping") in (None, "", "lattice")}
+
+
+def _signed_pct(v: float | None) -> str:
+    return "-" if v is None else f"{100 * v:+.2f} %"
+
+
+def _render_parity_lattice(L: list, plat: list, rows: list) -> None:
+    from .continuum_limit import parity_convergence
+
+    lattice, image = _continuum_by_variant(rows, "discrete"), _continuum_by_variant(rows, "fem-bead-sampled")
+    L.append("The direct test (`studies.continuum_limit.parity_scaled_lattice`): the lattice itself minimized "
+             "with C_s divided by its stretching ratio above, so that its stretching stiffness on the continuum's "
+             "flattened shape is the continuum's; deviations from the (unscaled) bead-sampled FEM, and the "
+             "even-minus-odd alternation of consecutive levels.\n")
+    L.append("| C_s, C_b (N = 812) | rest on | variant | N | deviation | alternation | limit even | limit odd |")
+    L.append("|---|---|---|---|---|---|---|---|")
+    groups: dict = {}
+    for p in plat:
+        k = (p["rest_on"], p["Cs_ref"], p["Cb_ref"])
+        if p.get("converged") and p.get("on_site") is not False:
+            groups.setdefault(k, {}).setdefault("scaled" if p.get("prestress", True) else "scaled, no prestress",
+                                                {})[p["N"]] = p["H_over_R"]
+    for k in sorted(groups, key=lambda k: (k[0], -k[1])):
+        series = {"as published": {N: r["H_over_R"] for (s, a, b, N), r in lattice.items() if (s, a, b) == k},
+                  **groups[k]}
+        for name, by_N in series.items():
+            Ns = [N for N in sorted(by_N) if (*k, N) in image]
+            if len(Ns) < 2:
+                continue
+            c = parity_convergence(Ns, [image[(*k, N)]["L0"] for N in Ns], [by_N[N] for N in Ns],
+                                   [image[(*k, N)]["H_over_R"] for N in Ns])
+            lim = ["-" if q not in c["parity"] else
+                   f"{100 * c['parity'][q]['limit_low']:+.2f} to {100 * c['parity'][q]['limit_high']:+.2f} %"
+                   for q in (0, 1)]
+            L.append(f"| {k[1]:g}, {k[2]:g} | {k[0]} | {name} | {', '.join(map(str, Ns))} | "
+                     f"{', '.join(_signed_pct(lv['deviation']) for lv in c['levels'])} | "
+                     f"{', '.join(_signed_pct(v) for v in c['alternation']['value'])} | {lim[0]} | {lim[1]} |")
+    L.append("")
+
+
+def _render_local_shares(L: list, shares: list, rows: list) -> None:
+    lattice = _continuum_by_variant(rows, "discrete")
+    L.append("The lattice's continuum image built up one local modulus at a time "
+             "(`studies.continuum_limit.local_moduli_shares`): H/R of the bead-sampled FEM with uniform moduli "
+             "(`image`), with the lattice's ring-averaged bending moduli (`bending`; `cross uniform`: the same with "
+             "the cross coefficient, which carries the Gaussian modulus, kept uniform), with its local stretching "
+             "moduli (`stretching`) and with both, rings 2 bonds wide; the lattice against `both` over ring widths "
+             "1, 2 and 4 bonds, and the contact radius d (tolerance 0.1 L0) of the lattice against the image and "
+             "against `both`.\n")
+    L.append("| C_s, C_b (N = 812) | rest on | N | lattice | image | bending | cross uniform | stretching | both | "
+             "lattice / both - 1 | d: lattice / image - 1 | d: lattice / both - 1 |")
+    L.append("|---|---|---|---|---|---|---|---|---|---|---|---|")
+    by = {}
+    for r in shares:
+        by.setdefault((r["rest_on"], r["Cs_ref"], r["Cb_ref"], r["N"]), {})[r["ring_bonds"]] = r
+    for k in sorted(by, key=lambda k: (k[0], -k[1], k[3])):
+        rings = by[k]
+        r = rings.get(2.0) or next(iter(rings.values()))
+        h = r["H_over_R"]
+        lat = lattice.get(k)
+
+        def spread(q, ref):
+            if lat is None or lat.get(q) is None:
+                return "-"
+            v = sorted(lat[q] / x[q][ref] - 1.0 for x in rings.values() if x[q].get(ref))
+            return _signed_pct(v[0]) if len(v) == 1 else f"{_signed_pct(v[0])} to {_signed_pct(v[-1])}"
+
+        L.append(f"| {k[1]:g}, {k[2]:g} | {k[0]} | {k[3]} | {'-' if lat is None else format(lat['H_over_R'], '.5f')} | "
+                 + " | ".join(f"{h[n]:.5f}" for n in ("uniform", "bending", "bending-uniform-cross", "stretching", "both"))
+                 + f" | {spread('H_over_R', 'both')} | "
+                 f"{'-' if lat is None or lat.get('d') is None else _signed_pct(lat['d'] / r['d']['uniform'] - 1.0)} | "
+                 f"{spread('d', 'both')} |")
     L.append("")
 
 

@@ -124,6 +124,15 @@ CONTINUUM_DEFAULTS = {
     # refinement parity, at the points of discrete rows and to an N beyond the minimizer's reach
     "parity_N_values": (812, 2432, 7292, 21872, 65612),
     "parity_points": ((900.0, 5.0), (150.0, 9.0)),
+    # the lattice itself minimized with C_s divided by that ratio (parity_scaled_lattice), at the
+    # parity points on both sites, and without its prestress up to no_prestress_max_N
+    "parity_lattice_N_values": (812, 2432, 7292, 21872),
+    # the bead-sampled FEM built up one local modulus at a time (local_moduli_shares) at the
+    # parity points, rings this many bonds wide, d also at these contact tolerances (sigma:
+    # 0.1 L0 at N = 812 and at 21872)
+    "share_N_values": (812, 2432, 7292, 21872),
+    "share_ring_bonds": (1.0, 2.0, 4.0),
+    "share_tols": (0.01, 0.00193),
 }
 
 #: the transition at fixed R (:func:`continuum_transition`): the lattice's chained sweeps on

@@ -391,3 +391,34 @@ def test_local_moduli_shares_build_the_image_one_modulus_at_a_time():
     for name in r["d_at_tol"]:
         lo, hi = r["d_at_tol"][name]
         assert lo < hi
+
+
+def test_continuum_report_renders_the_direct_parity_test_and_the_local_shares():
+    """A lattice whose H alternates by 5 % with the parity renders that alternation, and the
+    same lattice with its stiffness matched (a steady +3 %) renders none; the local-moduli
+    shares table has one row per level with the lattice against the full local image."""
+    from studies.compare_report import _render_continuum
+
+    L0 = _L0()
+    rows, plat, shares = [], [], []
+    for k, N in enumerate(LEVELS):
+        base = {"N": N, "L0": L0[k], "rest_on": "six-fold", "Cs_ref": 900.0, "Cb_ref": 5.0,
+                "local_bond_over_L0": 1.0, "local_density_ratio": 1.0}
+        rows += [{**base, "variant": "fem-bead-sampled", "mapping": "lattice", "H_over_R": 0.02, "d": 0.1,
+                  "converged": True},
+                 {**base, "variant": "discrete", "mapping": "", "H_over_R": 0.02 * (1.03 + 0.05 * (k % 2 == 0)),
+                  "d": 0.1, "converged": True, "on_site": True}]
+        plat.append({**base, "parity": k % 2, "prestress": True, "H_over_R": 0.0206, "converged": True,
+                     "on_site": True})
+        h = {n: 0.02 for n in ("uniform", "bending", "bending-uniform-cross", "stretching", "both")}
+        shares.append({**base, "ring_bonds": 2.0, "H_over_R": h, "d": {n: 0.1 for n in h}})
+    lines: list = []
+    _render_continuum(lines, {"continuum": rows, "continuum_parity_lattice": plat, "local_shares": shares})
+    pub = [ln for ln in lines if ln.startswith("| 900, 5 | six-fold | as published |")]
+    scaled = [ln for ln in lines if ln.startswith("| 900, 5 | six-fold | scaled |")]
+    assert len(pub) == len(scaled) == 1
+    assert pub[0].split("|")[6].strip().startswith("+5.00 %") and "+3.00 %, +3.00 %" in scaled[0]
+    assert all(abs(float(v.strip(" %"))) < 0.005 for v in scaled[0].split("|")[6].split(","))
+    share_rows = [ln for ln in lines if ln.startswith("| 900, 5 | six-fold | ") and ln.count("| 0.02000 |") >= 2]
+    assert len(share_rows) == len(LEVELS)
+    assert all(ln.split("|")[10].strip() in ("+3.00 %", "+8.00 %") for ln in share_rows)
