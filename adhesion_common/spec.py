@@ -207,7 +207,7 @@ COMMON: tuple[Option, ...] = (
 )
 
 #: minimizers of the discrete model (``discrete.minimize.METHODS`` registers exactly these)
-DISCRETE_METHODS = ("lbfgs-jit", "lbfgs", "cg-jit", "cg", "newton", "lbfgs-pre", "scipy-cg")
+DISCRETE_METHODS = ("lbfgs-jit", "lbfgs", "cg-jit", "cg", "newton", "lbfgs-pre", "lbfgs-polish", "scipy-cg")
 PROTOCOLS = ("pole-balanced", "true-minimum")
 BACKENDS = ("auto", "numba", "numpy")
 BENDING_MODELS = ("zero-spontaneous", "classical")
@@ -256,7 +256,8 @@ OPTIONS: dict[str, tuple[Option, ...]] = {
         Option("protocol", str, "pole-balanced", "pole-balanced (default) or true-minimum", choices=PROTOCOLS),
         Option("method", str, "lbfgs-jit",
                "minimizer: lbfgs-jit (default; compiled L-BFGS), lbfgs, cg-jit or cg (the publication's "
-               "conjugate gradients), newton, lbfgs-pre (Hessian-preconditioned L-BFGS), scipy-cg",
+               "conjugate gradients), newton, lbfgs-pre (Hessian-preconditioned L-BFGS), lbfgs-polish "
+               "(lbfgs-jit to max|g| = 1e-2, then lbfgs-pre; for N >= 2432), scipy-cg",
                choices=DISCRETE_METHODS),
         Option("gtol", float, 1e-7, "stop when max|dE/dx| <= gtol (eps/sigma); default 1e-7", positive),
         Option("max_iterations", int, 200_000, "iteration limit per minimization; default 200000", at_least(1)),

@@ -15,6 +15,8 @@ def build_parser(p: argparse.ArgumentParser | None = None) -> argparse.ArgumentP
                    help=f"run only these sections ({', '.join(SECTIONS)})")
     p.add_argument("--large-sizes", type=int, nargs="+", metavar="N",
                    help="bead numbers of the 'large' section (default 812 2432 7292 21872)")
+    p.add_argument("--large-skip", nargs="+", default=[], metavar="METHOD:N",
+                   help="(method, N) pairs the large sections do not run, e.g. lbfgs-pre:7292")
     p.add_argument("--workers", type=int, default=2,
                    help="processes of the sweep_cli section (default 2, one per core of the target machine)")
     p.add_argument("--out", default="bench-out", help="output directory for bench.json (default bench-out)")
@@ -24,7 +26,8 @@ def build_parser(p: argparse.ArgumentParser | None = None) -> argparse.ArgumentP
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     run_suite(args.out, quick=args.quick, sections=tuple(args.only) if args.only else None,
-              large_sizes=tuple(args.large_sizes) if args.large_sizes else None, sweep_workers=args.workers)
+              large_sizes=tuple(args.large_sizes) if args.large_sizes else None, sweep_workers=args.workers,
+              large_skip=tuple((m, int(n)) for m, n in (a.rsplit(":", 1) for a in args.large_skip)))
     print(f"wrote {args.out}/bench.json")
     return 0
 

@@ -13,8 +13,10 @@ Sections (each a function returning plain data; :func:`benchmarks.suite.run_suit
 * ``fresh`` -- ``relax(N=812, Cs=150, Cb=9)`` in a fresh interpreter, as the CLI runs it, split
   into imports and the first call, against the interpreter that only imports numpy and
   scipy.sparse.linalg;
-* ``large`` -- time to gtol from the sphere at (150, 9) for N = 2432, 7292 (and 21872 in
-  the full run): ``lbfgs-pre`` against ``lbfgs-jit``, same state?, and the growth exponent;
+* ``large`` -- time to gtol from the sphere at (150, 9) for N = 812 ... 21872, at fixed
+  L0 (the benchmark's) or at fixed R (the continuum-limit series): ``lbfgs-pre`` and
+  ``lbfgs-polish`` against ``lbfgs-jit`` in the same run, the preconditioner's work
+  (factorizations, solves), same state? (and the Morse index of each), growth exponents;
 * ``sweep_cli`` -- the 200-point N = 812 sweep as ``shell-adhesion sweep`` runs it
   (subprocess, process pool, stability, observables, files);
 * ``fem_branch`` -- the FEM branch C_b 50 -> 1 at C_s = 900 in process, and the meridian
@@ -46,6 +48,7 @@ TARGETS = {
     "large_7292_s": 2.0,
     "large_21872_s": 8.0,
     "growth_exponent_fixed_L0": 1.5,
+    "growth_exponent_fixed_R": 1.2,
     "eval_812_us": 20.0,
     "sweep_cli_s": 15.0,
     "fem_branch_s": 1.0,
@@ -187,37 +190,152 @@ def bench_fresh(repeats: int = 3) -> dict:
 
 
 # ---------------------------------------------------------------- large N
-def bench_large(sizes: tuple[int, ...], point: tuple[float, float] = (150.0, 9.0),
-                previous_sizes: tuple[int, ...] | None = None, on_row=None) -> dict:
-    """Time to gtol from the sphere: lbfgs-pre vs lbfgs-jit, and the fitted growth exponents
-    (``on_row(partial_result)`` after every size, so that a long run can be saved as it goes)."""
-    from benchmarks.suite import _minimize_once
+#: the minimizers of the ``large`` section; the first is the baseline of the ratios.
+#: ``multilevel`` (fixed R only): lbfgs-polish on N = 92, prolonged and refined level by
+#: level up to N (:func:`discrete.multilevel.multilevel_minimize`), all levels timed
+LARGE_METHODS = ("lbfgs-jit", "lbfgs-pre", "lbfgs-polish", "multilevel")
+#: the two series: the benchmark's fixed bond length, and the continuum-limit series at fixed R
+#: (:func:`studies.continuum_limit.rescaled_spec` of the reference point at N = 812)
+LARGE_SERIES = ("fixed-L0", "fixed-R")
 
-    previous_sizes = sizes if previous_sizes is None else previous_sizes
+
+class _Profile:
+    """Counts and times the preconditioner's work (Hessians, factorizations, solves) of
+    the minimizations run inside it, by wrapping the functions ``discrete.precondition``
+    calls; restores them on exit."""
+
+    def __init__(self, energy) -> None:
+        self.energy, self.work = energy, {}
+
+    def _timed(self, name, f):
+        def w(*a, **k):
+            t = time.perf_counter()
+            try:
+                return f(*a, **k)
+            finally:
+                d = self.work.setdefault(name, {"calls": 0, "seconds": 0.0})
+                d["calls"] += 1
+                d["seconds"] += time.perf_counter() - t
+        return w
+
+    def __enter__(self) -> "_Profile":
+        import discrete.precondition as pre
+
+        self._saved = (pre.factor_shifted, pre.HessianPreconditioner.solve)
+        pre.factor_shifted = self._timed("factorization", pre.factor_shifted)
+        pre.HessianPreconditioner.solve = self._timed("solve", pre.HessianPreconditioner.solve)
+        self.energy.hessian = self._timed("hessian", self.energy.hessian)
+        return self
+
+    def __exit__(self, *exc) -> None:
+        import discrete.precondition as pre
+
+        pre.factor_shifted, pre.HessianPreconditioner.solve = self._saved
+        del self.energy.hessian  # the instance attribute: the class's method again
+
+
+def large_case(N: int, point: tuple[float, float], series: str) -> tuple[float, float, float]:
+    """(C_s, C_b, L0) of the N-bead shell of a ``large`` series (eps, eps, sigma)."""
+    from adhesion_common.geodesic import DEFAULT_L0
+
+    if series == "fixed-L0":
+        return float(point[0]), float(point[1]), DEFAULT_L0
+    if series == "fixed-R":
+        from studies.continuum_limit import code_units, rescaled_spec
+
+        spec = rescaled_spec(N, point[0], point[1])
+        Cs, Cb = code_units(spec)
+        return Cs, Cb, spec.L0
+    raise ValueError(f"series must be one of {LARGE_SERIES}, got {series!r}")
+
+
+def large_once(N: int, point: tuple[float, float], method: str, series: str = "fixed-L0",
+               verdict: bool = True) -> dict:
+    """One minimization from the sphere (wall time excludes mesh and kernel set-up), the
+    preconditioner's work, and (``verdict``) the Morse index of the state reached."""
+    from discrete.energy import ElasticConstants, ShellEnergy
+    from discrete.hessian import bottom_spectrum
+    from discrete.mesh import geodesic_shell, initial_positions
+    from discrete.minimize import minimize
+
+    Cs, Cb, L0 = large_case(N, point, series)
+    mesh = geodesic_shell(N, L0)
+    e = ShellEnergy(mesh, ElasticConstants(Cs, Cb), backend="numba")
+    x0 = initial_positions(mesh)
+    load = os.getloadavg()[0]
+    levels = None
+    if method == "multilevel":
+        from discrete.multilevel import multilevel_minimize
+
+        if series != "fixed-R":
+            raise ValueError("the multilevel start needs the fixed-R series (one radius for all levels)")
+        sizes = [n for n in (92, 272, 812, 2432, 7292, 21872) if n < N] + [N]
+        energies = []
+        for n in sizes[:-1]:
+            c = large_case(n, point, series)
+            energies.append(ShellEnergy(geodesic_shell(n, c[2]), ElasticConstants(c[0], c[1]), backend="numba"))
+        energies.append(e)
+    with _Profile(e) as prof:
+        t = time.perf_counter()
+        if method == "multilevel":
+            r, levels = multilevel_minimize(energies, initial_positions(energies[0].mesh), method="lbfgs-polish")
+        else:
+            r = minimize(e, x0, method=method)
+        wall = time.perf_counter() - t
+    x = r.x
+    v = x[0] - x.mean(axis=0)  # bead 0 starts at the bottom pole: its angle from -z is the tilt
+    tilt = math.degrees(math.acos(max(-1.0, min(1.0, -v[2] / np.linalg.norm(v)))))
+    out = dict(N=N, series=series, Cs=Cs, Cb=Cb, L0=L0, method=method, seconds=wall, converged=bool(r.converged),
+               reason=r.reason, grad_max=r.grad_max, E_tot=r.energy, iterations=r.iterations,
+               evaluations=r.evaluations, tilt_deg=tilt, load_start=load, load_end=os.getloadavg()[0],
+               work=prof.work)
+    if levels is not None:
+        out["levels"] = levels
+    stages = [h for h in (r.history or []) if "stage" in h]
+    if stages:
+        out["first_stage"] = stages[0]
+    if verdict and r.converged:
+        t = time.perf_counter()
+        b = bottom_spectrum(e.hessian(x.ravel()), x)
+        out.update(morse_index=b.n_negative, lowest_eigenvalues=[float(w) for w in b.eigenvalues],
+                   verdict_seconds=time.perf_counter() - t)
+    return out
+
+
+def bench_large(sizes: tuple[int, ...], point: tuple[float, float] = (150.0, 9.0),
+                methods: tuple[str, ...] = LARGE_METHODS, series: str = "fixed-L0",
+                skip: tuple[tuple[str, int], ...] = (), verdict: bool = True, on_row=None) -> dict:
+    """Time to gtol from the sphere for ``methods`` (the first is the baseline of the
+    ratios, measured in the same run), whether each reaches the baseline's state (E_tot
+    within 1e-9 relative; else both Morse indices are given), and the fitted growth
+    exponents. ``skip``: (method, N) pairs not run (too slow to be worth the machine).
+    ``on_row(partial_result)`` after every size, so that a long run is saved as it goes."""
     rows = []
     for N in sizes:
-        new = _minimize_once(N, point[0], point[1], "lbfgs-pre", "numba")
-        old = _minimize_once(N, point[0], point[1], "lbfgs-jit", "numba") if N in previous_sizes else None
-        row = dict(N=N, new=new, previous=old)
-        if old is not None and old["converged"] and new["converged"]:
-            row["same_state"] = bool(abs(new["E_tot"] - old["E_tot"]) <= 1e-9 * abs(old["E_tot"]))
-            row["speedup"] = old["seconds"] / new["seconds"]
+        runs = {m: large_once(N, point, m, series, verdict) for m in methods if (m, N) not in skip}
+        base = runs.get(methods[0])
+        row = dict(N=N, runs=runs)
+        for m, r in runs.items():
+            if base is not None and m != methods[0]:
+                r["ratio"] = base["seconds"] / r["seconds"]
+                r["same_state"] = (bool(abs(r["E_tot"] - base["E_tot"]) <= 1e-9 * abs(base["E_tot"]))
+                                   if (r["converged"] and base["converged"]) else None)
         rows.append(row)
         if on_row is not None:
-            on_row(_large_result(point, rows))
-    return _large_result(point, rows)
+            on_row(_large_result(point, series, methods, rows))
+    return _large_result(point, series, methods, rows)
 
 
-def _large_result(point, rows) -> dict:
+def _large_result(point, series, methods, rows) -> dict:
     def slope(pairs):
         if len(pairs) < 2:
             return None
         n, t = zip(*pairs)
         return float(np.polyfit(np.log(n), np.log(t), 1)[0])
 
-    return dict(point=list(point), rows=list(rows),
-                exponent=slope([(r["N"], r["new"]["seconds"]) for r in rows]),
-                previous_exponent=slope([(r["N"], r["previous"]["seconds"]) for r in rows if r["previous"]]),
+    exps = {m: slope([(r["N"], r["runs"][m]["seconds"]) for r in rows if m in r["runs"]]) for m in methods}
+    return dict(point=list(point), series=series, methods=list(methods), baseline=methods[0], rows=list(rows),
+                exponents=exps,
                 targets={k: v for k, v in TARGETS.items() if k.startswith(("large", "growth"))})
 
 
@@ -415,20 +533,27 @@ def format_product(res: dict) -> list[str]:
             elif d:
                 L.append(f"   {k:<26} process {d['process_wall_s']:.3f}  imports {d['imports_s']:.3f}  "
                          f"call {d['call_s']:.3f}")
-    if "large" in res:
-        g = res["large"]
-        L += ["", f"9. time to gtol from the sphere at {tuple(g['point'])}: lbfgs-pre vs lbfgs-jit"]
+    for key in ("large", "large_fixed_R"):
+        if key not in res:
+            continue
+        g = res[key]
+        if "rows" in g and g["rows"] and "runs" not in g["rows"][0]:  # the format of rounds 5 and 6
+            continue
+        L += ["", f"9. time to gtol from the sphere at {tuple(g['point'])}, {g.get('series', 'fixed-L0')}: "
+              f"{', '.join(g['methods'])} (ratios to {g['baseline']}, same run)"]
         for r in g["rows"]:
-            n, o = r["new"], r["previous"]
-            s = (f"   N={r['N']:>6} lbfgs-pre {n['seconds']:>8.2f} s ({n['iterations']} it, conv {n['converged']}, "
-                 f"E {n['E_tot']:.10f})")
-            if o:
-                s += (f"  lbfgs-jit {o['seconds']:>8.2f} s ({o['iterations']} it)  x{r.get('speedup', float('nan')):.1f} "
-                      f"same {r.get('same_state')}")
-            L.append(s)
-        if g.get("exponent") is not None:
-            L.append(f"   growth N^{g['exponent']:.2f} (lbfgs-pre)"
-                     + (f", N^{g['previous_exponent']:.2f} (lbfgs-jit)" if g.get("previous_exponent") else ""))
+            for m, o in r["runs"].items():
+                s = (f"   N={r['N']:>6} {m:<13} {o['seconds']:>8.2f} s {o['iterations']:>6} it  conv {o['converged']!s:<5} "
+                     f"E {o['E_tot']:.10f}  max|g| {o['grad_max']:.1e}  Morse {o.get('morse_index')}  "
+                     f"tilt {o['tilt_deg']:.1f}")
+                if "ratio" in o:
+                    s += f"  x{o['ratio']:.2f} same {o['same_state']}"
+                w = o.get("work", {})
+                if w.get("factorization"):
+                    s += (f"  [{w['factorization']['calls']} fact {w['factorization']['seconds']:.1f} s, "
+                          f"{w.get('solve', {}).get('calls', 0)} solves {w.get('solve', {}).get('seconds', 0.0):.1f} s]")
+                L.append(s)
+        L.append("   growth " + ", ".join(f"{m} N^{e:.2f}" for m, e in g["exponents"].items() if e is not None))
     if "sweep_cli" in res:
         s = res["sweep_cli"]
         L += ["", f"10. shell-adhesion sweep, N = {s['N']}, {s['points']} points, {s['workers']} workers: "

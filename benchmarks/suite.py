@@ -49,7 +49,7 @@ TARGETS = {
 POINTS = ((150.0, 9.0), (150.0, 2.0), (900.0, 3.0))
 #: every section; the round-two product paths come from :mod:`benchmarks.bench_product`
 SECTIONS = ("eval", "minimize", "memory", "scaling", "sweep", "relax", "true_minimum", "fresh", "large",
-            "sweep_cli", "fem_branch", "baseline")
+            "large_fixed_R", "sweep_cli", "fem_branch", "baseline")
 REPO = Path(__file__).resolve().parent.parent
 
 
@@ -368,7 +368,7 @@ class SuiteConfig:
 
 def run_suite(out: str | Path, quick: bool = False, sections: tuple[str, ...] | None = None,
               log: Callable[[str], None] = print, large_sizes: tuple[int, ...] | None = None,
-              sweep_workers: int = 2) -> dict:
+              sweep_workers: int = 2, large_skip: tuple[tuple[str, int], ...] = ()) -> dict:
     """Run the suite, write ``out/bench.json`` and return the results.
 
     Parameters
@@ -376,7 +376,8 @@ def run_suite(out: str | Path, quick: bool = False, sections: tuple[str, ...] | 
     out : directory (created)
     quick : smaller sizes and a 20-point sweep projected to 200 points
     sections : subset of :data:`SECTIONS`
-    large_sizes : sizes of the ``large`` section (default 812 ... 21872, quick 812, 2432)
+    large_sizes : sizes of the ``large`` sections (default 812 ... 21872, quick 812, 2432)
+    large_skip : (method, N) pairs the ``large`` sections do not run
     sweep_workers : processes of the ``sweep_cli`` section (the target is for 2, one per core)
     """
     cfg = SuiteConfig(quick)
@@ -444,14 +445,21 @@ def run_suite(out: str | Path, quick: bool = False, sections: tuple[str, ...] | 
         log("== N = 812: numpy + scipy-cg baseline, lbfgs-jit, lbfgs-pre")
         res["minimize"] = bench_minimize((812,), ("lbfgs-jit", "lbfgs-pre"), repeats=1)
         save()
-    if "large" in sections:
-        log("== large N: lbfgs-pre vs lbfgs-jit")
+    for key, series in (("large", "fixed-L0"), ("large_fixed_R", "fixed-R")):
+        if key not in sections:
+            continue
+        log(f"== large N, {series}: {', '.join(bp.LARGE_METHODS)}")
         sizes = tuple(large_sizes) if large_sizes else cfg.large_sizes
-        def partial(r: dict) -> None:
-            res["large"] = r
+
+        def partial(r: dict, key=key) -> None:
+            res[key] = r
             save()
 
-        res["large"] = bp.bench_large(sizes, on_row=partial)
+        # lbfgs-pre from the sphere at N = 21872 takes about an hour here (70 factorizations
+        # at N = 7292): not worth the shared machine
+        skip = (("lbfgs-pre", 21872),) + tuple(large_skip)
+        methods = bp.LARGE_METHODS if series == "fixed-R" else tuple(m for m in bp.LARGE_METHODS if m != "multilevel")
+        res[key] = bp.bench_large(sizes, series=series, methods=methods, skip=skip, on_row=partial)
         save()
     if "sweep" in sections:
         log("== 200-point C_b sweep at N = 812")

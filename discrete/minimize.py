@@ -31,6 +31,9 @@ Methods (see :data:`METHODS`):
 * ``"lbfgs-pre"`` -- L-BFGS with the factorized shifted Hessian as initial inverse
   Hessian, refactorized when stale (:mod:`discrete.precondition`): a few hundred
   iterations where plain L-BFGS needs tens of thousands (soft rolling modes, large N);
+* ``"lbfgs-polish"`` -- ``"lbfgs-jit"`` down to max|g| = 1e-2, then ``"lbfgs-pre"``
+  (:func:`discrete.precondition.lbfgs_polish`): the same path as ``"lbfgs-jit"`` until the
+  hand-over, Newton-like steps in the last basin; for large N;
 * further methods can be added with :func:`register_method`.
 """
 from __future__ import annotations
@@ -56,7 +59,7 @@ from .minimizer_base import (
     wolfe_line_search,
 )
 from .newton import newton
-from .precondition import lbfgs_preconditioned
+from .precondition import lbfgs_polish, lbfgs_preconditioned
 
 __all__ = ["DEFAULT_GTOL", "METHODS", "STOP_REASONS", "MinimizeResult", "cg_jit", "conjugate_gradient",
            "lbfgs", "lbfgs_jit", "minimize", "newton", "register_method", "scipy_cg"]
@@ -236,6 +239,7 @@ METHODS: dict[str, Minimizer] = {
     "cg-jit": cg_jit,
     "newton": newton,
     "lbfgs-pre": lbfgs_preconditioned,
+    "lbfgs-polish": lbfgs_polish,
 }
 
 

@@ -201,3 +201,82 @@ def lbfgs_preconditioned(energy, x0: np.ndarray, gtol: float = DEFAULT_GTOL, max
                 since, g_window = 0, gmax
     res = finish_result("lbfgs-pre", fg, x, f, g, gtol, reason, it, t0, history)
     return res
+
+
+#: max|g| (eps/sigma) at which ``"lbfgs-polish"`` hands over from plain to preconditioned L-BFGS
+POLISH_SWITCH_GTOL = 1e-2
+
+
+def lbfgs_polish(energy, x0: np.ndarray, gtol: float = DEFAULT_GTOL, max_iterations: int = 200_000,
+                 callback=None, switch_gtol: float = POLISH_SWITCH_GTOL) -> MinimizeResult:
+    """``"lbfgs-polish"``: compiled L-BFGS down to ``switch_gtol``, then ``"lbfgs-pre"``.
+
+    Far from a minimum the Hessian changes along the path faster than a factorization
+    pays for (``"lbfgs-pre"`` refactorizes again and again there); near it plain L-BFGS
+    crawls along the soft modes, which is where its iterations go at large N (at N = 2432,
+    (150, 9), 1700 of its 2347 iterations are spent below max|g| = 0.1) and where the
+    exact Hessian of one factorization gives Newton-like steps. The first stage is
+    ``"lbfgs-jit"`` itself with the stop test at ``switch_gtol``: its iterates are those of
+    a full ``"lbfgs-jit"`` run up to that point (the tolerance enters only the stop test),
+    so the two methods share the path from the start until the hand-over, and differ only
+    in how the last basin is descended.
+
+    Parameters
+    ----------
+    energy : ShellEnergy
+        Compiled backend (``value_and_gradient``, ``hessian``); with the numpy backend the
+        first stage runs the Python L-BFGS.
+    x0 : (N, 3) or (3N,) array
+        Start positions (sigma). A start with max|g| <= ``switch_gtol`` (a warm start from
+        a neighbouring state) goes to the second stage at once.
+    gtol : float
+        Stop when max |dE/dx| <= gtol (eps/sigma).
+    max_iterations : int
+        Iterations of both stages together.
+    callback : callable, optional
+        ``callback(iteration, x_flat, E, g_flat)``, iterations counted over both stages
+        (a callback makes the first stage run the Python L-BFGS, as for ``"lbfgs-jit"``).
+    switch_gtol : float
+        Hand-over tolerance (eps/sigma), > gtol to have a first stage.
+
+    Returns
+    -------
+    MinimizeResult
+        ``method`` ``"lbfgs-polish"``; ``history``: first a dict ``stage="lbfgs-jit"`` (its
+        iterations, evaluations, reason, max|g|, seconds), then the refactorizations of the
+        second stage as for ``"lbfgs-pre"`` (iterations counted from the start).
+    """
+    from .minimize import lbfgs_jit
+
+    if not (np.isfinite(switch_gtol) and switch_gtol > 0):
+        from adhesion_common.errors import ParameterError
+        raise ParameterError(f"switch_gtol must be a finite number > 0 (eps/sigma), got {switch_gtol!r}")
+    t0 = time.perf_counter()
+    x = np.array(x0, dtype=float).ravel()
+    first = lbfgs_jit(energy, x, gtol=max(gtol, float(switch_gtol)), max_iterations=max_iterations,
+                      callback=callback)
+    history = [dict(stage="lbfgs-jit", iterations=first.iterations, evaluations=first.evaluations,
+                    reason=first.reason, grad_max=first.grad_max, seconds=first.seconds)]
+    it0, nev0 = first.iterations, first.evaluations
+    # a first stage that ends at gtol, at its iteration limit, at the wall or in an overflow
+    # is the answer; a line-search failure above switch_gtol is handed over (the
+    # preconditioned directions may still descend)
+    if first.grad_max <= gtol or first.reason in ("max_iterations", "bead_below_wall", "non_finite") \
+            or it0 >= max_iterations:
+        first.method, first.history, first.seconds = "lbfgs-polish", history, time.perf_counter() - t0
+        first.gtol, first.converged = gtol, bool(first.grad_max <= gtol)
+        if not first.converged and first.reason == "gtol":  # reached switch_gtol on the last allowed iteration
+            first.reason = "max_iterations"
+        return first
+    shifted = None
+    if callback is not None:
+        def shifted(i, xf, E, g):
+            callback(it0 + i, xf, E, g)
+    second = lbfgs_preconditioned(energy, first.x, gtol=gtol, max_iterations=max(max_iterations - it0, 1),
+                                  callback=shifted)
+    history += [dict(h, iteration=h["iteration"] + it0) for h in second.history]
+    second.method, second.history = "lbfgs-polish", history
+    second.iterations += it0
+    second.evaluations += nev0
+    second.seconds = time.perf_counter() - t0
+    return second

@@ -69,7 +69,7 @@ def _sphere_bending_per_cb(N: int, L0: float) -> float:
 def discrete_state(N: int, Cs: float, Cb: float, rest_on: str = "five-fold", *,
                    init: np.ndarray | None = None, prestress: bool = True, adhesion: bool = True,
                    protocol: str = "pole-balanced", gtol: float = 1e-7, check: bool = True,
-                   L0: float = 0.1) -> tuple[dict, np.ndarray]:
+                   L0: float = 0.1, method: str = "lbfgs-jit") -> tuple[dict, np.ndarray]:
     """One minimized state of the lattice and its record (plain data).
 
     Parameters
@@ -86,6 +86,10 @@ def discrete_state(N: int, Cs: float, Cb: float, rest_on: str = "five-fold", *,
         False removes the wall (the free shell; the start sphere keeps its height).
     protocol, gtol, check
         As :func:`discrete.relax.relax` (only the unmodified model takes ``true-minimum``).
+    method : str
+        The minimizer of the unmodified model (:func:`discrete.relax.relax`; the
+        diagnostic energies run ``lbfgs``). ``"lbfgs-polish"`` is the fast one at
+        N >= 7292 (docs/performance.md, seventh round).
 
     Returns
     -------
@@ -105,7 +109,7 @@ def discrete_state(N: int, Cs: float, Cb: float, rest_on: str = "five-fold", *,
     start = x_ref if init is None else np.asarray(init, dtype=float).reshape(-1, 3)
     if prestress and adhesion:
         res = relax(N=N, Cs=Cs, Cb=Cb, L0=L0, init=start, protocol=protocol, gtol=gtol, check=check,
-                    rest_on=rest_on)
+                    rest_on=rest_on, method=method)
         rec = res.as_dict()
         rec.update(variant="discrete", rest_on=rest_on)
         return rec, res.x
@@ -319,17 +323,18 @@ def bead_profile(x: np.ndarray, rest_on: str = "five-fold", L0: float = 0.1) -> 
 # ------------------------------------------------------------------ transition ladder
 def chained_sweep(N: int, Cs: float, Cb_values: Sequence[float], rest_on: str = "five-fold", *,
                   prestress: bool = True, init: np.ndarray | None = None, check: bool = False,
-                  on_record=None, L0: float = 0.1) -> tuple[list[dict], np.ndarray]:
+                  on_record=None, L0: float = 0.1, method: str = "lbfgs-jit") -> tuple[list[dict], np.ndarray]:
     """Quasi-static sweep: each C_b starts from the previous state (pole-balanced).
 
     Returns the records (in sweep order, with ``Cb``) and the last positions, so that a
     sweep back can start from there (the hysteresis loop). ``L0`` is the mean bond length
-    (sigma).
+    (sigma); ``method`` the minimizer (:func:`discrete_state`).
     """
     recs = []
     x = init
     for Cb in Cb_values:
-        rec, x = discrete_state(N, Cs, float(Cb), rest_on, init=x, prestress=prestress, check=check, L0=L0)
+        rec, x = discrete_state(N, Cs, float(Cb), rest_on, init=x, prestress=prestress, check=check, L0=L0,
+                                method=method)
         recs.append(rec)
         if on_record is not None:
             on_record(rec)

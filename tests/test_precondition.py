@@ -7,7 +7,8 @@ import pytest
 from discrete.energy import ElasticConstants, ShellEnergy
 from discrete.mesh import geodesic_shell, initial_positions
 from discrete.minimize import minimize
-from discrete.precondition import HessianPreconditioner, lbfgs_preconditioned
+from adhesion_common.errors import ParameterError
+from discrete.precondition import HessianPreconditioner, lbfgs_polish, lbfgs_preconditioned
 from discrete.relax import relax
 
 
@@ -64,3 +65,56 @@ def test_true_minimum_escape_method_gives_the_same_minimum() -> None:
     assert rb["escape_method"] == "lbfgs-jit"
     assert ra["stable"] and rb["stable"] and ra["converged"] and rb["converged"]
     assert ra["E_tot"] == pytest.approx(rb["E_tot"], rel=1e-9)
+
+
+@pytest.mark.parametrize("N,Cs,Cb,switch", [(92, 150.0, 9.0, 1e-2), (272, 900.0, 3.0, 1e-2), (272, 150.0, 2.0, 1.0)])
+def test_polish_reaches_the_lbfgs_state(N: int, Cs: float, Cb: float, switch: float) -> None:
+    """``lbfgs-polish`` = lbfgs-jit down to switch_gtol, then lbfgs-pre: the first stage is
+    the prefix of the lbfgs-jit path, and the end is the lbfgs-jit state."""
+    mesh = geodesic_shell(N)
+    e = ShellEnergy(mesh, ElasticConstants(Cs, Cb))
+    x0 = initial_positions(mesh)
+    ref = minimize(e, x0, method="lbfgs-jit")
+    res = lbfgs_polish(e, x0, switch_gtol=switch)
+    assert ref.converged and res.converged and res.reason == "gtol" and res.method == "lbfgs-polish"
+    assert res.energy == pytest.approx(ref.energy, rel=1e-9)
+    first = res.history[0]
+    assert first["stage"] == "lbfgs-jit" and first["grad_max"] <= switch < ref.iterations
+    # the first stage is lbfgs-jit stopped early: its end is lbfgs-jit's iterate of that number
+    part = minimize(e, x0, method="lbfgs-jit", gtol=switch)
+    assert part.iterations == first["iterations"] < ref.iterations
+    assert len(res.history) >= 2 and res.iterations > first["iterations"]
+    _, g = e.value_and_gradient(res.x.ravel())
+    assert np.abs(g).max() == pytest.approx(res.grad_max, rel=1e-12) and res.grad_max <= 1e-7
+
+
+def test_polish_is_honest_about_its_limits() -> None:
+    mesh = geodesic_shell(92)
+    e = ShellEnergy(mesh, ElasticConstants(150.0, 9.0))
+    x0 = initial_positions(mesh)
+    short = minimize(e, x0, method="lbfgs-polish", max_iterations=5)
+    assert not short.converged and short.reason == "max_iterations" and short.iterations <= 5
+    assert short.grad_max > 1e-7
+    # a warm start below the hand-over goes to the preconditioned stage at once
+    done = minimize(e, x0, method="lbfgs-jit", gtol=1e-4)
+    warm = lbfgs_polish(e, done.x)
+    assert warm.converged and warm.history[0]["iterations"] == 0 and warm.history[1]["iteration"] == 0
+    for bad in (0.0, -1.0, float("nan"), float("inf")):
+        with pytest.raises(ParameterError, match="switch_gtol"):
+            lbfgs_polish(e, x0, switch_gtol=bad)
+
+
+def test_polish_through_relax_and_the_study_chains() -> None:
+    """``method="lbfgs-polish"`` is a relax option (and of the continuum-limit chains'
+    discrete_state): the same state and record as the default at N = 92; a misspelt
+    method is refused."""
+    from studies.compare import discrete_state
+
+    a = relax(N=92, Cs=150, Cb=9, method="lbfgs-polish", check=False).as_dict()
+    b = relax(N=92, Cs=150, Cb=9, check=False).as_dict()
+    assert a["method"] == "lbfgs-polish" and a["converged"] and a["grad_norm"] <= 1e-7
+    assert a["E_tot"] == pytest.approx(b["E_tot"], rel=1e-9)
+    rec, _ = discrete_state(92, 150.0, 9.0, method="lbfgs-polish", check=False)
+    assert rec["method"] == "lbfgs-polish" and rec["E_tot"] == pytest.approx(b["E_tot"], rel=1e-9)
+    with pytest.raises(ParameterError, match="method"):
+        relax(N=92, Cs=150, Cb=9, method="lbfgs-polsh")
