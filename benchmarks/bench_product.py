@@ -191,9 +191,11 @@ def bench_fresh(repeats: int = 3) -> dict:
 
 # ---------------------------------------------------------------- large N
 #: the minimizers of the ``large`` section; the first is the baseline of the ratios.
-#: ``multilevel`` (fixed R only): lbfgs-polish on N = 92, prolonged and refined level by
-#: level up to N (:func:`discrete.multilevel.multilevel_minimize`), all levels timed
-LARGE_METHODS = ("lbfgs-jit", "lbfgs-pre", "lbfgs-polish", "multilevel")
+#: ``multilevel-pre`` / ``-polish`` (fixed R only): lbfgs-pre / lbfgs-polish on N = 92 from the sphere, prolonged and
+#: refined level by level up to N (:func:`discrete.multilevel.multilevel_minimize`), all
+#: levels timed (the seventh round's first fixed-R run called ``multilevel-polish``
+#: ``multilevel``)
+LARGE_METHODS = ("lbfgs-jit", "lbfgs-pre", "lbfgs-polish", "multilevel-pre", "multilevel-polish")
 #: the two series: the benchmark's fixed bond length, and the continuum-limit series at fixed R
 #: (:func:`studies.continuum_limit.rescaled_spec` of the reference point at N = 812)
 LARGE_SERIES = ("fixed-L0", "fixed-R")
@@ -264,7 +266,8 @@ def large_once(N: int, point: tuple[float, float], method: str, series: str = "f
     x0 = initial_positions(mesh)
     load = os.getloadavg()[0]
     levels = None
-    if method == "multilevel":
+    multilevel = method.startswith("multilevel-")
+    if multilevel:
         from discrete.multilevel import multilevel_minimize
 
         if series != "fixed-R":
@@ -277,8 +280,9 @@ def large_once(N: int, point: tuple[float, float], method: str, series: str = "f
         energies.append(e)
     with _Profile(e) as prof:
         t = time.perf_counter()
-        if method == "multilevel":
-            r, levels = multilevel_minimize(energies, initial_positions(energies[0].mesh), method="lbfgs-polish")
+        if multilevel:
+            r, levels = multilevel_minimize(energies, initial_positions(energies[0].mesh),
+                                            method="lbfgs-" + method[len("multilevel-"):])
         else:
             r = minimize(e, x0, method=method)
         wall = time.perf_counter() - t
@@ -543,7 +547,7 @@ def format_product(res: dict) -> list[str]:
               f"{', '.join(g['methods'])} (ratios to {g['baseline']}, same run)"]
         for r in g["rows"]:
             for m, o in r["runs"].items():
-                s = (f"   N={r['N']:>6} {m:<13} {o['seconds']:>8.2f} s {o['iterations']:>6} it  conv {o['converged']!s:<5} "
+                s = (f"   N={r['N']:>6} {m:<17} {o['seconds']:>8.2f} s {o['iterations']:>6} it  conv {o['converged']!s:<5} "
                      f"E {o['E_tot']:.10f}  max|g| {o['grad_max']:.1e}  Morse {o.get('morse_index')}  "
                      f"tilt {o['tilt_deg']:.1f}")
                 if "ratio" in o:

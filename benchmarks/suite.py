@@ -458,7 +458,8 @@ def run_suite(out: str | Path, quick: bool = False, sections: tuple[str, ...] | 
         # lbfgs-pre from the sphere at N = 21872 takes about an hour here (70 factorizations
         # at N = 7292): not worth the shared machine
         skip = (("lbfgs-pre", 21872),) + tuple(large_skip)
-        methods = bp.LARGE_METHODS if series == "fixed-R" else tuple(m for m in bp.LARGE_METHODS if m != "multilevel")
+        methods = (bp.LARGE_METHODS if series == "fixed-R"
+                   else tuple(m for m in bp.LARGE_METHODS if not m.startswith("multilevel")))
         res[key] = bp.bench_large(sizes, series=series, methods=methods, skip=skip, on_row=partial)
         save()
     if "sweep" in sections:
