@@ -281,7 +281,8 @@ def guard_rest_site(row: dict, Cb_down: Sequence[float], on_site_down: Sequence[
 
 def continuum_transition(N: int, rest_on: str, Cs_ref: float, Cb_down_ref: Sequence[float],
                          Cb_up_ref: Sequence[float], *, N_ref: int = 812, n_el: int = 200,
-                         Cb_start_ref: float = 40.0, discrete: bool = True, log=None) -> tuple[list[dict], list[dict]]:
+                         Cb_start_ref: float = 40.0, discrete: bool = True, log=None,
+                         method: str = "lbfgs-jit") -> tuple[list[dict], list[dict]]:
     """The buckling transition of the N-bead shell with the reference shell's R, Yh, kappa
     and adhesion per area (:func:`rescaled_spec`), from both models, in the reference
     shell's C_b.
@@ -309,6 +310,10 @@ def continuum_transition(N: int, rest_on: str, Cs_ref: float, Cb_down_ref: Seque
         Where the FEM's continuation starts (reference units).
     discrete : bool
         False computes the FEM only.
+    method : str
+        Minimizer of the lattice's chained states (:func:`studies.compare.discrete_state`);
+        ``"lbfgs-pre"`` is about nine times faster than the default at N = 7292 from the
+        sphere at fixed R, with the same state (docs/performance.md, seventh round).
 
     Returns
     -------
@@ -344,8 +349,9 @@ def continuum_transition(N: int, rest_on: str, Cs_ref: float, Cb_down_ref: Seque
     if discrete:
         say(f"continuum transition N={N} {rest_on} Cs_ref={Cs_ref:g}: lattice, {len(Cb_down_ref)} + "
             f"{len(Cb_up_ref)} states")
-        down, x = C.chained_sweep(N, Cs, [c * per_ref for c in Cb_down_ref], rest_on, L0=spec.L0)
-        up, _ = C.chained_sweep(N, Cs, [c * per_ref for c in Cb_up_ref], rest_on, L0=spec.L0, init=x)
+        down, x = C.chained_sweep(N, Cs, [c * per_ref for c in Cb_down_ref], rest_on, L0=spec.L0, method=method)
+        up, _ = C.chained_sweep(N, Cs, [c * per_ref for c in Cb_up_ref], rest_on, L0=spec.L0, init=x,
+                                method=method)
         for branch, recs in (("down", down), ("up", up)):
             for r in recs:
                 states.append({**base, "branch": branch, "Cb_ref": r["Cb"] / per_ref, "H_over_R": r["H"] / spec.R,

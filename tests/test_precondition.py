@@ -118,3 +118,20 @@ def test_polish_through_relax_and_the_study_chains() -> None:
     assert rec["method"] == "lbfgs-polish" and rec["E_tot"] == pytest.approx(b["E_tot"], rel=1e-9)
     with pytest.raises(ParameterError, match="method"):
         relax(N=92, Cs=150, Cb=9, method="lbfgs-polsh")
+
+
+def test_chained_sweep_takes_the_preconditioned_methods() -> None:
+    """The continuum-limit chains (fixed R, warm starts from the previous C_b) with
+    ``lbfgs-pre`` and ``lbfgs-polish`` end in the default's states at N = 92."""
+    from studies.compare import chained_sweep
+    from studies.continuum_limit import code_units, rescaled_spec
+
+    spec = rescaled_spec(92, 150.0, 1.0)
+    Cs, per_ref = code_units(spec)
+    cbs = [9.0 * per_ref, 6.0 * per_ref]
+    ref, _ = chained_sweep(92, Cs, cbs, L0=spec.L0)
+    for method in ("lbfgs-pre", "lbfgs-polish"):
+        recs, _ = chained_sweep(92, Cs, cbs, L0=spec.L0, method=method)
+        assert [r["method"] for r in recs] == [method] * 2 and all(r["converged"] for r in recs)
+        for a, b in zip(recs, ref):
+            assert a["E_tot"] == pytest.approx(b["E_tot"], rel=1e-9)
