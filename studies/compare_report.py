@@ -82,6 +82,9 @@ class ComparisonPlan:
         Keywords of :func:`studies.continuum_limit.continuum_limit_rows`.
     continuum_transition : dict or None
         Overrides of :data:`studies.continuum_limit.TRANSITION_DEFAULTS`.
+    critical_resolution : tuple of (N, rest_on, lattice C_s values)
+        Local-moduli FEM cusps (of ``critical_local_moduli``) under the lattice's energies and the
+        lattice's own S-curve at those C_s (:func:`studies.cusp_resolution.cusp_resolution_record`).
     """
 
     N: int = 812
@@ -103,6 +106,7 @@ class ComparisonPlan:
     imperfection: dict | None = None
     continuum: dict | None = None
     continuum_transition: dict | None = None
+    critical_resolution: tuple = ()
     quick: bool = True
 
     @property
@@ -134,7 +138,10 @@ FULL = ComparisonPlan(
     critical_n_el=(60, 100), critical_bead_sampled=("five-fold",), critical_local_moduli=("five-fold", "six-fold"),
     cusp_xtol=1e-3, n_el=200,
     fem_Cb_start=40.0, imperfection={"n_el": 100}, continuum={},
-    continuum_transition={}, quick=False)
+    continuum_transition={},
+    critical_resolution=((812, "five-fold", (250.0, 275.0, 300.0)), (812, "six-fold", (150.0, 175.0, 200.0)),
+                         (2432, "five-fold", ()), (2432, "six-fold", ())),
+    quick=False)
 
 
 def _fmt(v: Any) -> Any:
@@ -361,6 +368,18 @@ def run_comparison(out: str | Path, plan: ComparisonPlan = QUICK, docs: str | Pa
                                    n, adhesion="bead-sampled", rest_on=site, n_els=plan.critical_n_el[-1:],
                                    xtol=plan.cusp_xtol, log=log, bending_moduli="lattice-local"),
                                resume))
+    cres = []
+    for n, site, lattice_Cs in plan.critical_resolution:
+        fem_c = next((c for c in crit if c.get("N") == n and c.get("variant") == "fem-local-moduli"
+                      and c.get("rest_on") == site and c.get("converged")), None)
+        if fem_c is None:
+            log(f"cusp resolution N={n} {site}: no converged local-moduli cusp in this run, skipped")
+            continue
+        from .cusp_resolution import cusp_resolution_record
+
+        cres.append(cached(out, f"cusp_resolution_N{n}_{site}",
+                           lambda n=n, site=site, Cs=fem_c["Cs_c"], lc=lattice_Cs: cusp_resolution_record(
+                               n, site, Cs, lattice_Cs=lc, n_el=fem_c.get("n_el") or 100, log=log), resume))
     discrete_crit = discrete_critical_rows(plan.discrete_critical_csv, plan.mappings) \
         if plan.discrete_critical_csv else []
     crit_all = sorted(crit + discrete_crit, key=lambda c: (c.get("N") or 0, c.get("mapping") or "",
@@ -441,6 +460,11 @@ def run_comparison(out: str | Path, plan: ComparisonPlan = QUICK, docs: str | Pa
         "transition_decomposition.csv": write_csv(out / "transition_decomposition.csv", tdec),
         "critical_points.csv": write_csv(out / "critical_points.csv", crit_all, C.CRITICAL_COLUMNS),
     }
+    if cres:
+        paths["cusp_resolution.csv"] = write_csv(out / "cusp_resolution.csv", [
+            {"N": r["N"], "rest_on": r["rest_on"], "Cs_fem": r["Cs_fem"], **{k: v for k, v in q.items() if k not in
+                                                                            ("N", "rest_on")}}
+            for r in cres for q in r["reduced"]])
     if imperf is not None:
         paths["imperfection.csv"] = write_csv(out / "imperfection.csv", imperf["rows"])
     if climit is not None:
@@ -489,7 +513,7 @@ def run_comparison(out: str | Path, plan: ComparisonPlan = QUICK, docs: str | Pa
     if ctrans is not None and ctrans.get("rings"):
         figs["lattice_moduli.png"] = plot_lattice_moduli(out / "lattice_moduli.png", plan.rest_sites)
     result = {"decompositions": decomps, "transitions": transitions, "transition_decomposition": tdec,
-              "spheres": spheres, "rows": rows, "critical": crit_all, "imperfection": imperf,
+              "spheres": spheres, "rows": rows, "critical": crit_all, "cusp_resolution": cres, "imperfection": imperf,
               "continuum": climit, "continuum_parity": cparity,
               "continuum_parity_lattice": cplat, "local_shares": cshares, "continuum_transition": ctrans, "seconds": time.perf_counter() - t0, "plan": plan, "resumed": resume}
     report = render_report(result)
@@ -827,6 +851,8 @@ def render_report(res: dict) -> str:
         L.append("(The indentation ladder at the reference points was not part of this run.)\n")
     _render_transitions(L, res)
     _render_critical(L, res)
+    if res.get("cusp_resolution"):
+        _render_cusp_resolution(L, res)
     if res.get("imperfection"):
         _render_imperfection(L, res)
     if res.get("continuum"):
@@ -930,6 +956,34 @@ def _render_critical(L: list, res: dict) -> None:
         vals = " | ".join(_pm(c, k, ".4g") for k in ("Cs_c", "Cb_c", "H_over_R_c", "h_over_R_c", "H_over_h_c"))
         L.append(f"| {c['model']} | {c.get('variant', '')} | {c.get('mapping', '')} | {c.get('rest_on') or ''} | "
                  f"{c['N']} | {vals} | {c.get('method', '')} |")
+    L.append("")
+
+
+def _render_cusp_resolution(L: list, res: dict) -> None:
+    L.append("**The local-moduli FEM's cusp under the lattice's energies** "
+             "(`studies.cusp_resolution.cusp_resolution_record`). The FEM's S-curve at its critical C_s "
+             "is mapped onto the lattice, state by state; the one-mode reduction along that family "
+             "(`reduced_cusp`) puts the cusp where the largest d ln C_b/dH vanishes, with each energy part "
+             "the FEM's or the lattice's exact springs and hinges on the mapped shape (the wall is the same "
+             "bead sum in both). Ratios: the lattice's energy over the FEM's on the family's states at "
+             "0.6, 1 and 1.6 times the critical H (bending above each model's sphere). Lattice: its own "
+             "S-curve at the family's pole distances, minimized with the pole distance held and C_b "
+             "released (`lattice_scurve`); its largest slope, > 0 with a fold pair.\n")
+    L.append("| N | rest on | FEM cusp Cs_c | reduced, FEM energies | reduced, lattice energies | lattice bending "
+             "only | lattice stretching only | bending ratio (flattened / critical / buckled) | stretching "
+             "ratio | lattice's S-curve: C_s, largest slope (FEM's) | lattice's cusp |")
+    L.append("|---|---|---|---|---|---|---|---|---|---|---|")
+    for r in res["cusp_resolution"]:
+        red = {q["name"]: q for q in r["reduced"]}
+        cell = lambda name: _n(red.get(name, {}).get("Cs_c"), 4)  # noqa: E731
+        rat = {q["flank"]: q for q in r["ratios"]}
+        br = " / ".join(_n(rat[f]["bending_ratio"], 3) for f in ("flattened", "critical", "buckled"))
+        sr = " / ".join(_n(rat[f]["stretching_ratio"], 3) for f in ("flattened", "critical", "buckled"))
+        lat = "; ".join(f"{q['Cs']:g}: {q['max_slope']:+.3f} ({q['fem_max_slope']:+.3f})"
+                        + ("" if q["converged"] else " NOT CONVERGED") for q in r["lattice"]) or "-"
+        L.append(f"| {r['N']} | {r['rest_on']} | {_n(r['Cs_fem'], 4)} | {cell('fem')} | {cell('lattice')} | "
+                 f"{cell('lattice bending')} | {cell('lattice stretching')} | {br} | {sr} | {lat} | "
+                 f"{_n(r.get('lattice_Cs_c'), 3) if r.get('lattice_Cs_c') else '-'} |")
     L.append("")
 
 

@@ -114,6 +114,28 @@ def max_slope(H: np.ndarray, Cb: np.ndarray, R: float, window: tuple[float, floa
     return float(slope[i]), float(H[m][i] / R), float(Cb[m][i])
 
 
+def s_curve_folds(H: np.ndarray, Cb: np.ndarray, R: float, window: tuple[float, float] = SLOPE_WINDOW
+                  ) -> tuple[float | None, float | None]:
+    """The fold pair of an S-curve C_b(H) given on points: the first interior local minimum of
+    C_b in the ``window`` of H/R (the flattened branch's end, ``Cb_low``) and the first local
+    maximum after it (the buckled branch's end, ``Cb_high``), each refined by the parabola
+    through its three points; (None, None) without a fold pair."""
+    H, Cb = np.asarray(H, dtype=float), np.asarray(Cb, dtype=float)
+    m = np.nonzero((H / R >= window[0]) & (H / R <= window[1]))[0]
+    d = np.diff(Cb[m])
+    lo = next((k for k in range(1, len(d)) if d[k - 1] < 0 <= d[k]), None)
+    hi = None if lo is None else next((k for k in range(lo + 1, len(d)) if d[k - 1] > 0 >= d[k]), None)
+    if lo is None or hi is None:
+        return None, None
+
+    def vertex(k: int) -> float:
+        i = m[k]
+        a, b, c = np.polyfit(H[i - 1:i + 2], Cb[i - 1:i + 2], 2)
+        return float(c - b * b / (4 * a)) if a != 0 else float(Cb[i])
+
+    return vertex(lo), vertex(hi)
+
+
 def reduced_cusp(pe: dict, stretching: str = "lattice", bending: str = "lattice", adhesion: str = "lattice",
                  Cs_bracket: tuple[float, float] | None = None,
                  window: tuple[float, float] = SLOPE_WINDOW) -> dict:
@@ -154,6 +176,16 @@ def reduced_cusp(pe: dict, stretching: str = "lattice", bending: str = "lattice"
     _, hr, cb = max_slope(H, reduced_cb(H, e_s, e_b, W, Cs_c), R, window)
     out.update(Cs_c=Cs_c, Cb_c=cb, H_over_R_c=hr)
     return out
+
+
+def reduced_folds(pe: dict, stretching: str = "lattice", bending: str = "lattice", adhesion: str = "lattice",
+                  window: tuple[float, float] = (0.0, 1.0)) -> dict:
+    """The fold pair (:func:`s_curve_folds`) of the reduced S-curve of :func:`path_energies` at
+    the family's own C_s, each energy part from ``"lattice"`` or ``"fem"`` (as :func:`reduced_cusp`)."""
+    C_b = reduced_cb(pe["H"], pe[stretching]["e_s"], pe[bending]["e_b"], pe[adhesion]["W"], pe["Cs"])
+    lo, hi = s_curve_folds(pe["H"], C_b, pe["R"], window)
+    return {"N": pe["N"], "rest_on": pe["rest_on"], "Cs": pe["Cs"], "stretching": stretching, "bending": bending,
+            "adhesion": adhesion, "Cb_low": lo, "Cb_high": hi}
 
 
 def lattice_scurve(setup, sweep, rest_on: str, *, H_over_R: tuple[float, float] = (0.06, 0.3), stride: int = 2,
@@ -214,3 +246,64 @@ def energy_ratios(pe: dict, H_over_R: Sequence[float]) -> list[dict]:
         out.append({"N": pe["N"], "rest_on": pe["rest_on"], "Cs": pe["Cs"], "H_over_R": float(x),
                     "bending_ratio": lat["e_b"] / fem["e_b"], "stretching_ratio": lat["e_s"] / fem["e_s"]})
     return out
+
+
+#: the reduced cusps of :func:`cusp_resolution_record`: (name, stretching, bending, adhesion)
+REDUCTIONS = (("fem", "fem", "fem", "fem"), ("lattice", "lattice", "lattice", "lattice"),
+              ("lattice bending", "fem", "lattice", "fem"), ("lattice stretching", "lattice", "fem", "fem"))
+#: where :func:`cusp_resolution_record` reads the energy ratios, in units of the critical H:
+#: the flattened and the buckled flank of the S-curve about the cusp
+FLANKS = (("flattened", 0.6), ("critical", 1.0), ("buckled", 1.6))
+
+
+def cusp_resolution_record(N: int, rest_on: str, Cs_fem: float, *, lattice_Cs: Sequence[float] = (),
+                           n_el: int = 100, ring_bonds: float = 2.0, log=None) -> dict:
+    """Everything :mod:`studies.cusp_resolution` says about one local-moduli FEM cusp, as plain data.
+
+    Parameters
+    ----------
+    N, rest_on
+        The lattice and its rest site.
+    Cs_fem : float
+        The local-moduli FEM's critical C_s (:func:`studies.compare.fem_critical_point` with
+        ``bending_moduli="lattice-local"``); the family of :func:`path_energies` is its S-curve there.
+    lattice_Cs : sequence of float
+        C_s at which the lattice's own S-curve is computed (:func:`lattice_scurve`; 2-5 min each at
+        N = 812); their largest slopes bracket the lattice's cusp.
+    n_el, ring_bonds
+        FEM meridian elements and the moduli's ring width (bond lengths).
+
+    Returns
+    -------
+    dict
+        ``reduced``: one :func:`reduced_cusp` row per :data:`REDUCTIONS` (with ``name``);
+        ``ratios``: :func:`energy_ratios` at the :data:`FLANKS` (with ``flank``);
+        ``lattice``: per lattice C_s, the largest slope of the lattice's and of the FEM's S-curve,
+        their H/R and C_b, the number of points, all converged, the largest remaining force and
+        pole offset; ``lattice_Cs_c``: where the lattice's largest slope changes sign
+        (interpolated linearly in ln C_s between the bracketing C_s; None without a bracket).
+    """
+    setup, sweep = fem_family(N, rest_on, Cs_fem, n_el=n_el, ring_bonds=ring_bonds)
+    pe = path_energies(setup, sweep, rest_on)
+    reduced = [{"name": name, **reduced_cusp(pe, st, be, ad)} for name, st, be, ad in REDUCTIONS]
+    Hc = max_slope(sweep.H, sweep.Cb, setup.R)[1]
+    ratios = [{"flank": f, **r} for (f, _), r in zip(FLANKS, energy_ratios(pe, [k * Hc for _, k in FLANKS]))]
+    lattice = []
+    for Cs in lattice_Cs:
+        S, sw = fem_family(N, rest_on, float(Cs), n_el=n_el, ring_bonds=ring_bonds)
+        lc = lattice_scurve(S, sw, rest_on, log=log)
+        fs, fh, fc = max_slope(sw.H, sw.Cb, S.R)
+        lattice.append({"Cs": float(Cs), "max_slope": lc["max_slope"], "H_over_R": lc["H_over_R_max_slope"],
+                        "Cb": lc["Cb_max_slope"], "fem_max_slope": fs, "fem_H_over_R": fh, "fem_Cb": fc,
+                        "points": int(len(lc["H"])), "converged": bool(np.all(lc["converged"])),
+                        "max_force": float(np.max(np.abs(lc["force"]))),
+                        "max_pole_offset": float(np.max(lc["pole_offset"]))})
+    lattice.sort(key=lambda r: r["Cs"])
+    Cs_c = None
+    for a, b in zip(lattice, lattice[1:]):
+        if a["max_slope"] < 0 <= b["max_slope"]:
+            t = -a["max_slope"] / (b["max_slope"] - a["max_slope"])
+            Cs_c = float(math.exp(math.log(a["Cs"]) + t * (math.log(b["Cs"]) - math.log(a["Cs"]))))
+            break
+    return {"N": N, "rest_on": rest_on, "Cs_fem": float(Cs_fem), "n_el": n_el, "ring_bonds": ring_bonds,
+            "reduced": reduced, "ratios": ratios, "lattice": lattice, "lattice_Cs_c": Cs_c}

@@ -47,8 +47,8 @@ def test_max_slope_sees_a_fold_pair():
     monotone one has a negative one."""
     H = np.linspace(0.0, 1.0, 201)
     R = 1.0
-    s_curve = np.exp(-2.0 * H + 0.4 * np.sin(2 * np.pi * H))
-    monotone = np.exp(-2.0 * H + 0.25 * np.sin(2 * np.pi * H))
+    s_curve = np.exp(-2.0 * H - 0.4 * np.sin(2 * np.pi * H))
+    monotone = np.exp(-2.0 * H - 0.25 * np.sin(2 * np.pi * H))
     assert X.max_slope(H, s_curve, R, (0.0, 1.0))[0] > 0
     assert X.max_slope(H, monotone, R, (0.0, 1.0))[0] < 0
 
@@ -66,3 +66,29 @@ def test_lattice_energies_move_the_n812_cusp_towards_the_lattice(site, Cs_fem, s
     lat = X.reduced_cusp(pe)
     assert own["Cs_c"] == pytest.approx(Cs_fem, rel=2e-2)
     assert sign * (lat["Cs_c"] - own["Cs_c"]) > 0.05 * Cs_fem
+
+
+def test_full_plan_resolves_cusps_it_computes():
+    """Every cusp the full plan takes apart is one of its local-moduli cusps (else the part
+    would be skipped), and its lattice C_s values bracket the reproduction's pole-balanced
+    critical point of that N and site from both sides (when the reproduction's file is there)."""
+    from studies.compare_report import FULL, discrete_critical_rows
+
+    known = {(r["N"], r["rest_on"]): r["Cs_c"] for r in discrete_critical_rows(FULL.discrete_critical_csv)
+             if "pole-balanced" in r["method"]}
+    assert FULL.critical_resolution
+    for N, site, lattice_Cs in FULL.critical_resolution:
+        assert N in FULL.critical_N and site in FULL.critical_local_moduli
+        if lattice_Cs and (N, site) in known:
+            assert min(lattice_Cs) < known[(N, site)] < max(lattice_Cs)
+
+
+def test_s_curve_folds_are_the_extrema():
+    """The folds of C_b(H) = exp(-2 H - 0.4 sin 2 pi H) (falls, rises, falls) are its local
+    minimum and maximum, where d ln C_b/dH = -2 - 0.8 pi cos(2 pi H) vanishes."""
+    H = np.linspace(0.0, 1.0, 401)
+    f = lambda x: np.exp(-2.0 * x - 0.4 * np.sin(2 * np.pi * x))  # noqa: E731
+    lo, hi = X.s_curve_folds(H, f(H), 1.0, (0.0, 1.0))
+    h = np.arccos(-2.0 / (0.8 * np.pi)) / (2 * np.pi)  # the fold nearer H = 0
+    assert lo == pytest.approx(f(h), rel=1e-5) and hi == pytest.approx(f(1.0 - h), rel=1e-5)
+    assert X.s_curve_folds(H, np.exp(-2.0 * H), 1.0, (0.0, 1.0)) == (None, None)
