@@ -11,9 +11,11 @@
 * ``critical_points.csv`` the critical point of each model and mapping (FEM cusps with
   their mesh-refinement error; the reproduction's discrete points when present);
 * ``imperfection.csv``    the FEM's transition and cusp against a pole dimple's depth;
-* ``continuum_limit.csv`` both models at fixed R as the lattice is refined, and
+* ``continuum_limit.csv`` both models at fixed R as the lattice is refined,
   ``continuum_parity.csv`` the lattice's stretching of the FEM's flattened shape by
-  refinement parity;
+  refinement parity, ``continuum_parity_lattice.csv`` the lattice minimized with C_s divided
+  by that ratio, and ``local_moduli_shares.csv`` the bead-sampled FEM with the lattice's local
+  moduli switched on one at a time;
 * ``continuum_transition.csv`` (and ``continuum_transition_states.csv``) the transition of
   both models at fixed R as the lattice is refined, with ``continuum_transition.png``;
 * ``comparison.md``       the report, with the figures ``hysteresis_Cs*.png``,

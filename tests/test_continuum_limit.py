@@ -422,3 +422,20 @@ def test_continuum_report_renders_the_direct_parity_test_and_the_local_shares():
     share_rows = [ln for ln in lines if ln.startswith("| 900, 5 | six-fold | ") and ln.count("| 0.02000 |") >= 2]
     assert len(share_rows) == len(LEVELS)
     assert all(ln.split("|")[10].strip() in ("+3.00 %", "+8.00 %") for ln in share_rows)
+
+
+def test_the_full_plan_rescales_the_lattice_by_a_ratio_it_computes():
+    """Every directly rescaled lattice state of the full plan takes the stretching ratio of a
+    parity item of the same plan (same N, site and point), the prestress-free ones only where
+    the plan runs the uncompiled minimizer, and every share item has its own cache key."""
+    from studies.compare_report import FULL, local_share_items, parity_items, parity_lattice_items
+    from studies.continuum_limit import CONTINUUM_DEFAULTS
+
+    ratios = {(i["kwargs"]["N"], i["kwargs"]["rest_on"], i["kwargs"]["Cs_ref"], i["kwargs"]["Cb_ref"])
+              for i in parity_items(FULL.continuum)}
+    items = parity_lattice_items(FULL.continuum)
+    assert items and all(i["ratio_key"] in ratios for i in items)
+    assert len({i["key"] for i in items}) == len(items)
+    assert all(i["kwargs"]["N"] <= CONTINUUM_DEFAULTS["no_prestress_max_N"] for i in items if not i["kwargs"]["prestress"])
+    shares = local_share_items(FULL.continuum)
+    assert len({i["key"] for i in shares}) == len(shares) > 0
