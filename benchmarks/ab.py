@@ -11,7 +11,11 @@ the previous source tree and on the current one in turn (previous, current, prev
   the same state is checked too;
 * ``fresh`` -- ``relax(N=812, Cs=150, Cb=9)`` in a fresh interpreter (imports, call,
   process wall time) and the number of modules it imports;
-* ``kernel`` -- energy + gradient per call at N = 812 and 2432.
+* ``kernel`` -- energy + gradient per call at N = 812 and 2432;
+* ``fourier`` -- the FEM's harmonic stability m = 0..12 (verdict, warm-started and cold
+  spectra) at three branch states C_b = 3 x 0.98^k (k = 1..3, C_s = 900, 200 elements), as
+  ratios to a Newton iteration of the same equilibrium in the same process (wall-clock and
+  CPU time), with the verdicts and lowest eigenvalues of both trees.
 
 ``python -m benchmarks.ab --previous DIR --current DIR --out ab.json [--rounds 3]``, where
 DIR is a checkout of the package (e.g. ``git archive <commit> | tar -x -C DIR``).
@@ -95,7 +99,58 @@ for N in (812, 2432):
 print(json.dumps(out))
 """
 
-SECTIONS = {"relax": _RELAX.replace("POINTS", repr(POINTS)), "fresh": _FRESH, "kernel": _KERNEL}
+_FOURIER = r"""
+import json, os, time
+import numpy as np
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+from fem_shell import api, fourier
+from fem_shell.newton import newton
+from fem_shell.shell_setup import ShellSetup
+S = ShellSetup(N=812, Cs=900.0, Cb=3.0, n_el=200)
+P, model = S.problem("Cb", log=False), S.model()
+states, u = [], None
+for k in range(4):
+    St = S.with_(Cb=3.0 * 0.98 ** k)
+    u = api.solve_equilibrium(St, u0=u).u
+    states.append((St.Cb, u, St.coefficients()))
+
+def timed(f, repeat):
+    wall, cpu = [], []
+    for _ in range(repeat):
+        t, c = time.perf_counter(), time.process_time()
+        f()
+        wall.append(time.perf_counter() - t)
+        cpu.append(time.process_time() - c)
+    return float(np.median(wall)), float(np.median(cpu))
+
+prev = fourier.analyze(model, states[0][1], states[0][2])
+fourier.harmonic_negatives(model, states[0][1], states[0][2])
+out = []
+for k in range(1, len(states)):
+    Cb, u, c = states[k]
+    res = {}
+    def run_newton():
+        res["n"] = newton(P, states[k - 1][1], Cb)
+    tn = timed(run_newton, 5)
+    tn = [x / max(res["n"].iterations, 1) for x in tn]
+    row = dict(Cb=Cb, newton_iteration_s=tn[0], newton_iteration_cpu_s=tn[1], load_average=os.getloadavg()[0])
+    for name, f, rep in (("verdict", lambda: res.__setitem__("v", fourier.harmonic_negatives(model, u, c)), 7),
+                         ("warm", lambda: res.__setitem__("w", fourier.analyze(model, u, c, previous=prev)), 3),
+                         ("cold", lambda: res.__setitem__("c", fourier.analyze(model, u, c)), 3)):
+        w, cp = timed(f, rep)
+        row.update({f"{name}_s": w, f"{name}_cpu_s": cp, f"{name}_newton_iterations": w / tn[0],
+                    f"{name}_newton_iterations_cpu": cp / tn[1]})
+    row.update(verdict=[int(x) for x in res["v"]], negatives=[int(x) for x in res["c"].negatives],
+               lowest_cold=[float(x) for x in res["c"].lowest], lowest_warm=[float(x) for x in res["w"].lowest])
+    prev = res["w"]
+    out.append(row)
+print(json.dumps(out))
+"""
+
+SECTIONS = {"relax": _RELAX.replace("POINTS", repr(POINTS)), "fresh": _FRESH, "kernel": _KERNEL,
+            "fourier": _FOURIER}
+#: sections that a tree of the discrete model alone (no fem_shell) cannot run
+FEM_SECTIONS = ("fourier",)
 
 
 def _run(tree: Path, code: str, parse: bool = True) -> tuple[float, object]:
@@ -119,7 +174,7 @@ def run_ab(previous: Path, current: Path, rounds: int = 3, sections: tuple[str, 
         for k in range(rounds):
             for label, tree in (("previous", previous), ("current", current)):
                 # warm the numba cache of the tree once (compilation is not what is measured)
-                if k == 0 and name == sections[0]:
+                if k == 0 and name == sections[0] and name not in FEM_SECTIONS:
                     _run(tree, "from discrete.relax import relax; relax(N=92, Cs=150.0, Cb=9.0)", parse=False)
                 wall, out = _run(tree, SECTIONS[name])
                 runs[label].append(dict(process_wall_s=wall, load_average=os.getloadavg()[0], result=out))
@@ -168,6 +223,23 @@ def summarize(res: dict) -> dict:
             k[N] = dict(min_us=best, median_us=med, ratio_min=best["previous"] / best["current"],
                         ratio_median=med["previous"] / med["current"])
         out["kernel"] = k
+    if "fourier" in res:
+        rows = []
+        n_states = len(res["fourier"]["current"][0]["result"])
+        for i in range(n_states):
+            row: dict = {"Cb": res["fourier"]["current"][0]["result"][i]["Cb"]}
+            for q in ("verdict", "warm", "cold"):
+                for unit in ("newton_iterations", "newton_iterations_cpu"):
+                    vals = {lab: [r["result"][i][f"{q}_{unit}"] for r in res["fourier"][lab]]
+                            for lab in ("previous", "current")}
+                    row[f"{q}_{unit}"] = {lab: [min(v), max(v)] for lab, v in vals.items()}
+            p, c = res["fourier"]["previous"][0]["result"][i], res["fourier"]["current"][0]["result"][i]
+            row["same_verdict"] = p["verdict"] == c["verdict"] == c["negatives"] == p["negatives"]
+            row["max_rel_diff_lowest"] = max(
+                float(np.max(np.abs(np.array(p[k]) - np.array(c[k])) / np.abs(np.array(p[k]))))
+                for k in ("lowest_cold", "lowest_warm"))
+            rows.append(row)
+        out["fourier"] = rows
     return out
 
 

@@ -15,7 +15,8 @@
    a Newton iteration measured in the same run (target: a few), with the default
    eigensolver and with ARPACK on the same blocks, and their agreement; along a branch the
    warm-started analysis (previous point's modes and shift) and the verdict-only inertia
-   (m >= 2 in one compiled pass; beside it the block-by-block reference).
+   (m >= 1 in one compiled pass; beside it the block-by-block reference), with the
+   verdict's stages (Hessians, element matrices, m = 0, m = 1, m >= 2).
 
 Timings are wall-clock medians on a shared machine; the load average is recorded beside
 them. Nothing here is asserted in the tests.
@@ -217,6 +218,12 @@ def _bench_fourier_branch(S, modes: int, t_newton: float, n_points: int = 6, ste
         t["verdict"].append(_median_time(lambda: res.__setitem__("v", fourier.harmonic_negatives(model, u, c,
                                                                                                  modes=modes)),
                                          repeat=5))
+        stages = []
+        for _ in range(5):
+            stages.append({})
+            fourier.harmonic_negatives(model, u, c, modes=modes, timings=stages[-1])
+        for name in stages[0]:
+            t.setdefault(f"verdict_stage_{name}", []).append(float(np.median([x[name] for x in stages])))
         t["verdict_block_by_block"].append(_median_time(
             lambda: res.__setitem__("vr", fourier.harmonic_negatives_reference(model, u, c, modes=modes)), repeat=5))
         t["parts"].append(_median_time(lambda: fourier.harmonic_parts(model, u, c), repeat=5))
@@ -245,7 +252,7 @@ def _bench_fourier_branch(S, modes: int, t_newton: float, n_points: int = 6, ste
     med = lambda x: float(np.median(x))  # noqa: E731
     out = {"Cb": cbs, "newton_iteration_s": med(t["newton_iteration"]), "newton_iterations": newton_its,
            "newton_iteration_s_at_Cb50_from_the_sphere": t_newton}
-    for k in keys[1:]:
+    for k in keys[1:] + tuple(k for k in t if k.startswith("verdict_stage_")):
         out[f"{k}_s"] = med(t[k])
         out[f"ratio_{k}_to_newton_iteration"] = med(np.array(t[k]) / np.array(t["newton_iteration"]))
     out.update({"warm_blocks": nwarm, "blocks": len(fact), "warm_factorizations_per_block": fact,

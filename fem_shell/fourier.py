@@ -35,6 +35,7 @@ harmonic just below zero).
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass, field
 from functools import lru_cache
 
@@ -672,11 +673,24 @@ def _zero_mode_basis_of(block: HarmonicBlock):
     V = block.zero_modes
     if not V.shape[1]:
         return V, V
-    MV = _band_matvec(block.Mb, V)
+    Vo = V @ _gram_basis(V, _band_matvec(block.Mb, V))
+    return Vo, _band_matvec(block.Mb, Vo)
+
+
+def _gram_basis(V: np.ndarray, MV: np.ndarray) -> np.ndarray:
+    """Coefficients C with V C an M-orthonormal basis of span(V) (``MV = M V``); directions
+    of relative Gram eigenvalue below 1e-10 dropped (rolling = rotation on an undeformed
+    sphere)."""
     ev, U = np.linalg.eigh(V.T @ MV)
     keep = ev > 1e-10 * ev.max()
-    Vo = V @ (U[:, keep] / np.sqrt(ev[keep]))
-    return Vo, _band_matvec(block.Mb, Vo)
+    return U[:, keep] / np.sqrt(ev[keep])
+
+
+def _symmetry_quotients(V: np.ndarray, MV: np.ndarray, KV: np.ndarray) -> list:
+    """:func:`_symmetry_rayleigh` of the basis :func:`_gram_basis` of span(V), from the
+    products ``M V`` and ``K V`` (no product per basis vector)."""
+    C = _gram_basis(V, MV)
+    return [float(x) for x in np.einsum("ik,ij,jk->k", C, V.T @ KV, C)]
 
 
 def _rayleigh_ritz(Kb, Mb, Y, KY=None, MY=None):
@@ -1034,7 +1048,7 @@ def _family_range(n_nodes: int, fix_bottom_z: bool, pinned: str) -> tuple[int, i
     return lo, hi
 
 
-def _rolling_negatives(model: ShellModel, u: np.ndarray, c: Coefficients, bands: tuple, T: sp.csr_matrix,
+def _rolling_negatives(model: ShellModel, u: np.ndarray, bands: tuple, T: sp.csr_matrix,
                        names: list, W: np.ndarray, nneg: int, sigma: float) -> int | None:
     """The m = 1 verdict from the factors ``W`` of ``K - sigma M`` at the default shift
     (``nneg`` negative pivots), or None if the reference path must decide.
@@ -1045,72 +1059,122 @@ def _rolling_negatives(model: ShellModel, u: np.ndarray, c: Coefficients, bands:
     here ONE inverse-iteration step with these factors (its eigenvalue is separated from
     the rest of the spectrum by a factor (lambda_1 - sigma)/(lambda_roll - sigma),
     about 1e5 / |sigma|, the reference's three steps at a shift -1e-9 |K|/|M| by
-    about 1e5 / (1e-9 |K|/|M|) each).  Where the shift that these z give is the default
-    one, the count is that of ``W`` (bitwise the reference's factorization); otherwise
-    the band is factored at that shift.  Factors with negative pivots (an unstable
-    m = 1, where an unpivoted solve is not backward stable) leave it to the reference
-    path (None).
+    about 1e5 / (1e-9 |K|/|M|) each).  The quotients come from one product of the modes
+    with M and one with K (:func:`_symmetry_quotients`).  Where the shift that they give
+    is the default one (on fine meshes: there the rolling quotient, 1e-6, lies far below
+    1e-13 |K|/|M|), the count is that of ``W``, bitwise the reference's factorization, so
+    the count can differ from the reference's only if their two quotients fall on
+    different sides of that threshold; otherwise the band is factored at the shift, and
+    the counts differ only if an eigenvalue lies between the two shifts (both 10 |z|
+    below zero, z the same mode's quotient to round-off).  Factors with negative pivots
+    (an unstable m = 1, where an unpivoted solve is not backward stable) leave it to the
+    reference path (None).
     """
     if nneg or np.any(W[:, 0] == 0.0):
         return None
     modes = rigid_modes(model, u, 1, "A")
     Kb = combine_bands(bands[0], bands[1], bands[2], 1.0)
     Mb = bands[3]
-    exact = [T.T @ modes[k] for k in names if k != "rolling"]
-    E = np.column_stack(exact)
-    ME = _band_matvec(Mb, E)
-    x = _band_ldlt_solve(W, _band_matvec(Mb, T.T @ modes["rolling"]))
+    E = np.column_stack([T.T @ modes[k] for k in names if k != "rolling"])
+    MER = _band_matvec(Mb, np.column_stack([E, T.T @ modes["rolling"]]))
+    ME = MER[:, :-1]
+    x = _band_ldlt_solve(W, np.ascontiguousarray(MER[:, -1]))
     x = x - E @ np.linalg.solve(E.T @ ME, ME.T @ x)
-    x /= math.sqrt(float(x @ _band_matvec(Mb, x)))
-    cols = [x if k == "rolling" else exact.pop(0) for k in names]
-    blk = HarmonicBlock(m=1, cls="A", Kb=Kb, Mb=Mb, T=T, zero_modes=np.column_stack(cols), zero_names=names)
-    Vo, _, _, scale = _complement(blk)
-    zray = _symmetry_rayleigh(blk, Vo)
+    Mx = _band_matvec(Mb, x)
+    nrm = math.sqrt(float(x @ Mx))
+    x, Mx = x / nrm, Mx / nrm
+    cols = {k: j for j, k in enumerate(k for k in names if k != "rolling")}
+    V = np.column_stack([x if k == "rolling" else E[:, cols[k]] for k in names])
+    MV = np.column_stack([Mx if k == "rolling" else ME[:, cols[k]] for k in names])
+    zray = _symmetry_quotients(V, MV, _band_matvec(Kb, V))
+    scale = float(np.max(np.abs(Kb[KU6])) / np.max(Mb[KU6]))
     s1 = _verdict_shift(zray, scale)
     if s1 != sigma:
         nneg = _negatives_band(Kb, Mb, s1)
     return int(nneg) - sum(1 for z in zray if z < s1)
 
 
-def harmonic_negatives(model: ShellModel, u: np.ndarray, c: Coefficients, modes: int = 12) -> np.ndarray:
+def _m0_negatives(model: ShellModel, u: np.ndarray, c: Coefficients, parts: "HarmonicParts") -> int:
+    """The m = 0 verdict, both classes: :func:`_block_negatives` of their blocks without
+    the blocks (the bands, the symmetry modes' quotients from one product with M and one
+    with K, one factorization)."""
+    pinned = pinned_key(model.opt.pinned_poles)
+    total = 0
+    for cls in ("A", "B"):
+        plan = _scatter_plan(model.m.n_nodes, 0, cls, model.opt.fix_bottom_z, pinned)
+        Kb, Mb = parts.bands(0, cls, plan)
+        names = _symmetry_names(model, c, 0, cls)
+        zray = []
+        if names:
+            T = _pole_transform(model.m.n_nodes, 0, cls, model.opt.fix_bottom_z, pinned)
+            modes = rigid_modes(model, u, 0, cls)
+            V = np.column_stack([T.T @ modes[k] for k in names])
+            zray = _symmetry_quotients(V, _band_matvec(Mb, V), _band_matvec(Kb, V))
+        scale = float(np.max(np.abs(Kb[KU6])) / np.max(Mb[KU6]))
+        sigma = _verdict_shift(zray, scale)
+        total += _negatives_band(Kb, Mb, sigma) - sum(1 for z in zray if z < sigma)
+    return total
+
+
+def harmonic_negatives(model: ShellModel, u: np.ndarray, c: Coefficients, modes: int = 12,
+                       timings: dict | None = None) -> np.ndarray:
     """Verdict only: the number of negative eigenvalues of every harmonic m = 0..modes.
 
-    One band LDL^T of ``K - sigma M`` per block at a shift just below zero,
+    One band LDL^T of ``K - sigma M`` per harmonic at a shift just below zero,
     ``sigma = -max(1e-12 |K|/|M|, 10 z)`` with z the largest round-off-sized
-    (< 1e-9 |K|/|M|) Rayleigh quotient of the exact symmetry modes; its inertia minus the
+    (< 1e-9 |K|/|M|) Rayleigh quotient of the symmetry modes; its inertia minus the
     symmetry modes whose Rayleigh quotient lies below sigma (the near-null rolling mode
     may sit below: it is the discrete mode itself, its quotient its eigenvalue); m = 0
     sums both classes.  No eigenvalues are computed.
 
-    m = 0 goes through its blocks; every m >= 1 through the compiled factorization of
-    the m-independent bands (:func:`fem_shell.banded.quadratic_family_factor`), which
-    combines, shifts and factors without a band or a block per m, the m >= 2 ones on the
-    principal submatrix of the m = 1 unknowns (:func:`_family_range`).  At m = 1 the
-    symmetry modes' Rayleigh quotients come from the exact fields and one solve with
-    the verdict's own factors (:func:`_rolling_negatives`).  The same counts as
-    :func:`harmonic_negatives_reference` (tests).
+    m = 0 from its two bands (:func:`_m0_negatives`); every m >= 1 through the compiled
+    factorization of the m-independent bands
+    (:func:`fem_shell.banded.quadratic_family_factor`), which combines, shifts and
+    factors without a band or a block per m, the m >= 2 ones on the principal submatrix
+    of the m = 1 unknowns (:func:`_family_range`), so that one scatter serves both.  At
+    m = 1 the symmetry modes' Rayleigh quotients come from the exact fields and one
+    solve with the verdict's own factors (:func:`_rolling_negatives`).  The same counts
+    as :func:`harmonic_negatives_reference` (tests).
+
+    ``timings``: if a dict, the wall-clock seconds of the stages are stored in it
+    (``hessians``, ``element_matrices``, ``m0``, ``m1`` (its bands, factorization and
+    symmetry modes), ``m_ge2``), for the benchmarks.
     """
     if int(modes) != modes or modes < 0:
         raise ParameterError(f"modes must be an integer >= 0, got {modes!r}")
-    parts = harmonic_parts(model, u, c)
-    out = [sum(_block_negatives(harmonic_block(model, u, c, 0, cls, parts=parts)) for cls in ("A", "B"))]
+    clock = [time.perf_counter()]
+
+    def stage(name):
+        now = time.perf_counter()
+        if timings is not None:
+            timings[name] = now - clock[0]
+        clock[0] = now
+
+    H = pointwise_hessians(model, u, c)
+    stage("hessians")
+    parts = harmonic_parts(model, u, c, H)
+    stage("element_matrices")
+    out = [_m0_negatives(model, u, c, parts)]
+    stage("m0")
     if modes >= 1:
         pinned = pinned_key(model.opt.pinned_poles)
         key = (model.m.n_nodes, model.opt.fix_bottom_z, pinned)
-        plan = _scatter_plan(key[0], 1, "A", *key[1:])
-        bands = parts.scattered(1, "A", plan)
-        n1 = bands[0].shape[1]
-        W, nneg, sigma = quadratic_family_factor(*bands, 1.0, _VERDICT_SHIFT, 0, n1)
+        bands = parts.scattered(1, "A", _scatter_plan(key[0], 1, "A", *key[1:]))
+        W, nneg, sigma = quadratic_family_factor(*bands, 1.0, _VERDICT_SHIFT, 0, bands[0].shape[1])
         names = _symmetry_names(model, c, 1, "A")
-        n_m1 = int(nneg) if not names else _rolling_negatives(model, u, c, bands, _pole_transform(key[0], 1, "A", *key[1:]),
-                                                               names, W, int(nneg), float(sigma))
-        if n_m1 is None:
-            n_m1 = _block_negatives(harmonic_block(model, u, c, 1, "A", parts=parts))
+        n_m1 = int(nneg)
+        if names:
+            n_m1 = _rolling_negatives(model, u, bands, _pole_transform(key[0], 1, "A", *key[1:]), names, W,
+                                      int(nneg), float(sigma))
+            if n_m1 is None:
+                n_m1 = _block_negatives(harmonic_block(model, u, c, 1, "A", parts=parts))
         out.append(n_m1)
+        stage("m1")
     if modes >= 2:
         lo, hi = _family_range(*key)
         out.extend(int(x) for x in quadratic_family_inertias(*bands, np.arange(2, int(modes) + 1),
                                                             _VERDICT_SHIFT, lo, hi))
+        stage("m_ge2")
     return np.array(out)
 
 

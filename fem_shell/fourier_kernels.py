@@ -120,48 +120,74 @@ def strain_hessians(r, dr, z, dz, psi, dpsi, r0, a0, g0, psi0, dpsi0, D, lin, we
     DJ = np.zeros((NSTRAIN, NLOC))
     sig = np.zeros(NSTRAIN)
     zero_g = np.zeros((3, NLOC))
+    # the strains the energy of this rule involves (the reduced rule: the transverse shear
+    # alone); the others, and the frame vectors only they need, are skipped
+    need = np.zeros(NSTRAIN, dtype=np.bool_)
+    for k in range(NSTRAIN):
+        need[k] = lin[k] != 0.0
+        for l in range(NSTRAIN):
+            if D[k, l] != 0.0:
+                need[k] = True
+    need_x = need[0] or need[2] or need[3] or need[4]
+    need_t = need[1] or need[2] or need[3] or need[5]
+    need_z = need[7] or need[8] or need[9]
+    need_s = need[6] or need[8] or need[9]
     for p in range(P):
         cp, sp = np.cos(psi[p]), np.sin(psi[p])
         inv_r0 = 1.0 / r0[p]
-        # E^T x_s, x_s = (r' + U_r,s, U_th,s, z' + U_z,s)
-        v0[0], v0[1], v0[2] = dr[p], 0.0, dz[p]
-        gv[:, :] = 0.0
-        gv[0, 6] = gv[1, 7] = gv[2, 8] = 1.0
-        _rotated(v0, gv, cx, gx, bx)
-        # E^T x_theta, x_theta = (U_r,t - U_th, r + U_r + U_th,t, U_z,t)
-        v0[0], v0[1], v0[2] = 0.0, r[p], 0.0
-        gv[:, :] = 0.0
-        gv[0, 12], gv[0, 1] = 1.0, -1.0
-        gv[1, 0] = gv[1, 13] = 1.0
-        gv[2, 14] = 1.0
-        _rotated(v0, gv, ct, gt, bt)
-        # E^T e_z + axial(E^T dE/dtheta)
-        v0[0], v0[1], v0[2] = 0.0, 0.0, 1.0
-        _rotated(v0, zero_g, cz, gz, bz)
-        _add_rate(15, gz, bz)
-        # axial(E^T dE/ds)
-        cs[:] = 0.0
-        gs[:, :] = 0.0
-        bs[:, :, :] = 0.0
-        _add_rate(9, gs, bs)
+        if need_x:
+            # E^T x_s, x_s = (r' + U_r,s, U_th,s, z' + U_z,s)
+            v0[0], v0[1], v0[2] = dr[p], 0.0, dz[p]
+            gv[:, :] = 0.0
+            gv[0, 6] = gv[1, 7] = gv[2, 8] = 1.0
+            _rotated(v0, gv, cx, gx, bx)
+        if need_t:
+            # E^T x_theta, x_theta = (U_r,t - U_th, r + U_r + U_th,t, U_z,t)
+            v0[0], v0[1], v0[2] = 0.0, r[p], 0.0
+            gv[:, :] = 0.0
+            gv[0, 12], gv[0, 1] = 1.0, -1.0
+            gv[1, 0] = gv[1, 13] = 1.0
+            gv[2, 14] = 1.0
+            _rotated(v0, gv, ct, gt, bt)
+        if need_z:
+            # E^T e_z + axial(E^T dE/dtheta)
+            v0[0], v0[1], v0[2] = 0.0, 0.0, 1.0
+            _rotated(v0, zero_g, cz, gz, bz)
+            _add_rate(15, gz, bz)
+        if need_s:
+            # axial(E^T dE/ds)
+            cs[:] = 0.0
+            gs[:, :] = 0.0
+            bs[:, :, :] = 0.0
+            _add_rate(9, gs, bs)
         ec[:] = 0.0
         eg[:, :] = 0.0
         eb[:, :, :] = 0.0
         # G1 = frame(E^T x_s), G2 = frame(E^T x_t)/r0, K1 = frame(d_s), K2 = frame(E^T e_z + d_t)/r0
-        _frame_component(0, cp, sp, 1.0, cx, gx, bx, ec, eg, eb, 0, 1.0)        # E11 = G1.a1
-        _frame_component(1, cp, sp, inv_r0, ct, gt, bt, ec, eg, eb, 1, 1.0)     # E22 = G2.a2
-        _frame_component(0, cp, sp, inv_r0, ct, gt, bt, ec, eg, eb, 2, 1.0)     # g12 = G2.a1 + G1.a2
-        _frame_component(1, cp, sp, 1.0, cx, gx, bx, ec, eg, eb, 2, 1.0)
-        _frame_component(0, cp, sp, inv_r0, ct, gt, bt, ec, eg, eb, 3, 1.0)     # wd = G2.a1 - G1.a2
-        _frame_component(1, cp, sp, 1.0, cx, gx, bx, ec, eg, eb, 3, -1.0)
-        _frame_component(2, cp, sp, 1.0, cx, gx, bx, ec, eg, eb, 4, 1.0)        # g1 = G1.n
-        _frame_component(2, cp, sp, inv_r0, ct, gt, bt, ec, eg, eb, 5, 1.0)     # g2 = G2.n
-        _frame_component(1, cp, sp, 1.0, cs, gs, bs, ec, eg, eb, 6, -1.0)       # B11 = -K1.a2
-        _frame_component(0, cp, sp, inv_r0, cz, gz, bz, ec, eg, eb, 7, 1.0)     # B22 = K2.a1
-        _frame_component(0, cp, sp, 1.0, cs, gs, bs, ec, eg, eb, 8, 0.5)        # tw = (K1.a1 - K2.a2)/2
-        _frame_component(1, cp, sp, inv_r0, cz, gz, bz, ec, eg, eb, 8, -0.5)
-        _frame_component(0, cp, sp, 1.0, cs, gs, bs, ec, eg, eb, 9, 0.5)        # ta = (K1.a1 + K2.a2)/2
-        _frame_component(1, cp, sp, inv_r0, cz, gz, bz, ec, eg, eb, 9, 0.5)
+        if need[0]:
+            _frame_component(0, cp, sp, 1.0, cx, gx, bx, ec, eg, eb, 0, 1.0)        # E11 = G1.a1
+        if need[1]:
+            _frame_component(1, cp, sp, inv_r0, ct, gt, bt, ec, eg, eb, 1, 1.0)     # E22 = G2.a2
+        if need[2]:
+            _frame_component(0, cp, sp, inv_r0, ct, gt, bt, ec, eg, eb, 2, 1.0)     # g12 = G2.a1 + G1.a2
+            _frame_component(1, cp, sp, 1.0, cx, gx, bx, ec, eg, eb, 2, 1.0)
+        if need[3]:
+            _frame_component(0, cp, sp, inv_r0, ct, gt, bt, ec, eg, eb, 3, 1.0)     # wd = G2.a1 - G1.a2
+            _frame_component(1, cp, sp, 1.0, cx, gx, bx, ec, eg, eb, 3, -1.0)
+        if need[4]:
+            _frame_component(2, cp, sp, 1.0, cx, gx, bx, ec, eg, eb, 4, 1.0)        # g1 = G1.n
+        if need[5]:
+            _frame_component(2, cp, sp, inv_r0, ct, gt, bt, ec, eg, eb, 5, 1.0)     # g2 = G2.n
+        if need[6]:
+            _frame_component(1, cp, sp, 1.0, cs, gs, bs, ec, eg, eb, 6, -1.0)       # B11 = -K1.a2
+        if need[7]:
+            _frame_component(0, cp, sp, inv_r0, cz, gz, bz, ec, eg, eb, 7, 1.0)     # B22 = K2.a1
+        if need[8]:
+            _frame_component(0, cp, sp, 1.0, cs, gs, bs, ec, eg, eb, 8, 0.5)        # tw = (K1.a1 - K2.a2)/2
+            _frame_component(1, cp, sp, inv_r0, cz, gz, bz, ec, eg, eb, 8, -0.5)
+        if need[9]:
+            _frame_component(0, cp, sp, 1.0, cs, gs, bs, ec, eg, eb, 9, 0.5)        # ta = (K1.a1 + K2.a2)/2
+            _frame_component(1, cp, sp, inv_r0, cz, gz, bz, ec, eg, eb, 9, 0.5)
         ec[0] -= a0[p]
         ec[1] -= 1.0
         ec[4] -= g0[p]
