@@ -661,38 +661,35 @@ def band_ldlt_solve_block_reference(W: np.ndarray, B: np.ndarray) -> np.ndarray:
 
 @njit(cache=True)
 def quadratic_family_factor(B0: np.ndarray, B1: np.ndarray, B2: np.ndarray, Mb: np.ndarray, m: float,
-                            rel_shift: float, lo: int, hi: int) -> tuple[np.ndarray, int, float]:
-    """Band LDL^T of ``K(m) - sigma M``, ``K(m) = pi ((B0 + m B1) + m^2 B2)``, on the unknowns
-    ``lo .. hi - 1`` of the bands (a principal submatrix), at the shift
-    ``sigma = -rel_shift * max_i |K_ii| / max_i M_ii`` over those unknowns.
+                            rel_shift: float) -> tuple[np.ndarray, int, float]:
+    """Band LDL^T of ``K(m) - sigma M``, ``K(m) = pi ((B0 + m B1) + m^2 B2)``, at the shift
+    ``sigma = -rel_shift * max_i |K_ii| / max_i M_ii``.
 
     Upper symmetric band storages of one shape (``B[ku + i - j, j] = A[i, j]``), ``Mb`` the
     metric.  The band of K(m) is combined straight into the factors' storage, shifted
-    and factored by band LDL^T without pivoting on the bandwidth that K(m) and M occupy
-    on the unknowns; only entries between them are read.  Returns (W, negative
-    pivots, sigma): the same numbers as combining the band
-    (:func:`fem_shell.fourier_kernels.combine_bands`) of the submatrix and calling
+    and factored by band LDL^T without pivoting on the bandwidth that K(m) and M
+    occupy.  Returns (W, negative pivots, sigma): the same numbers as combining the band
+    (:func:`fem_shell.fourier_kernels.combine_bands`) and calling
     :func:`band_ldlt_factor_shifted`, the same operations on every entry.
     """
     ku_s = B0.shape[0] - 1
-    n = hi - lo
+    n = B0.shape[1]
     pi = np.pi
     mm = m * m
     mmax = -np.inf
     kmax = 0.0
-    for j in range(lo, hi):
+    for j in range(n):
         if Mb[ku_s, j] > mmax:
             mmax = Mb[ku_s, j]
         v = abs(pi * ((B0[ku_s, j] + m * B1[ku_s, j]) + mm * B2[ku_s, j]))
         if v > kmax:
             kmax = v
     sigma = -(rel_shift * (kmax / mmax))
-    # the occupied bandwidth of the pair (K(m), M) on the unknowns: superdiagonal ku_s - top
-    # holds the entries (c - ku_s + top, c), within the unknowns for c >= lo + ku_s - top
+    # the occupied bandwidth of the pair (K(m), M)
     ku = 0
     for top in range(ku_s + 1):
         hit = False
-        for j in range(lo + ku_s - top, hi):
+        for j in range(n):
             if pi * ((B0[top, j] + m * B1[top, j]) + mm * B2[top, j]) != 0.0 or Mb[top, j] != 0.0:
                 hit = True
                 break
@@ -703,7 +700,7 @@ def quadratic_family_factor(B0: np.ndarray, B1: np.ndarray, B2: np.ndarray, Mb: 
     for k in range(ku + 1):
         r = ku_s - k
         for j in range(n - k):
-            c = lo + j + k
+            c = j + k
             W[j, k] = pi * ((B0[r, c] + m * B1[r, c]) + mm * B2[r, c]) - sigma * Mb[r, c]
     neg = _ldlt_in_place(W, ku)
     return W, neg, sigma
@@ -711,17 +708,24 @@ def quadratic_family_factor(B0: np.ndarray, B1: np.ndarray, B2: np.ndarray, Mb: 
 
 @njit(cache=True)
 def quadratic_family_inertias(B0: np.ndarray, B1: np.ndarray, B2: np.ndarray, Mb: np.ndarray,
-                              ms: np.ndarray, rel_shift: float, lo: int = 0, hi: int = -1) -> np.ndarray:
+                              ms: np.ndarray, rel_shift: float) -> np.ndarray:
     """Inertia of ``K(m) - sigma_m M`` for every m of ``ms``, ``K(m) = pi ((B0 + m B1) + m^2 B2)``.
 
-    Per m :func:`quadratic_family_factor` on the unknowns ``lo .. hi - 1`` (``hi = -1``:
-    all): the shift just below zero on the scale of the diagonal, the band combined in
-    the factors' storage, shifted and factored, no band per m; returns the number of
-    negative pivots per m.
+    Per m :func:`quadratic_family_factor`: the shift just below zero on the scale of the
+    diagonal, the band combined in the factors' storage, shifted and factored, no band
+    per m; returns the number of negative pivots per m.
     """
-    if hi < 0:
-        hi = B0.shape[1]
     out = np.zeros(ms.shape[0], dtype=np.int64)
     for i in range(ms.shape[0]):
-        out[i] = quadratic_family_factor(B0, B1, B2, Mb, float(ms[i]), rel_shift, lo, hi)[1]
+        out[i] = quadratic_family_factor(B0, B1, B2, Mb, float(ms[i]), rel_shift)[1]
+    return out
+
+
+def principal_band(ab: np.ndarray, lo: int, hi: int) -> np.ndarray:
+    """Upper band storage of the principal submatrix on the unknowns ``lo .. hi - 1``:
+    the columns ``lo .. hi - 1``, without the entries of rows before ``lo``."""
+    ku = ab.shape[0] - 1
+    out = np.ascontiguousarray(ab[:, lo:hi])
+    for j in range(min(ku, out.shape[1])):
+        out[: ku - j, j] = 0.0
     return out

@@ -46,7 +46,7 @@ from scipy.sparse.linalg import LinearOperator, eigsh
 from adhesion_common.errors import ParameterError
 
 from .banded import band_ldlt_solve as _band_ldlt_solve
-from .banded import (band_ldlt_factor_shifted, band_ldlt_solve_block, quadratic_family_factor,
+from .banded import (band_ldlt_factor_shifted, band_ldlt_solve_block, principal_band, quadratic_family_factor,
                      quadratic_family_inertias, sym_band_matvec)
 from .energy import Coefficients, ShellModel, pinned_key
 from .fourier_kernels import combine_bands, element_parts, occupied_bandwidth, scatter_band
@@ -1131,7 +1131,8 @@ def harmonic_negatives(model: ShellModel, u: np.ndarray, c: Coefficients, modes:
     factorization of the m-independent bands
     (:func:`fem_shell.banded.quadratic_family_factor`), which combines, shifts and
     factors without a band or a block per m, the m >= 2 ones on the principal submatrix
-    of the m = 1 unknowns (:func:`_family_range`), so that one scatter serves both.  At
+    of the m = 1 unknowns (:func:`_family_range`, :func:`fem_shell.banded.principal_band`),
+    so that one scatter serves both.  At
     m = 1 the symmetry modes' Rayleigh quotients come from the exact fields and one
     solve with the verdict's own factors (:func:`_rolling_negatives`).  The same counts
     as :func:`harmonic_negatives_reference` (tests).
@@ -1160,7 +1161,7 @@ def harmonic_negatives(model: ShellModel, u: np.ndarray, c: Coefficients, modes:
         pinned = pinned_key(model.opt.pinned_poles)
         key = (model.m.n_nodes, model.opt.fix_bottom_z, pinned)
         bands = parts.scattered(1, "A", _scatter_plan(key[0], 1, "A", *key[1:]))
-        W, nneg, sigma = quadratic_family_factor(*bands, 1.0, _VERDICT_SHIFT, 0, bands[0].shape[1])
+        W, nneg, sigma = quadratic_family_factor(*bands, 1.0, _VERDICT_SHIFT)
         names = _symmetry_names(model, c, 1, "A")
         n_m1 = int(nneg)
         if names:
@@ -1172,8 +1173,8 @@ def harmonic_negatives(model: ShellModel, u: np.ndarray, c: Coefficients, modes:
         stage("m1")
     if modes >= 2:
         lo, hi = _family_range(*key)
-        out.extend(int(x) for x in quadratic_family_inertias(*bands, np.arange(2, int(modes) + 1),
-                                                            _VERDICT_SHIFT, lo, hi))
+        sub = [principal_band(b, lo, hi) for b in bands]
+        out.extend(int(x) for x in quadratic_family_inertias(*sub, np.arange(2, int(modes) + 1), _VERDICT_SHIFT))
         stage("m_ge2")
     return np.array(out)
 

@@ -649,7 +649,7 @@ def test_m2_bands_are_a_principal_submatrix_of_the_m1_bands(adhering):
     """The m >= 2 unknowns are a contiguous block of the m = 1 ones: their bands are the
     m = 1 bands on those columns (bitwise), and the family factorization on that range
     is that of the separately scattered m >= 2 bands (factors, counts and shift bitwise)."""
-    from fem_shell.banded import quadratic_family_factor
+    from fem_shell.banded import principal_band, quadratic_family_factor
     from fem_shell.energy import pinned_key
 
     S, eq, model, c, H = adhering
@@ -663,9 +663,11 @@ def test_m2_bands_are_a_principal_submatrix_of_the_m1_bands(adhering):
     inside = (ku - np.arange(ku + 1))[:, None] <= j[None, :]     # row index i = j - (ku - r) >= 0
     for a, b in zip(b1, b2):
         assert np.array_equal(np.where(inside, a[:, lo:hi], 0.0), b)
+        assert np.array_equal(principal_band(a, lo, hi), b)
+    sub = [principal_band(a, lo, hi) for a in b1]
     for m in (2.0, 7.0):
-        W1, n1, s1 = quadratic_family_factor(*b1, m, 1e-12, lo, hi)
-        W2, n2, s2 = quadratic_family_factor(*b2, m, 1e-12, 0, hi - lo)
+        W1, n1, s1 = quadratic_family_factor(*sub, m, 1e-12)
+        W2, n2, s2 = quadratic_family_factor(*b2, m, 1e-12)
         assert np.array_equal(W1, W2) and n1 == n2 and s1 == s2
 
 
