@@ -167,7 +167,7 @@ TRANSITION_DEFAULTS = {
     # how the flattened branch ends (flattened_branch_end): chains of reference C_b down to
     # past each site's fold, fine near it, at these N, and the FEM with the local bending and
     # stretching moduli (rings of the second width above) beside it
-    "flattened_end_N_values": (812, 2432, 7292),
+    "flattened_end_N_values": (812, 2432, 7292, 21872),
     # (each chain starts from the sphere above the hysteresis loop, where the sphere can only
     # flatten: from inside the loop it may reach either branch)
     "flattened_end_Cb": {"five-fold": (6.0, 4.6, 4.0, 3.6, 3.4, 3.3, 3.28, 3.26, 3.2, 3.15, 3.1, 3.05, 3.03, 3.0,
