@@ -191,13 +191,17 @@ def test_the_lattice_flattened_branch_ends_at_the_fold_of_its_soft_mode():
 
 def test_flattened_end_items_cover_every_site_and_level_once():
     from studies.compare_report import FULL, flattened_end_items
+    from studies.continuum_limit import TRANSITION_DEFAULTS
 
+    cfg = {**TRANSITION_DEFAULTS, **FULL.continuum_transition}
+    levels = cfg["flattened_end_N_values"]
     for fem in (False, True):
         items = flattened_end_items(FULL.continuum_transition, fem=fem)
         keys = [i["key"] for i in items]
-        assert len(keys) == len(set(keys)) == 6  # 3 N x 2 sites at C_s = 900
+        assert len(keys) == len(set(keys)) == len(levels) * len(cfg["rest_sites"]) * len(cfg["Cs_ref"])
+        assert {(i["kwargs"]["N"], i["kwargs"]["rest_on"]) for i in items} == {
+            (N, site) for N in levels for site in cfg["rest_sites"]}
         for i in items:
-            assert i["kwargs"]["N"] in (812, 2432, 7292)
             if not fem:  # every chain steps down
                 cb = i["kwargs"]["Cb_down_ref"]
                 assert all(a > b for a, b in zip(cb, cb[1:]))
