@@ -970,7 +970,7 @@ def stretched_image_indentation(N: int, rest_on: str, Cs_ref: float, Cb_ref: flo
 
 
 def parity_scaled_lattice(N: int, rest_on: str, Cs_ref: float, Cb_ref: float, stretching_ratio: float, *,
-                          N_ref: int = 812, prestress: bool = True) -> dict:
+                          N_ref: int = 812, prestress: bool = True, method: str = "lbfgs-jit") -> dict:
     """The direct test of the refinement parity: the lattice itself minimized with C_s divided
     by its stretching ratio on the continuum's flattened shape (``stretching_ratio`` from
     :func:`stretched_image_indentation`), so that its stretching stiffness on that deformation
@@ -992,6 +992,9 @@ def parity_scaled_lattice(N: int, rest_on: str, Cs_ref: float, Cb_ref: float, st
         False cancels the lattice's reference bending prestress
         (:func:`studies.compare.discrete_state`; the uncompiled minimizer, minutes per state
         from N = 7292).
+    method : str
+        Minimizer of the lattice (:func:`studies.compare.discrete_state`; ``"lbfgs-pre"`` is
+        several times faster at fixed R from N = 7292, docs/performance.md).
 
     Returns
     -------
@@ -1009,7 +1012,7 @@ def parity_scaled_lattice(N: int, rest_on: str, Cs_ref: float, Cb_ref: float, st
     spec = rescaled_spec(N, Cs_ref, Cb_ref, N_ref=N_ref)
     Cs, Cb = code_units(spec)
     t0 = time.perf_counter()
-    rec, _ = C.discrete_state(N, Cs / f, Cb, rest_on, L0=spec.L0, prestress=prestress, check=False)
+    rec, _ = C.discrete_state(N, Cs / f, Cb, rest_on, L0=spec.L0, prestress=prestress, check=False, method=method)
     return {"N": N, "L0": spec.L0, "R": spec.R, "rest_on": rest_on, "Cs_ref": Cs_ref, "Cb_ref": Cb_ref,
             "parity": refinement_parity(N), "stretching_ratio": f, "prestress": prestress, "Cs": Cs / f, "Cb": Cb,
             "H_over_R": rec["H"] / spec.R, "d": rec.get("d"), "converged": rec["converged"],

@@ -370,6 +370,8 @@ def test_parity_scaled_lattice_indents_more_where_its_stiffness_is_lowered():
         h[f] = r["H_over_R"]
     assert h[1.0] == pytest.approx(row["H_over_R"], rel=1e-6)
     assert h[0.9] < h[1.0] < h[1.1]
+    pre = parity_scaled_lattice(272, "six-fold", 300.0, 5.0, 1.1, N_ref=272, method="lbfgs-pre")
+    assert pre["converged"] and pre["H_over_R"] == pytest.approx(h[1.1], rel=1e-6)
     with pytest.raises(ParameterError, match="stretching_ratio"):
         parity_scaled_lattice(272, "six-fold", 300.0, 5.0, 0.0, N_ref=272)
 
