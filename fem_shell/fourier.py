@@ -686,13 +686,6 @@ def _gram_basis(V: np.ndarray, MV: np.ndarray) -> np.ndarray:
     return U[:, keep] / np.sqrt(ev[keep])
 
 
-def _symmetry_quotients(V: np.ndarray, MV: np.ndarray, KV: np.ndarray) -> list:
-    """:func:`_symmetry_rayleigh` of the basis :func:`_gram_basis` of span(V), from the
-    products ``M V`` and ``K V`` (no product per basis vector)."""
-    C = _gram_basis(V, MV)
-    return [float(x) for x in np.einsum("ik,ij,jk->k", C, V.T @ KV, C)]
-
-
 def _rayleigh_ritz(Kb, Mb, Y, KY=None, MY=None):
     """Ritz values (ascending) and M-orthonormal Ritz vectors of (K, M) on span(Y)
     (``KY``, ``MY``: the products, if known)."""
@@ -1048,72 +1041,34 @@ def _family_range(n_nodes: int, fix_bottom_z: bool, pinned: str) -> tuple[int, i
     return lo, hi
 
 
-def _rolling_negatives(model: ShellModel, u: np.ndarray, bands: tuple, T: sp.csr_matrix,
-                       names: list, W: np.ndarray, nneg: int, sigma: float) -> int | None:
-    """The m = 1 verdict from the factors ``W`` of ``K - sigma M`` at the default shift
-    (``nneg`` negative pivots), or None if the reference path must decide.
-
-    The verdict's shift depends on the symmetry modes only through their Rayleigh
-    quotients z (:func:`_verdict_shift`): translations and rotations are exact fields;
-    the discrete rolling mode is the near-null vector closest to the rolling field,
-    here ONE inverse-iteration step with these factors (its eigenvalue is separated from
-    the rest of the spectrum by a factor (lambda_1 - sigma)/(lambda_roll - sigma),
-    about 1e5 / |sigma|, the reference's three steps at a shift -1e-9 |K|/|M| by
-    about 1e5 / (1e-9 |K|/|M|) each).  The quotients come from one product of the modes
-    with M and one with K (:func:`_symmetry_quotients`).  Where the shift that they give
-    is the default one (on fine meshes: there the rolling quotient, 1e-6, lies far below
-    1e-13 |K|/|M|), the count is that of ``W``, bitwise the reference's factorization, so
-    the count can differ from the reference's only if their two quotients fall on
-    different sides of that threshold; otherwise the band is factored at the shift, and
-    the counts differ only if an eigenvalue lies between the two shifts (both 10 |z|
-    below zero, z the same mode's quotient to round-off).  Factors with negative pivots
-    (an unstable m = 1, where an unpivoted solve is not backward stable) leave it to the
-    reference path (None).
-    """
-    if nneg or np.any(W[:, 0] == 0.0):
-        return None
-    modes = rigid_modes(model, u, 1, "A")
-    Kb = combine_bands(bands[0], bands[1], bands[2], 1.0)
-    Mb = bands[3]
-    E = np.column_stack([T.T @ modes[k] for k in names if k != "rolling"])
-    MER = _band_matvec(Mb, np.column_stack([E, T.T @ modes["rolling"]]))
-    ME = MER[:, :-1]
-    x = _band_ldlt_solve(W, np.ascontiguousarray(MER[:, -1]))
-    x = x - E @ np.linalg.solve(E.T @ ME, ME.T @ x)
-    Mx = _band_matvec(Mb, x)
-    nrm = math.sqrt(float(x @ Mx))
-    x, Mx = x / nrm, Mx / nrm
-    cols = {k: j for j, k in enumerate(k for k in names if k != "rolling")}
-    V = np.column_stack([x if k == "rolling" else E[:, cols[k]] for k in names])
-    MV = np.column_stack([Mx if k == "rolling" else ME[:, cols[k]] for k in names])
-    zray = _symmetry_quotients(V, MV, _band_matvec(Kb, V))
-    scale = float(np.max(np.abs(Kb[KU6])) / np.max(Mb[KU6]))
-    s1 = _verdict_shift(zray, scale)
-    if s1 != sigma:
-        nneg = _negatives_band(Kb, Mb, s1)
-    return int(nneg) - sum(1 for z in zray if z < s1)
-
-
 def _m0_negatives(model: ShellModel, u: np.ndarray, c: Coefficients, parts: "HarmonicParts") -> int:
-    """The m = 0 verdict, both classes: :func:`_block_negatives` of their blocks without
-    the blocks (the bands, the symmetry modes' quotients from one product with M and one
-    with K, one factorization)."""
+    """The m = 0 verdict, both classes, from their bands (:func:`_default_shift_negatives`)."""
     pinned = pinned_key(model.opt.pinned_poles)
     total = 0
     for cls in ("A", "B"):
-        plan = _scatter_plan(model.m.n_nodes, 0, cls, model.opt.fix_bottom_z, pinned)
-        Kb, Mb = parts.bands(0, cls, plan)
-        names = _symmetry_names(model, c, 0, cls)
-        zray = []
-        if names:
-            T = _pole_transform(model.m.n_nodes, 0, cls, model.opt.fix_bottom_z, pinned)
-            modes = rigid_modes(model, u, 0, cls)
-            V = np.column_stack([T.T @ modes[k] for k in names])
-            zray = _symmetry_quotients(V, _band_matvec(Mb, V), _band_matvec(Kb, V))
+        Kb, Mb = parts.bands(0, cls, _scatter_plan(model.m.n_nodes, 0, cls, model.opt.fix_bottom_z, pinned))
         scale = float(np.max(np.abs(Kb[KU6])) / np.max(Mb[KU6]))
-        sigma = _verdict_shift(zray, scale)
-        total += _negatives_band(Kb, Mb, sigma) - sum(1 for z in zray if z < sigma)
+        n = _negatives_band(Kb, Mb, -_VERDICT_SHIFT * scale)
+        total += _default_shift_negatives(model, u, c, 0, cls, parts, n)
     return total
+
+
+def _default_shift_negatives(model: ShellModel, u: np.ndarray, c: Coefficients, m: int, cls: str,
+                             parts: "HarmonicParts", nneg: int) -> int:
+    """The verdict of harmonic (m, cls) from the negative count ``nneg`` of its band LDL^T
+    at the default shift ``sigma_0 = -1e-12 |K|/|M|``.
+
+    Without negative pivots the verdict is 0 whatever the symmetry modes: K - sigma_0 M
+    is then positive definite, so every Rayleigh quotient z exceeds sigma_0 (no mode
+    is subtracted) and the reference's shift ``-max(-sigma_0, 10 |z|) <= sigma_0`` has
+    no eigenvalue below it; the symmetry modes (the rolling near-null vector, the
+    exact fields' quotients) matter only with negative pivots, and then the reference
+    path decides (:func:`_block_negatives` of the block).  Without symmetry modes the
+    reference's shift is sigma_0 itself and ``nneg`` its count.
+    """
+    if nneg == 0 or not _symmetry_names(model, c, m, cls):
+        return int(nneg)
+    return _block_negatives(harmonic_block(model, u, c, m, cls, parts=parts))
 
 
 def harmonic_negatives(model: ShellModel, u: np.ndarray, c: Coefficients, modes: int = 12,
@@ -1127,15 +1082,16 @@ def harmonic_negatives(model: ShellModel, u: np.ndarray, c: Coefficients, modes:
     may sit below: it is the discrete mode itself, its quotient its eigenvalue); m = 0
     sums both classes.  No eigenvalues are computed.
 
-    m = 0 from its two bands (:func:`_m0_negatives`); every m >= 1 through the compiled
+    Every harmonic is first factored at the default shift ``-1e-12 |K|/|M|``: m = 0 from
+    its two bands (:func:`_m0_negatives`), every m >= 1 through the compiled
     factorization of the m-independent bands
     (:func:`fem_shell.banded.quadratic_family_factor`), which combines, shifts and
     factors without a band or a block per m, the m >= 2 ones on the principal submatrix
     of the m = 1 unknowns (:func:`_family_range`, :func:`fem_shell.banded.principal_band`),
-    so that one scatter serves both.  At
-    m = 1 the symmetry modes' Rayleigh quotients come from the exact fields and one
-    solve with the verdict's own factors (:func:`_rolling_negatives`).  The same counts
-    as :func:`harmonic_negatives_reference` (tests).
+    so that one scatter serves every m >= 1.  A harmonic with symmetry modes (m = 0
+    torsion, m = 1) needs them only if that factorization has negative pivots
+    (:func:`_default_shift_negatives`, the reference path then).  The same counts as
+    :func:`harmonic_negatives_reference` (tests).
 
     ``timings``: if a dict, the wall-clock seconds of the stages are stored in it
     (``hessians``, ``element_matrices``, ``m0``, ``m1`` (its bands, factorization and
@@ -1161,15 +1117,8 @@ def harmonic_negatives(model: ShellModel, u: np.ndarray, c: Coefficients, modes:
         pinned = pinned_key(model.opt.pinned_poles)
         key = (model.m.n_nodes, model.opt.fix_bottom_z, pinned)
         bands = parts.scattered(1, "A", _scatter_plan(key[0], 1, "A", *key[1:]))
-        W, nneg, sigma = quadratic_family_factor(*bands, 1.0, _VERDICT_SHIFT)
-        names = _symmetry_names(model, c, 1, "A")
-        n_m1 = int(nneg)
-        if names:
-            n_m1 = _rolling_negatives(model, u, bands, _pole_transform(key[0], 1, "A", *key[1:]), names, W,
-                                      int(nneg), float(sigma))
-            if n_m1 is None:
-                n_m1 = _block_negatives(harmonic_block(model, u, c, 1, "A", parts=parts))
-        out.append(n_m1)
+        nneg = quadratic_family_factor(*bands, 1.0, _VERDICT_SHIFT)[1]
+        out.append(_default_shift_negatives(model, u, c, 1, "A", parts, int(nneg)))
         stage("m1")
     if modes >= 2:
         lo, hi = _family_range(*key)

@@ -672,11 +672,13 @@ def test_m2_bands_are_a_principal_submatrix_of_the_m1_bands(adhering):
 
 
 @pytest.mark.parametrize("n_el", [10, 14, 20])
-def test_verdict_with_the_rolling_mode_from_its_own_factors(n_el):
-    """The m = 1 verdict with the rolling near-null vector from one solve with the verdict's
-    factors equals the reference (three inverse iterations on a factorization of their
-    own) on coarse meshes, where the rolling quotient sets the shift (10 and 14 elements),
-    and where it lies far below it and is subtracted (20 elements, C_s = 100)."""
+def test_verdict_at_the_default_shift_equals_the_reference_on_coarse_meshes(n_el):
+    """The verdict factors every harmonic at the default shift and consults the symmetry
+    modes only where that factorization has negative pivots; it equals the reference
+    (the rolling near-null vector by inverse iteration, the shift from the modes'
+    quotients) on coarse meshes, where the rolling quotient sets the reference's shift
+    (10 and 14 elements) or lies far below zero and is subtracted (20 elements,
+    C_s = 100)."""
     for Cs, Cb in ((900.0, 3.0), (100.0, 1.5), (300.0, 10.0)):
         S = ShellSetup(N=812, Cs=Cs, Cb=Cb, n_el=n_el)
         model, c = S.model(), S.coefficients()
