@@ -260,6 +260,24 @@ def _accumulate(A, w: float, phi, dphi, C, Ke) -> None:
 
 
 @njit(cache=True)
+def _accumulate_values(A, w: float, phi, C, Ke) -> None:
+    """:func:`_accumulate` for an A whose entries of derivative quantities (odd rows and
+    columns) vanish (the theta-derivative parts, K2): their products, exact zeros, are
+    left out, so Ke receives the same values."""
+    for f in range(6):
+        i = 2 * f
+        for n2 in range(3):
+            for g in range(6):
+                C[i, 6 * n2 + g] = A[i, 2 * g] * phi[n2]
+    for n1 in range(3):
+        for f in range(6):
+            row = 6 * n1 + f
+            x0 = w * phi[n1]
+            for col in range(18):
+                Ke[row, col] += x0 * C[2 * f, col]
+
+
+@njit(cache=True)
 def element_parts(Hs, ws, phis, dphis, rows, signs, r0f, mass_weight):
     """Element matrices (n_el, 18, 18) of the theta-integrated second variation.
 
@@ -279,6 +297,13 @@ def element_parts(Hs, ws, phis, dphis, rows, signs, r0f, mass_weight):
     pairs = ((0, 0, 1, 1), (0, 2, 1, 3), (2, 2, 3, 3), (4, 4, 5, 5))
     A = np.zeros((12, 12))
     C = np.zeros((12, 18))
+    # the theta-derivative selections reach values only (one factor m each): K2's A has
+    # no derivative rows or columns
+    values_only = True
+    for x in (2, 3):
+        for i in range(1, 12, 2):
+            if signs[x, i] != 0.0:
+                values_only = False
     for rule in range(2):
         H, w, phi, dphi = Hs[rule], ws[rule], phis[rule], dphis[rule]
         for e in range(n_el):
@@ -294,7 +319,10 @@ def element_parts(Hs, ws, phis, dphis, rows, signs, r0f, mass_weight):
                                 s = A[i, j] + A[j, i]
                                 A[i, j] = s
                                 A[j, i] = s
-                    _accumulate(A, w[e, q], phi[e, q], dphi[e, q], C, K[t, e])
+                    if t == 2 and values_only:
+                        _accumulate_values(A, w[e, q], phi[e, q], C, K[t, e])
+                    else:
+                        _accumulate(A, w[e, q], phi[e, q], dphi[e, q], C, K[t, e])
     phi, w = phis[0], ws[0]
     for e in range(n_el):
         for q in range(w.shape[1]):
