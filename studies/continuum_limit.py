@@ -655,7 +655,7 @@ FLATTENED_JUMP = 1.5
 
 
 def flattened_branch_end(N: int, rest_on: str, Cs_ref: float, Cb_down_ref: Sequence[float], *,
-                         N_ref: int = 812, k: int = 6, log=None) -> dict:
+                         N_ref: int = 812, k: int = 6, log=None, method: str = "lbfgs-jit") -> dict:
     """How the lattice's flattened branch ends: its softening mode and the fold it runs into.
 
     The N-bead shell at the reference shell's continuum constants (:func:`rescaled_spec`) is
@@ -680,7 +680,10 @@ def flattened_branch_end(N: int, rest_on: str, Cs_ref: float, Cb_down_ref: Seque
         ``soft_m0``, ``soft_m6``, ``soft_within_1.5L0``, ``soft_within_3L0``,
         ``soft_within_sqrtRh``; ``Cb_fold_ref`` and ``Cb_fold_err`` (None if fewer than two
         flattened states), ``Cb_left_ref`` (the first C_b off the branch, or None),
-        ``sqrtRh_over_L0``, and the run's ``N``, ``rest_on``, ``Cs_ref``, ``L0``.
+        ``sqrtRh_over_L0``, and the run's ``N``, ``rest_on``, ``Cs_ref``, ``L0`` and ``method``.
+
+    ``method`` is the lattice's minimizer (:func:`discrete.minimize.minimize`); at fixed R and
+    N >= 7292, ``"lbfgs-pre"`` reaches the default's flattened states many times faster.
     """
     import numpy as np
 
@@ -699,7 +702,8 @@ def flattened_branch_end(N: int, rest_on: str, Cs_ref: float, Cb_down_ref: Seque
     left = None
     for cb_ref in Cb_down_ref:
         cb = cb_ref * per_ref
-        r = relax(N=N, Cs=Cs, Cb=cb, L0=L0, rest_on=rest_on, init=x if x is not None else "sphere", check=False)
+        r = relax(N=N, Cs=Cs, Cb=cb, L0=L0, rest_on=rest_on, init=x if x is not None else "sphere", check=False,
+                  method=method)
         if not r.minimization.converged:
             raise ConvergenceError(f"flattened_branch_end: the state at Cb_ref = {cb_ref:g} did not converge "
                                    f"({r.minimization.reason})")
@@ -721,7 +725,8 @@ def flattened_branch_end(N: int, rest_on: str, Cs_ref: float, Cb_down_ref: Seque
         vecs.append(V)
         say(f"flattened_branch_end N={N} {rest_on}: Cb_ref = {cb_ref:g}, H/R = {o['H'] / per.R:.5f}, "
             f"eigenvalues {', '.join(f'{e:.4g}' for e in rep.eigenvalues)}")
-    out = {"N": N, "rest_on": rest_on, "Cs_ref": Cs_ref, "L0": L0, "states": states, "Cb_left_ref": left,
+    out = {"N": N, "rest_on": rest_on, "Cs_ref": Cs_ref, "L0": L0, "method": method, "states": states,
+           "Cb_left_ref": left,
            "Cb_fold_ref": None, "Cb_fold_err": None,
            "sqrtRh_over_L0": states[-1]["sqrtRh"] / L0 if states else None}
     if not states:

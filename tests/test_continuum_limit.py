@@ -189,6 +189,30 @@ def test_the_lattice_flattened_branch_ends_at_the_fold_of_its_soft_mode():
     assert len(row) == 1 and f"{r['Cb_fold_ref']:.4f}" in row[0] and "0.771" in row[0] and "0.757" in row[0]
 
 
+def test_the_flattened_branch_end_is_the_same_with_the_preconditioned_minimizer():
+    """The chain with ``lbfgs-pre`` (the fast choice at large N) passes through the default's
+    flattened states and finds the same fold: two minimizers, one branch. Two approximate
+    minima of one basin lie within (|g_1| + |g_2|) / lambda_min of each other (2-norms; the
+    exact zero modes do not move H), which bounds their difference in H."""
+    from studies.continuum_limit import flattened_branch_end, rescaled_spec
+
+    N, cb = 812, [1.8, 1.7, 1.65, 1.6, 1.55]
+    R = rescaled_spec(N, 900.0, 1.0).R
+    ref = flattened_branch_end(N, "six-fold", 900.0, cb)
+    pre = flattened_branch_end(N, "six-fold", 900.0, cb, method="lbfgs-pre")
+    assert pre["method"] == "lbfgs-pre" and ref["method"] == "lbfgs-jit"
+    assert [s["Cb_ref"] for s in pre["states"]] == [s["Cb_ref"] for s in ref["states"]]
+    for a, b in zip(pre["states"], ref["states"]):
+        assert a["converged"] and a["grad_norm"] <= 1e-7
+        lam = min(min(a["eigenvalues"]), min(b["eigenvalues"]))
+        assert lam > 0  # one stable basin
+        bound = np.sqrt(3 * N) * (a["grad_norm"] + b["grad_norm"]) / lam
+        assert abs(a["H_over_R"] - b["H_over_R"]) * R <= bound
+        assert a["soft_eigenvalue"] == pytest.approx(b["soft_eigenvalue"], rel=1e-4)
+    assert pre["Cb_left_ref"] == ref["Cb_left_ref"]
+    assert pre["Cb_fold_ref"] == pytest.approx(ref["Cb_fold_ref"], abs=ref["Cb_fold_err"] + 1e-6)
+
+
 def test_flattened_end_items_cover_every_site_and_level_once():
     from studies.compare_report import FULL, flattened_end_items
     from studies.continuum_limit import TRANSITION_DEFAULTS
