@@ -547,7 +547,8 @@ def transition_items(spec: dict) -> list[dict]:
                               "kwargs": {"N": N, "rest_on": site, "Cs_ref": Cs, "discrete": discrete,
                                          "Cb_down_ref": cfg["Cb_down_coarse"][site] if coarse else cfg["Cb_down"],
                                          "Cb_up_ref": cfg["Cb_up_coarse"][site] if coarse else cfg["Cb_up"],
-                                         "n_el": cfg["n_el"]}})
+                                         "n_el": cfg["n_el"],
+                                         "method": cfg["lattice_methods"].get(N, "lbfgs-jit")}})
     return items
 
 

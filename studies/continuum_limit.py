@@ -140,7 +140,7 @@ CONTINUUM_DEFAULTS = {
 #: at the (N, rest site) pairs of ``discrete``; the FEM at every N and site
 TRANSITION_DEFAULTS = {
     "Cs_ref": (900.0,),
-    "N_values": (812, 2432, 7292),
+    "N_values": (812, 2432, 7292, 21872),
     "rest_sites": ("five-fold", "six-fold"),
     "Cb_down": (6.0, 5.0, 4.6, 4.2, 3.8, 3.6, 3.4, 3.2, 3.0, 2.8, 2.6, 2.4, 2.2, 2.0, 1.8, 1.6, 1.4, 1.2),
     "Cb_up": tuple(round(1.4 + 0.2 * k, 2) for k in range(21)),
@@ -151,7 +151,11 @@ TRANSITION_DEFAULTS = {
     "Cb_up_coarse": {"five-fold": (2.4, 2.8, 3.2, 3.6, 3.8, 4.0, 4.2, 4.4, 4.6, 4.8, 5.0),
                      "six-fold": (1.4, 2.0, 2.4, 2.8, 3.2, 3.4, 3.6, 3.8, 4.0, 4.2, 4.4, 4.6, 4.8)},
     "discrete": ((812, "five-fold"), (812, "six-fold"), (2432, "five-fold"), (2432, "six-fold"),
-                 (7292, "five-fold"), (7292, "six-fold")),
+                 (7292, "five-fold"), (7292, "six-fold"), (21872, "five-fold"), (21872, "six-fold")),
+    # the lattice's minimizer where it is not the default: at fixed R the preconditioned
+    # L-BFGS reaches the default's states about ten times faster from N = 7292 on
+    # (docs/performance.md, seventh round)
+    "lattice_methods": {21872: "lbfgs-pre"},
     "n_el": 200,
     # one deformation under both functionals (continuum_shape_energies) at (C_s, C_b) on the
     # FEM's buckled branch near its end, at these N, and the transition they predict

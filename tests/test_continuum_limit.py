@@ -469,3 +469,20 @@ def test_the_full_plan_rescales_the_lattice_by_a_ratio_it_computes():
     assert all(i["kwargs"]["N"] <= CONTINUUM_DEFAULTS["no_prestress_max_N"] for i in items if not i["kwargs"]["prestress"])
     shares = local_share_items(FULL.continuum)
     assert len({i["key"] for i in shares}) == len(shares) > 0
+
+
+def test_transition_items_carry_a_registered_lattice_method_per_level():
+    """Every (N, site) of the transition plan once; the lattice's minimizer is the plan's
+    choice for that N (a method the minimizer knows), the default elsewhere."""
+    from discrete.minimize import METHODS
+    from studies.compare_report import FULL, transition_items
+    from studies.continuum_limit import TRANSITION_DEFAULTS
+
+    cfg = {**TRANSITION_DEFAULTS, **FULL.continuum_transition}
+    items = transition_items(FULL.continuum_transition)
+    pairs = [(i["kwargs"]["N"], i["kwargs"]["rest_on"]) for i in items]
+    assert len(pairs) == len(set(pairs)) == len(cfg["N_values"]) * len(cfg["rest_sites"]) * len(cfg["Cs_ref"])
+    for i in items:
+        N, method = i["kwargs"]["N"], i["kwargs"]["method"]
+        assert method in METHODS
+        assert method == cfg["lattice_methods"].get(N, "lbfgs-jit")
