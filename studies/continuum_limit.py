@@ -679,7 +679,7 @@ def flattened_branch_end(N: int, rest_on: str, Cs_ref: float, Cb_down_ref: Seque
     -------
     dict
         ``states`` (every flattened state, per C_b: ``Cb_ref``, ``H_over_R``, ``on_site``, ``grad_norm``,
-        ``converged``, ``eigenvalues`` and ``soft_eigenvalue`` (eps/sigma^2), ``sqrtRh``);
+        ``converged``, ``method`` (the minimizer that ran), ``eigenvalues`` and ``soft_eigenvalue`` (eps/sigma^2), ``sqrtRh``);
         the soft mode at the last flattened state: ``soft_harmonics`` (shares, m = 0..8),
         ``soft_m0``, ``soft_m6``, ``soft_within_1.5L0``, ``soft_within_3L0``,
         ``soft_within_sqrtRh``; ``Cb_fold_ref`` and ``Cb_fold_err`` (None if fewer than two
@@ -724,7 +724,7 @@ def flattened_branch_end(N: int, rest_on: str, Cs_ref: float, Cb_down_ref: Seque
         v0 = V
         h = discrete_to_continuum(Cs, cb, L0, N=N, R=per.R).h
         states.append({"Cb_ref": cb_ref, "H_over_R": o["H"] / per.R, "on_site": o.get("on_site"),
-                       "converged": True, "grad_norm": r.minimization.grad_max,
+                       "converged": True, "grad_norm": r.minimization.grad_max, "method": r.minimization.method,
                        "eigenvalues": list(rep.eigenvalues), "sqrtRh": math.sqrt(per.R * h)})
         vecs.append(V)
         say(f"flattened_branch_end N={N} {rest_on}: Cb_ref = {cb_ref:g}, H/R = {o['H'] / per.R:.5f}, "

@@ -201,6 +201,7 @@ def test_the_flattened_branch_end_is_the_same_with_the_preconditioned_minimizer(
     ref = flattened_branch_end(N, "six-fold", 900.0, cb)
     pre = flattened_branch_end(N, "six-fold", 900.0, cb, method="lbfgs-pre")
     assert pre["method"] == "lbfgs-pre" and ref["method"] == "lbfgs-jit"
+    assert {s["method"] for s in pre["states"]} == {"lbfgs-pre"} and {s["method"] for s in ref["states"]} == {"lbfgs-jit"}
     assert [s["Cb_ref"] for s in pre["states"]] == [s["Cb_ref"] for s in ref["states"]]
     for a, b in zip(pre["states"], ref["states"]):
         assert a["converged"] and a["grad_norm"] <= 1e-7
