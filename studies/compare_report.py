@@ -423,6 +423,10 @@ def run_comparison(out: str | Path, plan: ComparisonPlan = QUICK, docs: str | Pa
             part = cached(out, "continuum_transition_" + item["key"],
                           lambda item=item: dict(zip(("summary", "states"),
                                                      continuum_transition(log=log, **item["kwargs"]))), resume)
+            # parts cached before the rows recorded their minimizer ran with the item's
+            for row in part["summary"] + part["states"]:
+                if row.get("model") == "discrete" or "branch" in row:  # summary row, lattice state
+                    row.setdefault("method", item["kwargs"]["method"])
             ctrans["summary"] += part["summary"]
             ctrans["states"] += part["states"]
         ctrans["shape"] = [cached(out, "continuum_shape_" + item["key"],
@@ -1213,6 +1217,13 @@ def _render_continuum_transition(L: list, res: dict) -> None:
     L.append("")
     L.append("A branch end reached only after the lattice rolled off its rest site is not that site's and is "
              "left out (`-`); the last column gives where each sweep left the site.\n")
+    ran: dict = {}
+    for r in ct["summary"]:
+        if r.get("model") == "discrete" and r.get("method"):
+            ran.setdefault(r["method"], set()).add(r["N"])
+    if ran:
+        L.append("The lattice's minimizer (`discrete.minimize.minimize`): " + "; ".join(
+            f"`{m}` at N = {', '.join(str(n) for n in sorted(ns))}" for m, ns in sorted(ran.items())) + ".\n")
     L.append("![continuum transition](continuum_transition.png)\n")
     if ct.get("shape"):
         _render_shape_energies(L, ct, res.get("transitions") or ())

@@ -181,7 +181,7 @@ TRANSITION_DEFAULTS = {
 }
 TRANSITION_COLUMNS = ("N", "L0", "R", "rest_on", "Cs_ref", "model", "variant", "Cb_low", "Cb_low_err", "Cb_high",
                       "Cb_high_err", "maxwell_Cb", "Cb_inflection", "Cb_inflection_err", "left_site_down",
-                      "left_site_up", "all_converged")
+                      "left_site_up", "all_converged", "method")
 
 
 def code_units(spec: RescaledSpec) -> tuple[float, float]:
@@ -330,7 +330,8 @@ def continuum_transition(N: int, rest_on: str, Cs_ref: float, Cb_down_ref: Seque
         its branch left the site is None.
     states : list of dict
         Every lattice state of the sweeps: N, rest_on, branch (down | up), Cb_ref, H_over_R,
-        r, w, regime, E_tot (code units), converged, grad_norm, pole_offset, on_site.
+        r, w, regime, E_tot (code units), converged, grad_norm, pole_offset, on_site and
+        ``method``, the minimizer that ran; the lattice's summary row lists them (comma-separated).
     """
     from . import compare as C
 
@@ -361,11 +362,13 @@ def continuum_transition(N: int, rest_on: str, Cs_ref: float, Cb_down_ref: Seque
                 states.append({**base, "branch": branch, "Cb_ref": r["Cb"] / per_ref, "H_over_R": r["H"] / spec.R,
                                "r": r.get("r"), "w": r.get("w"), "regime": r.get("regime"), "E_tot": r.get("E_tot"),
                                "converged": r["converged"], "grad_norm": r["grad_norm"],
-                               "pole_offset": r.get("pole_offset"), "on_site": r.get("on_site")})
+                               "pole_offset": r.get("pole_offset"), "on_site": r.get("on_site"),
+                               "method": r.get("method")})
         jp = C.jump_points(down, up)
         ci, ci_err = C.inflection_point(down)
+        ran = sorted({str(r.get("method")) for r in down + up})
         row = {**base, "model": "discrete", "variant": "discrete", "maxwell_Cb": None,
-               "all_converged": all(r["converged"] for r in down + up)}
+               "all_converged": all(r["converged"] for r in down + up), "method": ",".join(ran)}
         for k, v in (*jp.items(), ("Cb_inflection", ci), ("Cb_inflection_err", ci_err)):
             row[k] = None if v is None else v / per_ref
         summary.append(guard_rest_site(row, [r["Cb"] / per_ref for r in down], [r.get("on_site") for r in down],

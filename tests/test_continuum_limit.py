@@ -80,6 +80,20 @@ def test_continuum_transition_lattice_states_are_converged_and_labelled(tmp_path
     assert png.stat().st_size > 5000
 
 
+def test_continuum_transition_records_the_minimizer_that_ran():
+    from studies.compare_report import _render_continuum_transition
+    from studies.continuum_limit import TRANSITION_COLUMNS, continuum_transition
+
+    summary, states = continuum_transition(32, "five-fold", 40.0, (2.0,), (2.5,), N_ref=32, n_el=40,
+                                           Cb_start_ref=3.0, method="lbfgs-pre")
+    assert [s["method"] for s in states] == ["lbfgs-pre", "lbfgs-pre"]
+    lattice = next(r for r in summary if r["model"] == "discrete")
+    assert lattice["method"] == "lbfgs-pre" and "method" in TRANSITION_COLUMNS
+    lines: list = []
+    _render_continuum_transition(lines, {"continuum_transition": {"summary": summary, "states": states}})
+    assert any("lbfgs-pre" in ln for ln in lines)
+
+
 def test_guard_rest_site_drops_ends_reached_off_the_site():
     from studies.continuum_limit import guard_rest_site
 
