@@ -448,6 +448,11 @@ def run_comparison(out: str | Path, plan: ComparisonPlan = QUICK, docs: str | Pa
         ctrans["flattened_end"] = [cached(out, "flattened_end_" + item["key"],
                                           lambda item=item: flattened_branch_end(log=log, **item["kwargs"]), resume)
                                    for item in flattened_end_items(plan.continuum_transition)]
+        from .continuum_limit import buckled_branch_end
+
+        ctrans["buckled_end"] = [cached(out, "buckled_end_" + item["key"],
+                                        lambda item=item: buckled_branch_end(log=log, **item["kwargs"]), resume)
+                                 for item in buckled_end_items(plan.continuum_transition)]
         ctrans["local_moduli"] += [cached(out, "local_moduli_transition_" + item["key"],
                                           lambda item=item: local_moduli_transition(**item["kwargs"]), resume)
                                    for item in flattened_end_items(plan.continuum_transition, fem=True)]
@@ -497,6 +502,10 @@ def run_comparison(out: str | Path, plan: ComparisonPlan = QUICK, docs: str | Pa
         paths["local_moduli_transition.csv"] = write_csv(out / "local_moduli_transition.csv", ctrans["local_moduli"])
         paths["flattened_branch_end.csv"] = write_csv(out / "flattened_branch_end.csv", [
             {k: v for k, v in r.items() if k not in ("states", "soft_harmonics")} for r in ctrans["flattened_end"]])
+        if ctrans["buckled_end"]:
+            paths["buckled_branch_end.csv"] = write_csv(out / "buckled_branch_end.csv", [
+                {k: v for k, v in r.items() if k not in ("states", "soft_harmonics", "buckling")}
+                for r in ctrans["buckled_end"]])
         if ctrans.get("local_moduli_H"):
             paths["local_moduli_indentation.csv"] = write_csv(out / "local_moduli_indentation.csv",
                                                               ctrans["local_moduli_H"])
@@ -614,6 +623,20 @@ def flattened_end_items(spec: dict, fem: bool = False) -> list[dict]:
                                   "kwargs": {"N": N, "rest_on": site, "Cs_ref": Cs,
                                              "Cb_down_ref": tuple(cfg["flattened_end_Cb"][site])}})
     return items
+
+
+def buckled_end_items(spec: dict) -> list[dict]:
+    """How the buckled branch ends going up (:func:`studies.continuum_limit.buckled_branch_end`)
+    at every N of ``buckled_end_N_values``, site of ``buckled_end_sites`` and C_s of the plan,
+    with the lattice's minimizer of ``lattice_methods``."""
+    from .continuum_limit import TRANSITION_DEFAULTS
+
+    cfg = {**TRANSITION_DEFAULTS, **spec}
+    return [{"key": f"N{N}_{site}_Cs{Cs:g}",
+             "kwargs": {"N": N, "rest_on": site, "Cs_ref": Cs, "Cb_buckle_ref": tuple(cfg["buckled_end_Cb"][site][0]),
+                        "Cb_up_ref": tuple(cfg["buckled_end_Cb"][site][1]),
+                        "method": cfg["lattice_methods"].get(N, "lbfgs-jit")}}
+            for Cs in cfg["Cs_ref"] for N in cfg["buckled_end_N_values"] for site in cfg["buckled_end_sites"]]
 
 
 def local_moduli_point_items(continuum: dict, transition: dict) -> list[dict]:
@@ -1355,6 +1378,7 @@ def _render_local_moduli(L: list, ct: dict, climit=()) -> None:
                  + " | ".join(ends(by.get((N, site, Cs, w))) for w in widths) + " |")
     L.append("")
     _render_flattened_end(L, ct, bending_only)
+    _render_buckled_end(L, ct)
     points = ct.get("local_moduli_H") or []
     if not points:
         return
@@ -1415,6 +1439,39 @@ def _render_flattened_end(L: list, ct: dict, bending_only: list) -> None:
                  f"{num(r.get('soft_within_1.5L0'), '.2f')} | {num(r.get('soft_within_3L0'), '.2f')} | "
                  f"{num(r.get('soft_within_sqrtRh'), '.2f')} | {num(b and b.get('Cb_low'), '.3f')} | "
                  f"{num(f and f.get('Cb_low'), '.3f')} |")
+    L.append("")
+
+
+def _render_buckled_end(L: list, ct: dict) -> None:
+    """How the lattice's buckled branch ends going up (the fold of its simple soft mode), against
+    the buckled-branch fold (Cb_high) of the FEM with the lattice's local bending and stretching
+    moduli."""
+    ends = ct.get("buckled_end") or []
+    if not ends:
+        return
+    L.append("How the lattice's buckled branch ends going back up "
+             "(`studies.continuum_limit.buckled_branch_end`): from the buckled state at the end of a chain down "
+             "(buckled at the C_b given), the chain up the buckled branch; the fold extrapolated from its simple "
+             "softening eigenvalue (a pair degenerate by the vertex's symmetry, the rolling mode, softens too and "
+             "is not a fold), and the first C_b off the branch. Beside it the buckled-branch fold of the FEM with "
+             "the local bending and stretching moduli (rings 2 L0 wide where computed).\n")
+    L.append("| C_s | rest on | N | minimizer | buckled at | lattice: fold | left at | m = 0 | "
+             "FEM local bending and stretching | lattice / FEM - 1 |")
+    L.append("|---|---|---|---|---|---|---|---|---|---|")
+    full = {(r["N"], r["rest_on"], r["Cs_ref"]): r for r in ct.get("local_moduli") or []
+            if r.get("stretching_moduli") == "lattice-local"}
+    for r in sorted(ends, key=lambda r: (r["Cs_ref"], r["rest_on"], r["N"])):
+        f = full.get((r["N"], r["rest_on"], r["Cs_ref"]))
+        fold = r.get("Cb_fold_ref")
+        image = f.get("Cb_high") if f else None
+        rel = f"{fold / image - 1:+.1%}" if fold is not None and image else "-"
+        fold_s = "-" if fold is None else f"{fold:.4f} +- {r['Cb_fold_err']:.1g}"
+        L.append(f"| {r['Cs_ref']:g} | {r['rest_on']} | {r['N']} | {r.get('method', '-')} | "
+                 f"{r.get('Cb_buckled_ref', '-')} | "
+                 f"{fold_s} | "
+                 f"{'-' if r.get('Cb_left_ref') is None else format(r['Cb_left_ref'], 'g')} | "
+                 f"{'-' if r.get('soft_m0') is None else format(r['soft_m0'], '.2f')} | "
+                 f"{'-' if image is None else format(image, '.3f')} | {rel} |")
     L.append("")
 
 

@@ -178,6 +178,14 @@ TRANSITION_DEFAULTS = {
                                        2.95, 2.9),
                          "six-fold": (6.0, 4.0, 3.0, 2.4, 1.8, 1.7, 1.65, 1.62, 1.6, 1.59, 1.58, 1.55, 1.5, 1.45,
                                       1.44, 1.43, 1.425, 1.42, 1.415, 1.41, 1.4)},
+    # how the buckled branch ends going back up (buckled_branch_end), at these N and sites:
+    # the chain down to the buckled branch (the transition's coarse down-sweep) and the chain up,
+    # fine near the end (the six-fold vertex's buckled state rolls onto a five-fold vertex)
+    "buckled_end_N_values": (812, 2432, 7292, 21872),
+    "buckled_end_sites": ("five-fold",),
+    "buckled_end_Cb": {"five-fold": ((6.0, 4.6, 4.0, 3.6, 3.4, 3.2, 3.0, 2.8, 2.4),
+                                     (2.8, 3.2, 3.6, 3.8, 4.0, 4.2, 4.3, 4.4, 4.45, 4.5, 4.55, 4.6, 4.65, 4.7,
+                                      4.75, 4.8, 4.9, 5.0))},
 }
 TRANSITION_COLUMNS = ("N", "L0", "R", "rest_on", "Cs_ref", "model", "variant", "Cb_low", "Cb_low_err", "Cb_high",
                       "Cb_high_err", "maxwell_Cb", "Cb_inflection", "Cb_inflection_err", "left_site_down",
@@ -655,10 +663,13 @@ def shape_prediction(N: int, rest_on: str, Cs_ref: float, Cb_ref: float, n_el: i
     return {**e, **{f"predicted_{k}": p[k] for k in ("Cb_low", "Cb_high", "maxwell_Cb")}}
 
 
-#: a chained state whose H exceeds the previous flattened state's by this factor has left the
-#: flattened branch (along the branch H changes by a few per cent per step; the jump multiplies it
-#: by 10 or more)
+#: a chained state whose H differs from the previous state's by more than this factor has left
+#: the branch (along a branch H changes by a few per cent per step; the jump between the
+#: flattened and the buckled branch changes it tenfold or more)
 FLATTENED_JUMP = 1.5
+#: two Hessian eigenvalues closer than this relative distance are one degenerate pair (the
+#: eigensolver resolves them to about 1e-7; a lattice's accidental near-degeneracy is wider)
+DEGENERATE_RTOL = 1e-4
 
 
 def flattened_branch_end(N: int, rest_on: str, Cs_ref: float, Cb_down_ref: Sequence[float], *,
@@ -692,6 +703,17 @@ def flattened_branch_end(N: int, rest_on: str, Cs_ref: float, Cb_down_ref: Seque
     ``method`` is the lattice's minimizer (:func:`discrete.minimize.minimize`); at fixed R and
     N >= 7292, ``"lbfgs-pre"`` reaches the default's flattened states many times faster.
     """
+    return branch_end(N, rest_on, Cs_ref, Cb_down_ref, N_ref=N_ref, k=k, log=log, method=method)
+
+
+def branch_end(N: int, rest_on: str, Cs_ref: float, Cb_path_ref: Sequence[float], *, init=None,
+               N_ref: int = 812, k: int = 6, log=None, method: str = "lbfgs-jit") -> dict:
+    """How a branch of the lattice ends: the chain along ``Cb_path_ref`` (reference units) from
+    ``init`` ((N, 3) positions in sigma; None: the sphere), each next state from the previous one,
+    pole-balanced, while H changes by less than :data:`FLATTENED_JUMP` between neighbours; the
+    soft mode and the fold as in :func:`flattened_branch_end`, which is this chain from the
+    sphere down the flattened branch. Returns the same record.
+    """
     import numpy as np
 
     from discrete.energy import ElasticConstants, ShellEnergy
@@ -705,22 +727,23 @@ def flattened_branch_end(N: int, rest_on: str, Cs_ref: float, Cb_down_ref: Seque
     per = rescaled_spec(N, Cs_ref, 1.0, N_ref=N_ref)
     Cs, per_ref = code_units(per)
     L0 = per.L0
-    states, vecs, x, v0 = [], [], None, None
+    states, vecs, v0 = [], [], None
+    x = None if init is None else np.asarray(init, dtype=float).reshape(-1, 3)
     left = None
-    for cb_ref in Cb_down_ref:
+    for cb_ref in Cb_path_ref:
         cb = cb_ref * per_ref
         r = relax(N=N, Cs=Cs, Cb=cb, L0=L0, rest_on=rest_on, init=x if x is not None else "sphere", check=False,
                   method=method)
         if not r.minimization.converged:
-            raise ConvergenceError(f"flattened_branch_end: the state at Cb_ref = {cb_ref:g} did not converge "
+            raise ConvergenceError(f"branch_end: the state at Cb_ref = {cb_ref:g} did not converge "
                                    f"({r.minimization.reason})")
         o = r.observables
-        # off the branch: H jumps (the chain starts on the flattened branch; the regime label alone
-        # cannot tell, since the five-fold vertex's prestress dimple inverts the pole at large N)
-        flattened = not states or o["H"] / per.R < FLATTENED_JUMP * states[-1]["H_over_R"]
-        if not flattened:
+        # off the branch: H jumps (the regime label alone cannot tell, since the five-fold
+        # vertex's prestress dimple inverts the pole at large N)
+        ratio = o["H"] / per.R / states[-1]["H_over_R"] if states else 1.0
+        if not 1.0 / FLATTENED_JUMP < ratio < FLATTENED_JUMP:
             left = cb_ref
-            say(f"flattened_branch_end N={N} {rest_on}: left the flattened branch at Cb_ref = {cb_ref:g}")
+            say(f"branch_end N={N} {rest_on}: left the branch at Cb_ref = {cb_ref:g}")
             break
         x = r.x
         rep, V = check_stability(ShellEnergy(r.mesh, ElasticConstants(Cs, cb)), x.ravel(), k=k, v0=v0)
@@ -730,7 +753,7 @@ def flattened_branch_end(N: int, rest_on: str, Cs_ref: float, Cb_down_ref: Seque
                        "converged": True, "grad_norm": r.minimization.grad_max, "method": r.minimization.method,
                        "eigenvalues": list(rep.eigenvalues), "sqrtRh": math.sqrt(per.R * h)})
         vecs.append(V)
-        say(f"flattened_branch_end N={N} {rest_on}: Cb_ref = {cb_ref:g}, H/R = {o['H'] / per.R:.5f}, "
+        say(f"branch_end N={N} {rest_on}: Cb_ref = {cb_ref:g}, H/R = {o['H'] / per.R:.5f}, "
             f"eigenvalues {', '.join(f'{e:.4g}' for e in rep.eigenvalues)}")
     out = {"N": N, "rest_on": rest_on, "Cs_ref": Cs_ref, "L0": L0, "method": method, "states": states,
            "Cb_left_ref": left,
@@ -747,9 +770,17 @@ def flattened_branch_end(N: int, rest_on: str, Cs_ref: float, Cb_down_ref: Seque
         track_idx.append(idx)
         track_vals.append(np.array(states[i]["eigenvalues"])[idx])
     vals = np.array(track_vals)
-    # the soft mode comes down from a positive eigenvalue (a pole-balanced state may also
-    # carry negative rolling modes, which stay negative and are not the branch's end)
-    rel = np.where(vals[0] > 0, vals[-1] / np.where(vals[0] > 0, vals[0], 1.0), np.inf)
+    # the soft mode comes down from a positive eigenvalue, the most relative to its largest
+    # value along the chain (a pole-balanced state may also carry negative rolling modes, which
+    # are not the branch's end); and it is simple at the last state: a saddle-node needs a
+    # simple eigenvalue, while a pair degenerate by the rest site's rotational symmetry is a
+    # symmetry-breaking (rolling or polygonal) mode, whose crossing does not end the branch
+    last = vals[-1]
+    simple = np.array([np.sum(np.abs(last - v) <= DEGENERATE_RTOL * abs(v)) == 1 for v in last])
+    peak = vals.max(axis=0)
+    rel = np.where((vals[0] > 0) & simple, last / np.where(peak > 0, peak, 1.0), np.inf)
+    if not np.isfinite(rel).any():   # no simple mode among the k: fall back to every positive one
+        rel = np.where(vals[0] > 0, last / np.where(peak > 0, peak, 1.0), np.inf)
     soft = int(np.argmin(rel))
     for i, st in enumerate(states):
         st["soft_eigenvalue"] = float(vals[i, soft])
@@ -765,6 +796,57 @@ def flattened_branch_end(N: int, rest_on: str, Cs_ref: float, Cb_down_ref: Seque
     if len(states) >= 2:
         out["Cb_fold_ref"], out["Cb_fold_err"] = fold_from_soft_eigenvalue(
             [s["Cb_ref"] for s in states], [s["soft_eigenvalue"] for s in states])
+    return out
+
+
+
+def buckled_branch_end(N: int, rest_on: str, Cs_ref: float, Cb_buckle_ref: Sequence[float],
+                       Cb_up_ref: Sequence[float], *, N_ref: int = 812, k: int = 6, log=None,
+                       method: str = "lbfgs-jit") -> dict:
+    """How the lattice's buckled branch ends, going up in C_b: the other end of the hysteresis
+    loop, located as a fold like the flattened branch's (:func:`branch_end`).
+
+    The shell is chained from the sphere down ``Cb_buckle_ref`` (reference units, pole-balanced,
+    without eigenpairs) until it has jumped onto the buckled branch, H growing by more than
+    :data:`FLATTENED_JUMP` from one state to the next, and on to the last value there; from that
+    buckled state :func:`branch_end` follows ``Cb_up_ref`` (increasing) while the shell stays
+    buckled.
+
+    Returns
+    -------
+    dict
+        The record of :func:`branch_end`, plus ``buckling`` (the first chain's states:
+        ``Cb_ref``, ``H_over_R``, ``grad_norm``) and ``Cb_buckled_ref``, the first C_b at which
+        that chain was buckled.
+
+    Raises
+    ------
+    ConvergenceError
+        A state of the first chain did not converge, or the chain never left the flattened branch
+        (the last C_b lies above the flattened branch's end).
+    """
+    from discrete.relax import relax
+
+    per = rescaled_spec(N, Cs_ref, 1.0, N_ref=N_ref)
+    Cs, per_ref = code_units(per)
+    chain, x, buckled_at = [], None, None
+    for cb_ref in Cb_buckle_ref:
+        r = relax(N=N, Cs=Cs, Cb=cb_ref * per_ref, L0=per.L0, rest_on=rest_on,
+                  init=x if x is not None else "sphere", check=False, method=method)
+        if not r.minimization.converged:
+            raise ConvergenceError(f"buckled_branch_end: the state at Cb_ref = {cb_ref:g} did not converge "
+                                   f"({r.minimization.reason})")
+        h = r.observables["H"] / per.R
+        if buckled_at is None and chain and h > FLATTENED_JUMP * chain[-1]["H_over_R"]:
+            buckled_at = cb_ref
+        chain.append({"Cb_ref": cb_ref, "H_over_R": h, "grad_norm": r.minimization.grad_max})
+        x = r.x
+    if buckled_at is None:
+        raise ConvergenceError(f"buckled_branch_end: the chain down to Cb_ref = {Cb_buckle_ref[-1]:g} never "
+                               f"buckled (H/R {chain[-1]['H_over_R']:.4g}); give a Cb_buckle_ref below the "
+                               f"flattened branch's end")
+    out = branch_end(N, rest_on, Cs_ref, Cb_up_ref, init=x, N_ref=N_ref, k=k, log=log, method=method)
+    out.update(buckling=chain, Cb_buckled_ref=buckled_at)
     return out
 
 

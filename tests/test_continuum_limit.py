@@ -203,6 +203,35 @@ def test_the_lattice_flattened_branch_ends_at_the_fold_of_its_soft_mode():
     assert len(row) == 1 and f"{r['Cb_fold_ref']:.4f}" in row[0] and "0.771" in row[0] and "0.757" in row[0]
 
 
+def test_the_lattice_buckled_branch_ends_at_the_fold_of_its_simple_soft_mode():
+    """N = 812 on the five-fold vertex, C_s = 900, going up the buckled branch: the fold
+    extrapolated from the softening simple eigenvalue lies between the last buckled state and
+    the first state that has left the branch; the five-fold vertex's degenerate rolling pair,
+    which softens too, is not taken for it."""
+    import numpy as np
+
+    from studies.continuum_limit import DEGENERATE_RTOL, buckled_branch_end
+
+    r = buckled_branch_end(812, "five-fold", 900.0, [6.0, 2.4], [3.6, 4.0, 4.4, 4.6, 4.66, 4.68, 4.69, 4.7, 4.72])
+    assert r["Cb_buckled_ref"] == 2.4 and r["buckling"][-1]["H_over_R"] > 5 * r["buckling"][0]["H_over_R"]
+    assert r["Cb_left_ref"] is not None
+    last = r["states"][-1]
+    soft = [s["soft_eigenvalue"] for s in r["states"][-3:]]
+    assert all(a > b > 0 for a, b in zip(soft, soft[1:]))
+    eig = np.array(last["eigenvalues"])
+    assert np.sum(np.abs(eig - soft[-1]) <= DEGENERATE_RTOL * soft[-1]) == 1
+    assert r["Cb_fold_ref"] - r["Cb_fold_err"] < r["Cb_left_ref"]
+    assert last["Cb_ref"] < r["Cb_fold_ref"] + r["Cb_fold_err"] and r["Cb_fold_err"] < 0.05
+
+
+def test_a_buckled_branch_end_needs_a_chain_that_buckles():
+    from adhesion_common.errors import ConvergenceError
+    from studies.continuum_limit import buckled_branch_end
+
+    with pytest.raises(ConvergenceError, match="never buckled"):
+        buckled_branch_end(92, "five-fold", 900.0, [6.0, 5.0], [5.5])
+
+
 def test_the_flattened_branch_end_is_the_same_with_the_preconditioned_minimizer():
     """The chain with ``lbfgs-pre`` (the fast choice at large N) passes through the default's
     flattened states and finds the same fold: two minimizers, one branch. Two approximate
@@ -244,6 +273,30 @@ def test_flattened_end_items_cover_every_site_and_level_once():
             if not fem:  # every chain steps down
                 cb = i["kwargs"]["Cb_down_ref"]
                 assert all(a > b for a, b in zip(cb, cb[1:]))
+
+
+def test_buckled_end_items_buckle_down_then_step_up_with_the_plan_minimizer():
+    from studies.compare_report import FULL, _render_buckled_end, buckled_end_items
+    from studies.continuum_limit import TRANSITION_DEFAULTS
+
+    cfg = {**TRANSITION_DEFAULTS, **FULL.continuum_transition}
+    items = buckled_end_items(FULL.continuum_transition)
+    assert {(i["kwargs"]["N"], i["kwargs"]["rest_on"]) for i in items} == {
+        (N, site) for N in cfg["buckled_end_N_values"] for site in cfg["buckled_end_sites"]}
+    assert len({i["key"] for i in items}) == len(items)
+    for i in items:
+        down, up = i["kwargs"]["Cb_buckle_ref"], i["kwargs"]["Cb_up_ref"]
+        assert all(a > b for a, b in zip(down, down[1:])) and all(a < b for a, b in zip(up, up[1:]))
+        assert i["kwargs"]["method"] == cfg["lattice_methods"].get(i["kwargs"]["N"], "lbfgs-jit")
+    # the report's row sets the lattice's fold beside the image's buckled fold
+    end = {"N": 812, "rest_on": "five-fold", "Cs_ref": 900.0, "method": "lbfgs-jit", "Cb_buckled_ref": 3.0,
+           "Cb_fold_ref": 4.7, "Cb_fold_err": 0.005, "Cb_left_ref": 4.7, "soft_m0": 0.5}
+    image = {"N": 812, "rest_on": "five-fold", "Cs_ref": 900.0, "stretching_moduli": "lattice-local",
+             "Cb_high": 4.0}
+    lines: list = []
+    _render_buckled_end(lines, {"buckled_end": [end], "local_moduli": [image]})
+    row = [ln for ln in lines if ln.startswith("| 900 | five-fold | 812 |")]
+    assert len(row) == 1 and "4.7000 +- 0.005" in row[0] and "+17.5%" in row[0]
 
 
 LEVELS = (812, 2432, 7292, 21872)
