@@ -208,6 +208,11 @@ COMMON: tuple[Option, ...] = (
 
 #: minimizers of the discrete model (``discrete.minimize.METHODS`` registers exactly these)
 DISCRETE_METHODS = ("lbfgs-jit", "lbfgs", "cg-jit", "cg", "newton", "lbfgs-pre", "lbfgs-polish", "scipy-cg")
+#: the discrete model's default minimizer: it follows ``lbfgs-jit``'s path down to
+#: max|g| = 1e-2 and descends the last basin with the factorized Hessian; at every point
+#: of the N = 812 benchmark sweep and the benchmark points it reaches ``lbfgs-jit``'s state
+#: (E_tot to 1e-13 relative) in about half the time (docs/performance.md, eighth round)
+DEFAULT_DISCRETE_METHOD = "lbfgs-polish"
 PROTOCOLS = ("pole-balanced", "true-minimum")
 BACKENDS = ("auto", "numba", "numpy")
 BENDING_MODELS = ("zero-spontaneous", "classical")
@@ -254,10 +259,11 @@ OPTIONS: dict[str, tuple[Option, ...]] = {
         Option("init", str, "sphere", "'sphere' (default) or a previous final.vtu of the same mesh"),
         Option("rest_on", str, "five-fold", REST_ON_HELP + "; default five-fold", choices=REST_SITES),
         Option("protocol", str, "pole-balanced", "pole-balanced (default) or true-minimum", choices=PROTOCOLS),
-        Option("method", str, "lbfgs-jit",
-               "minimizer: lbfgs-jit (default; compiled L-BFGS), lbfgs, cg-jit or cg (the publication's "
-               "conjugate gradients), newton, lbfgs-pre (Hessian-preconditioned L-BFGS), lbfgs-polish "
-               "(lbfgs-jit to max|g| = 1e-2, then lbfgs-pre; for N >= 2432), scipy-cg",
+        Option("method", str, DEFAULT_DISCRETE_METHOD,
+               "minimizer: lbfgs-polish (default; compiled L-BFGS to max|g| = 1e-2, then the "
+               "Hessian-preconditioned L-BFGS: the state of lbfgs-jit, about twice as fast), lbfgs-jit "
+               "(compiled L-BFGS), lbfgs, cg-jit or cg (the publication's conjugate gradients), newton, "
+               "lbfgs-pre (Hessian-preconditioned L-BFGS from the start), scipy-cg",
                choices=DISCRETE_METHODS),
         Option("gtol", float, 1e-7, "stop when max|dE/dx| <= gtol (eps/sigma); default 1e-7", positive),
         Option("max_iterations", int, 200_000, "iteration limit per minimization; default 200000", at_least(1)),

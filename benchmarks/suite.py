@@ -49,7 +49,7 @@ TARGETS = {
 POINTS = ((150.0, 9.0), (150.0, 2.0), (900.0, 3.0))
 #: every section; the round-two product paths come from :mod:`benchmarks.bench_product`
 SECTIONS = ("eval", "minimize", "memory", "scaling", "sweep", "relax", "true_minimum", "fresh", "large",
-            "large_fixed_R", "sweep_cli", "fem_branch", "baseline")
+            "large_fixed_R", "sweep_states", "sweep_cli", "fem_branch", "baseline")
 REPO = Path(__file__).resolve().parent.parent
 
 
@@ -431,6 +431,10 @@ def run_suite(out: str | Path, quick: bool = False, sections: tuple[str, ...] | 
     if "fresh" in sections:
         log("== relax in a fresh process")
         res["fresh"] = bp.bench_fresh()
+        save()
+    if "sweep_states" in sections:
+        log("== the sweep's points, default minimizer vs the previous one, N = 812")
+        res["sweep_states"] = bp.bench_sweep_states(n_cb=8 if quick else 40)
         save()
     if "sweep_cli" in sections:
         log("== shell-adhesion sweep, N = 812")

@@ -5,7 +5,8 @@ positions ``x`` ((N, 3) array, sigma) and the faces ((F, 3) int array).
 * moments of the part of the surface below a height (exact triangle clipping);
 * the crossings of a vertical axis with the surface, and local fits (quadric height
   function, algebraic sphere) around a vertex neighbourhood;
-* self-intersection (segment-triangle tests on nearby face pairs).
+* self-intersection (a radial-graph certificate, else segment-triangle tests on nearby
+  face pairs).
 
 Used by :mod:`discrete.observables`.
 """
@@ -14,7 +15,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 
 def inertia_tensor(x: np.ndarray) -> np.ndarray:
@@ -237,10 +237,63 @@ def _pairs_intersect(tri: np.ndarray, faces: np.ndarray, cen: np.ndarray, rad: n
 _PAIR_CHUNK = 200_000
 
 
+#: relative margin of the radial-graph certificate: a face whose triple product about the
+#: centre is below this fraction of the product of its corner distances counts as edge-on
+_RADIAL_MARGIN = 1e-10
+
+
+#: centres tried by :func:`self_intersecting` before the pair test: on the vertical through
+#: the bead centroid, at these fractions of the way up to the highest bead (at N = 812 the
+#: centroid certifies 36 of the 40 states of the benchmark sweep, half way up the rest)
+_CERTIFICATE_HEIGHTS = (0.0, 0.5)
+
+
+def radial_graph(x: np.ndarray, faces: np.ndarray, centre: np.ndarray | None = None) -> bool:
+    """True if the closed surface is certified embedded: a radial graph about ``centre``.
+
+    Let c be the centre (default: the bead centroid) and pi(p) = (p - c) / |p - c| the radial projection onto the unit
+    sphere. When every face (a, b, d) has a triple product det(a - c, b - c, d - c) of one
+    sign (beyond round-off), pi maps each face onto a spherical triangle of that
+    orientation, adjacent faces onto opposite sides of their common edge, so pi is a
+    branched covering of the sphere, with branch points at most at vertices. Its degree is
+    the sum of the faces' signed solid angles over 4 pi. Degree 1 leaves no room for a
+    branch point (a branch point of local degree w > 1 would give nearby directions w
+    preimages), so pi is a bijection: no two points of the surface lie on one ray from c,
+    and in particular no two faces intersect. The converse does not hold (a dimple seen
+    edge-on from c fails the test without crossing anything), so False means "not
+    certified", not "self-intersecting". Solid angles by the formula of Van Oosterom and
+    Strackee (IEEE Trans. Biomed. Eng. 30, 125 (1983)).
+
+    Parameters
+    ----------
+    x : (N, 3) array
+        Positions (sigma) of a closed, consistently oriented triangulation of the sphere.
+    faces : (F, 3) int array
+    centre : (3,) array, optional
+        The point c (sigma).
+    """
+    x = np.asarray(x, dtype=float).reshape(-1, 3)
+    r = x[np.asarray(faces)] - (x.mean(axis=0) if centre is None else np.asarray(centre, dtype=float))
+    a, b, d = r[:, 0], r[:, 1], r[:, 2]
+    det = np.einsum("ij,ij->i", a, np.cross(b, d))
+    la, lb, ld = (np.linalg.norm(v, axis=1) for v in (a, b, d))
+    if det[0] < 0:                                   # inward-oriented faces: mirror the signs
+        det = -det
+    if not np.all(det > _RADIAL_MARGIN * la * lb * ld):
+        return False
+    denom = la * lb * ld + np.einsum("ij,ij->i", a, b) * ld + np.einsum("ij,ij->i", a, d) * lb \
+        + np.einsum("ij,ij->i", b, d) * la
+    total = float(np.sum(2.0 * np.arctan2(det, denom)))  # 4 pi times the degree
+    return abs(total - 4.0 * math.pi) < math.pi
+
+
 def self_intersecting(x: np.ndarray, faces: np.ndarray) -> bool:
     """True if two triangles that share no vertex intersect.
 
-    Broad phase: two triangles are candidates when their centroids lie within the sum of
+    A surface certified embedded by :func:`radial_graph` about one of the centres
+    :data:`_CERTIFICATE_HEIGHTS` (a flattened shell seen from its centroid; a buckled one,
+    whose inverted cap hides part of it from the centroid, seen from higher up) is not
+    self-intersecting; any other goes through the test below. Broad phase: two triangles are candidates when their centroids lie within the sum of
     their centroid-to-corner distances ``rad``. Most triangles are "ordinary" (``rad`` at
     most twice its 90 % quantile); their pairs come from one cKDTree query with that
     bounded radius, so their number grows like the number of triangles. The few strongly
@@ -254,6 +307,18 @@ def self_intersecting(x: np.ndarray, faces: np.ndarray) -> bool:
     """
     x = np.asarray(x, dtype=float).reshape(-1, 3)
     faces = np.asarray(faces)
+    m = x.mean(axis=0)
+    for f in _CERTIFICATE_HEIGHTS:
+        if radial_graph(x, faces, m + [0.0, 0.0, f * (x[:, 2].max() - m[2])]):
+            return False
+    return _faces_cross(x, faces)
+
+
+def _faces_cross(x: np.ndarray, faces: np.ndarray) -> bool:
+    """The pair test of :func:`self_intersecting` (k-d tree broad phase, segment-triangle
+    narrow phase), for any shape."""
+    from scipy.spatial import cKDTree  # only here: importing it is ~0.4 s of a fresh process
+
     tri = x[faces]
     cen = tri.mean(axis=1)
     rad = np.linalg.norm(tri - cen[:, None, :], axis=2).max(axis=1)

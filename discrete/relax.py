@@ -18,7 +18,7 @@ import numpy as np
 from adhesion_common.errors import ParameterError
 from adhesion_common.regime import branch_of
 from adhesion_common.record import RECORD_KEYS, make_record, write_result_json
-from adhesion_common.spec import RunSpec
+from adhesion_common.spec import DEFAULT_DISCRETE_METHOD, RunSpec
 
 from .energy import ElasticConstants, ShellEnergy
 from .mesh import ShellMesh, geodesic_shell, initial_positions
@@ -26,9 +26,10 @@ from .sites import check_rest_on, contact_site, rest_site
 from .minimize import METHODS, MinimizeResult, minimize
 from .stability import EIG_TOL, StabilityReport, check_stability, escape_step
 
-#: the compiled L-BFGS: the same algorithm, memory and line search as "lbfgs", 1.5-2.5x
-#: faster; at N = 812 every method reaches the same states (docs/performance.md)
-DEFAULT_METHOD = "lbfgs-jit"
+#: compiled L-BFGS down to max|g| = 1e-2, then L-BFGS preconditioned by the factorized
+#: Hessian ("lbfgs-polish"): the path of "lbfgs-jit" to the last basin, so its state; about
+#: twice as fast at N = 812 (docs/performance.md, eighth round)
+DEFAULT_METHOD = DEFAULT_DISCRETE_METHOD
 #: the minimizer after a negative-curvature escape (true-minimum protocol): L-BFGS with the
 #: factorized Hessian as initial inverse Hessian (discrete.precondition); same minima as
 #: "lbfgs-jit" at the benchmark points, about 200 instead of 40000 iterations at N = 812

@@ -6,6 +6,10 @@ flattened and mirror-inverted spheres), never from a previous run.
 from __future__ import annotations
 
 import math
+import os
+import subprocess
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -15,9 +19,12 @@ from adhesion_common.potential import Z_MIN
 from adhesion_common.regime import ANISOTROPY_THRESHOLD, REGIMES, classify
 from discrete.energy import bending_energy, adhesion_energy
 from discrete.mesh import geodesic_shell, initial_positions
-from discrete.geometry import asphericities, inertia_tensor, self_intersecting
+from discrete.geometry import (_CERTIFICATE_HEIGHTS, _faces_cross, asphericities, inertia_tensor, radial_graph,
+                               self_intersecting)
 from discrete.observables import (OBSERVABLE_KEYS, angular_modes, indentation_lengths, measure, per_bead_adhesion,
                                   per_face_bending)
+
+REPO = Path(__file__).resolve().parent.parent
 
 
 # ---------------------------------------------------------------- synthetic shapes
@@ -317,8 +324,59 @@ def test_self_intersection_agrees_with_all_pairs(mesh92):
             x[moved] = centre - (x[moved] - centre) * rng.uniform(0.0, 1.6)
         ref = _self_intersecting_all_pairs(x, mesh92.faces)
         assert self_intersecting(x, mesh92.faces) == ref, trial
+        assert _faces_cross(x, mesh92.faces) == ref, trial    # the pair test alone, certified or not
         verdicts.append(ref)
     assert any(verdicts) and not all(verdicts)      # both outcomes were exercised
+
+
+def test_radial_graph_certifies_only_shapes_without_crossings(mesh92):
+    # the certificate is sufficient: whenever it holds (about any centre), no pair of faces
+    # crosses (all-pairs reference); noisy spheres exercise both outcomes, and a cap pushed
+    # through the top is never certified
+    rng = np.random.default_rng(11)
+    x0 = initial_positions(mesh92)
+    outcomes = set()
+    for trial in range(30):
+        x = x0 + rng.normal(scale=0.03 * (trial % 6), size=x0.shape) * mesh92.R
+        crossing = _self_intersecting_all_pairs(x, mesh92.faces)
+        for centre in (None, x.mean(axis=0) + rng.normal(scale=0.3, size=3) * mesh92.R):
+            certified = radial_graph(x, mesh92.faces, centre)
+            assert not (certified and crossing), trial
+            outcomes.add((certified, crossing))
+    assert {(True, False), (False, False), (False, True)} <= outcomes
+    x = x0.copy()
+    cap = x[:, 2] < x[:, 2].min() + 0.3 * mesh92.R
+    x[cap, 2] += 2.2 * mesh92.R
+    m = x.mean(axis=0)
+    assert not any(radial_graph(x, mesh92.faces, m + [0.0, 0.0, f * (x[:, 2].max() - m[2])])
+                   for f in _CERTIFICATE_HEIGHTS)
+    assert self_intersecting(x, mesh92.faces)
+
+
+@pytest.mark.parametrize("depth,certified", [(0.2, True), (0.8, False)])
+def test_inverted_cap_certified_or_left_to_the_pair_test(depth, certified):
+    # the bottom cap mirrored upwards (a dimple; no crossing): a shallow one is a radial
+    # graph about the centroid, a deep one about none of the centres tried, and the pair
+    # test decides it
+    mesh272 = geodesic_shell(272)
+    x = initial_positions(mesh272)
+    z_cut = x[:, 2].min() + depth * mesh272.R
+    low = x[:, 2] < z_cut
+    x[low, 2] = 2.0 * z_cut - x[low, 2]
+    m = x.mean(axis=0)
+    found = [radial_graph(x, mesh272.faces, m + [0.0, 0.0, f * (x[:, 2].max() - m[2])]) for f in _CERTIFICATE_HEIGHTS]
+    assert found[0] == certified and any(found) == certified
+    assert not self_intersecting(x, mesh272.faces) and not _self_intersecting_all_pairs(x, mesh272.faces)
+
+
+def test_relax_of_a_certified_state_does_not_import_the_kd_tree():
+    # the radial-graph certificate spares a fresh process (the CLI) importing scipy.spatial
+    script = ("import sys; from discrete.relax import relax; r = relax(N=92, Cs=150.0, Cb=9.0).as_dict(); "
+              "print(r['self_intersecting'], 'scipy.spatial' in sys.modules)")
+    run = subprocess.run([sys.executable, "-c", script], cwd=REPO, env=dict(os.environ, PYTHONPATH=str(REPO)),
+                         capture_output=True, text=True, timeout=300)
+    assert run.returncode == 0, run.stderr
+    assert run.stdout.split()[-2:] == ["False", "False"]
 
 
 def test_spike_through_the_shell_is_found_by_the_stretched_phase(mesh812):

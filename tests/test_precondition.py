@@ -61,7 +61,7 @@ def test_true_minimum_escape_method_gives_the_same_minimum() -> None:
     a = relax(N=92, Cs=900, Cb=3, protocol="true-minimum")
     b = relax(N=92, Cs=900, Cb=3, protocol="true-minimum", escape_method="lbfgs-jit")
     ra, rb = a.as_dict(), b.as_dict()
-    assert ra["escapes"] >= 1 and ra["escape_method"] == "lbfgs-pre" and ra["method"] == "lbfgs-jit"
+    assert ra["escapes"] >= 1 and ra["escape_method"] == "lbfgs-pre" and ra["method"] == "lbfgs-polish"
     assert rb["escape_method"] == "lbfgs-jit"
     assert ra["stable"] and rb["stable"] and ra["converged"] and rb["converged"]
     assert ra["E_tot"] == pytest.approx(rb["E_tot"], rel=1e-9)
@@ -106,12 +106,12 @@ def test_polish_is_honest_about_its_limits() -> None:
 
 def test_polish_through_relax_and_the_study_chains() -> None:
     """``method="lbfgs-polish"`` is a relax option (and of the continuum-limit chains'
-    discrete_state): the same state and record as the default at N = 92; a misspelt
+    discrete_state): the same state as ``lbfgs-jit`` at N = 92; a misspelt
     method is refused."""
     from studies.compare import discrete_state
 
     a = relax(N=92, Cs=150, Cb=9, method="lbfgs-polish", check=False).as_dict()
-    b = relax(N=92, Cs=150, Cb=9, check=False).as_dict()
+    b = relax(N=92, Cs=150, Cb=9, method="lbfgs-jit", check=False).as_dict()
     assert a["method"] == "lbfgs-polish" and a["converged"] and a["grad_norm"] <= 1e-7
     assert a["E_tot"] == pytest.approx(b["E_tot"], rel=1e-9)
     rec, _ = discrete_state(92, 150.0, 9.0, method="lbfgs-polish", check=False)
@@ -135,3 +135,22 @@ def test_chained_sweep_takes_the_preconditioned_methods() -> None:
         assert [r["method"] for r in recs] == [method] * 2 and all(r["converged"] for r in recs)
         for a, b in zip(recs, ref):
             assert a["E_tot"] == pytest.approx(b["E_tot"], rel=1e-9)
+
+
+@pytest.mark.parametrize("Cs,Cb", [(150.0, 9.0), (900.0, 3.0), (150.0, 2.0)])
+def test_relax_default_reaches_the_lbfgs_jit_state(Cs: float, Cb: float) -> None:
+    """The default minimizer of relax (and so of the CLI and the sweeps) is ``lbfgs-polish``;
+    from the sphere it ends in the state of the previous default ``lbfgs-jit``: the same
+    E_tot, Morse index, regime and lowest eigenvalues (N = 272, the benchmark points)."""
+    from adhesion_common.spec import DEFAULT_DISCRETE_METHOD
+    from discrete.relax import DEFAULT_METHOD
+
+    assert DEFAULT_METHOD == DEFAULT_DISCRETE_METHOD == "lbfgs-polish"
+    new = relax(N=272, Cs=Cs, Cb=Cb).as_dict()
+    old = relax(N=272, Cs=Cs, Cb=Cb, method="lbfgs-jit").as_dict()
+    assert new["method"] == "lbfgs-polish" and old["method"] == "lbfgs-jit"
+    assert new["converged"] and old["converged"]
+    assert new["E_tot"] == pytest.approx(old["E_tot"], rel=1e-9)
+    assert new["morse_index"] == old["morse_index"] and new["regime"] == old["regime"]
+    np.testing.assert_allclose(new["lowest_eigenvalues"], old["lowest_eigenvalues"], rtol=1e-5, atol=1e-6)
+    assert new["iterations"] < old["iterations"]
