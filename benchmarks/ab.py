@@ -12,6 +12,9 @@ the previous source tree and on the current one in turn (previous, current, prev
 * ``fresh`` -- ``relax(N=812, Cs=150, Cb=9)`` in a fresh interpreter (imports, call,
   process wall time) and the number of modules it imports;
 * ``kernel`` -- energy + gradient per call at N = 812 and 2432;
+* ``sweep`` -- the quick ``sweep_cli`` benchmark (``shell-adhesion sweep``, 40 points at
+  N = 812) with ``AB_SWEEP_WORKERS`` processes (default 2): wall time, converged and
+  stable counts;
 * ``fourier`` -- the FEM's harmonic stability m = 0..12 (verdict, warm-started and cold
   spectra) at three branch states C_b = 3 x 0.98^k (k = 1..3, C_s = 900, 200 elements), as
   ratios to a Newton iteration of the same equilibrium in the same process (wall-clock and
@@ -147,8 +150,14 @@ for k in range(1, len(states)):
 print(json.dumps(out))
 """
 
+_SWEEP = r"""
+import json
+from benchmarks.bench_product import bench_sweep_cli
+print(json.dumps(bench_sweep_cli(n_cb=8, workers=int(__import__("os").environ.get("AB_SWEEP_WORKERS", "2")))))
+"""
+
 SECTIONS = {"relax": _RELAX.replace("POINTS", repr(POINTS)), "fresh": _FRESH, "kernel": _KERNEL,
-            "fourier": _FOURIER}
+            "fourier": _FOURIER, "sweep": _SWEEP}
 #: sections that a tree of the discrete model alone (no fem_shell) cannot run
 FEM_SECTIONS = ("fourier",)
 
@@ -223,6 +232,15 @@ def summarize(res: dict) -> dict:
             k[N] = dict(min_us=best, median_us=med, ratio_min=best["previous"] / best["current"],
                         ratio_median=med["previous"] / med["current"])
         out["kernel"] = k
+    if "sweep" in res:
+        w = {lab: min(r["result"]["wall_seconds"] for r in res["sweep"][lab]) for lab in ("previous", "current")}
+        out["sweep"] = dict(wall_seconds=w, ratio=w["previous"] / w["current"],
+                            workers=res["sweep"]["current"][0]["result"]["workers"],
+                            points=res["sweep"]["current"][0]["result"]["points"],
+                            converged={lab: [r["result"]["converged"] for r in res["sweep"][lab]]
+                                       for lab in ("previous", "current")},
+                            stable={lab: [r["result"]["stable"] for r in res["sweep"][lab]]
+                                    for lab in ("previous", "current")})
     if "fourier" in res:
         rows = []
         n_states = len(res["fourier"]["current"][0]["result"])
