@@ -18,7 +18,10 @@ the previous source tree and on the current one in turn (previous, current, prev
 * ``fourier`` -- the FEM's harmonic stability m = 0..12 (verdict, warm-started and cold
   spectra) at three branch states C_b = 3 x 0.98^k (k = 1..3, C_s = 900, 200 elements), as
   ratios to a Newton iteration of the same equilibrium in the same process (wall-clock and
-  CPU time), with the verdicts and lowest eigenvalues of both trees.
+  CPU time), with the verdicts and lowest eigenvalues of both trees;
+* ``fem_branch`` -- the FEM branch C_b 50 -> 1 at C_s = 900 (200 elements) warm, best of
+  two: wall and CPU time, points, Newton iterations, the folds, and H, E_tot and the Morse
+  index at every point (the same-state check).
 
 ``python -m benchmarks.ab --previous DIR --current DIR --out ab.json [--rounds 3]``, where
 DIR is a checkout of the package (e.g. ``git archive <commit> | tar -x -C DIR``).
@@ -156,10 +159,34 @@ from benchmarks.bench_product import bench_sweep_cli
 print(json.dumps(bench_sweep_cli(n_cb=8, workers=int(__import__("os").environ.get("AB_SWEEP_WORKERS", "2")))))
 """
 
+_FEM_BRANCH = r"""
+import json, os, time
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+from fem_shell import api
+from fem_shell.shell_setup import ShellSetup
+S = ShellSetup(N=812, Cs=900.0, Cb=50.0, n_el=200)
+def branch():
+    return api.solve_branch(S, param="Cb", stop=(1.0, 50.0), method="arclength")
+branch()
+best = None
+for _ in range(2):
+    t, c = time.perf_counter(), time.process_time()
+    br = branch()
+    dt, dc = time.perf_counter() - t, time.process_time() - c
+    if best is None or dt < best[0]:
+        best = (dt, dc, br)
+dt, dc, br = best
+col = lambda k: [float(r[k]) for r in br.rows]
+print(json.dumps(dict(seconds=dt, cpu_seconds=dc, points=len(br.rows), newton_iterations=int(sum(col("newton_iterations"))),
+                      folds_Cb=[br.rows[i]["Cb"] for i in br.folds], all_converged=all(r["converged"] for r in br.rows),
+                      Cb=col("Cb"), H=col("H"), E_tot=col("E_tot"), morse_index=col("morse_index"),
+                      load_average=os.getloadavg()[0])))
+"""
+
 SECTIONS = {"relax": _RELAX.replace("POINTS", repr(POINTS)), "fresh": _FRESH, "kernel": _KERNEL,
-            "fourier": _FOURIER, "sweep": _SWEEP}
+            "fourier": _FOURIER, "sweep": _SWEEP, "fem_branch": _FEM_BRANCH}
 #: sections that a tree of the discrete model alone (no fem_shell) cannot run
-FEM_SECTIONS = ("fourier",)
+FEM_SECTIONS = ("fourier", "fem_branch")
 
 
 def _run(tree: Path, code: str, parse: bool = True) -> tuple[float, object]:
@@ -258,6 +285,28 @@ def summarize(res: dict) -> dict:
                 for k in ("lowest_cold", "lowest_warm"))
             rows.append(row)
         out["fourier"] = rows
+    if "fem_branch" in res:
+        out["fem_branch"] = _summarize_branch(res["fem_branch"])
+    return out
+
+
+def _summarize_branch(runs: dict) -> dict:
+    """Best wall and CPU time per tree, the ratio previous / current, and the same-state check:
+    when both trees trace the same point sequence, H and E_tot point by point; otherwise
+    the folds (the branch points themselves differ then)."""
+    out: dict = {}
+    for q in ("seconds", "cpu_seconds"):
+        best = {lab: min(r["result"][q] for r in runs[lab]) for lab in ("previous", "current")}
+        out[q] = best
+        out[q.replace("seconds", "ratio")] = best["previous"] / best["current"]
+    p, c = runs["previous"][0]["result"], runs["current"][0]["result"]
+    for q in ("points", "newton_iterations", "folds_Cb", "all_converged"):
+        out[q] = {"previous": p[q], "current": c[q]}
+    out["folds_max_rel_diff"] = (max(abs(a - b) / abs(a) for a, b in zip(p["folds_Cb"], c["folds_Cb"]))
+                                 if len(p["folds_Cb"]) == len(c["folds_Cb"]) else None)
+    if p["points"] == c["points"] and np.array_equal(p["morse_index"], c["morse_index"]):
+        out["max_rel_diff"] = {q: float(np.max(np.abs(np.array(p[q]) - np.array(c[q])) / np.abs(np.array(p[q]))))
+                               for q in ("Cb", "H", "E_tot")}
     return out
 
 

@@ -10,7 +10,7 @@ eigenvalues and so affordable at every continuation point.
 from __future__ import annotations
 
 import numpy as np
-from scipy.linalg import eigvals_banded, solve_banded
+from scipy.linalg import eigvals_banded, get_lapack_funcs, solve_banded
 
 from adhesion_common.jit import njit
 
@@ -20,8 +20,28 @@ KU = HALF_BANDWIDTH
 
 
 def band_solve(band: np.ndarray, rhs: np.ndarray) -> np.ndarray:
-    """Solve K x = rhs for a (17, n) general band matrix; rhs (n,) or (n, k)."""
-    return solve_banded((KU, KU), band, rhs, overwrite_ab=False, check_finite=False)
+    """Solve K x = rhs for a (17, n) general band matrix; rhs (n,) or (n, k).
+
+    LAPACK's ``gbsv`` called directly: what ``scipy.linalg.solve_banded`` calls, the same
+    numbers, without its validation layers (a tenth of a solve at n ~ 1200, where Newton
+    solves at every iterate). Raises ``numpy.linalg.LinAlgError`` for an exactly singular
+    matrix, as solve_banded does.
+    """
+    band = np.asarray(band, dtype=float)
+    rhs = np.asarray(rhs, dtype=float)
+    if band.shape != (2 * KU + 1, rhs.shape[0]) or rhs.size == 0 or rhs.shape[0] < 2:
+        return solve_banded((KU, KU), band, rhs, overwrite_ab=False, check_finite=False)
+    work = np.zeros((3 * KU + 1, band.shape[1]))  # LU storage: KU more rows for the fill-in
+    work[KU:] = band
+    _, _, x, info = _GBSV(KU, KU, work, rhs, overwrite_ab=True, overwrite_b=False)
+    if info > 0:
+        raise np.linalg.LinAlgError("singular matrix")
+    if info < 0:
+        raise ValueError(f"illegal value in argument {-info} of gbsv")
+    return x
+
+
+_GBSV = get_lapack_funcs("gbsv", (np.zeros(1),))
 
 
 @njit(cache=True)

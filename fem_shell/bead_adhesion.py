@@ -95,23 +95,24 @@ class BeadSampledModel(ShellModel):
                            minlength=self.m.ndof)
 
     def assemble(self, u: np.ndarray, c: Coefficients, order: int = 2,
-                 apply_bc: bool = True, dc: Coefficients | None = None) -> Assembly:
+                 apply_bc: bool = True, dc: Coefficients | None = None, energy: bool = True) -> Assembly:
         """As :meth:`ShellModel.assemble`, with the adhesion summed over the beads."""
         scale = c.adhesion / self.density
+        energy = energy or order == 0
         out = super().assemble(u, replace(c, adhesion=0.0), order, apply_bc,
-                               None if dc is None else replace(dc, adhesion=0.0))
+                               None if dc is None else replace(dc, adhesion=0.0), energy=energy)
         need = scale != 0.0 or (dc is not None and dc.adhesion != 0.0)
         if not need:
             return out
         zp = self.point_heights(u)
         if zp.min() <= 0.0:
             raise ParameterError("a bead of the shell is at z <= 0 (inside the substrate)")
-        W = wall_energy_per_bead(zp)
         dW = wall_force_per_bead(zp) if order >= 1 else None
         d2W = wall_curvature_per_bead(zp) if order >= 2 else None
-        Wsum = scale * float(self.weights @ W)
-        out.parts["W"] += Wsum
-        out.energy += Wsum
+        if energy:
+            Wsum = scale * float(self.weights @ wall_energy_per_bead(zp))
+            out.parts["W"] += Wsum
+            out.energy += Wsum
         if order == 0:
             return out
         g = self._point_gradient(scale, dW)

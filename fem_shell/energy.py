@@ -406,6 +406,9 @@ class ShellModel:
             for k in range(max(0, j - HALF_BANDWIDTH), min(n, j + HALF_BANDWIDTH + 1)):
                 mask[HALF_BANDWIDTH + j - k, k] = True  # row j
         self._dirichlet_mask = mask
+        #: the same entries as flat indices into the (17, ndof) band (a boolean mask over the
+        #: whole band costs more than the assembly of the boundary rows)
+        self._dirichlet_flat = np.flatnonzero(mask)
         self._ztop = meridian.dof(-1, 1)
         self._zbot = meridian.dof(0, 1)
 
@@ -433,8 +436,11 @@ class ShellModel:
         """
         return self._full_point(q, c, order)
 
-    def _full_point(self, q: np.ndarray, c: Coefficients, order: int):
-        """Energy density per ds (and its q-derivatives) of all terms on the full rule."""
+    def _full_point(self, q: np.ndarray, c: Coefficients, order: int, energy: bool = True):
+        """Energy density per ds (and its q-derivatives) of all terms on the full rule.
+
+        ``energy=False`` (order >= 1): the densities of the adhesion and the loads are not
+        evaluated (``W`` and ``E_ext`` are None); the derivatives are the same."""
         Q = self.m.full
         r, dr, z, dz, psi, dpsi = q
         zs = self.opt.bending == "zero-spontaneous"
@@ -445,12 +451,13 @@ class ShellModel:
             Q.a0, Q.dpsi0, self.opt.nu, c.Yh, c.kappa, 0.0 if zs else c.kappa_bar,
             (4.0 * math.pi * c.kappa / self.R) if zs else 0.0, order)
         A = TWO_PI * Q.r0
-        e_adh = np.zeros_like(r)
-        if c.adhesion != 0.0:
+        energy = energy or order == 0
+        e_adh = np.zeros_like(r) if energy else None
+        if c.adhesion != 0.0 and energy:
             # the per-bead potential of adhesion_common.potential smeared with the bead density
             e_adh = A * c.adhesion * wall_energy_per_bead(z)
-        e_ext = np.zeros_like(r)
-        if c.pressure != 0.0:
+        e_ext = np.zeros_like(r) if energy else None
+        if c.pressure != 0.0 and energy:
             e_ext = e_ext + c.pressure * math.pi * r * r * dz
         # penalty walls: 1/2 k o^2 with o the overlap, ramp(z - zp) above the plate,
         # ramp(zf - z) below the floor; (o, o', o'') are d/dz of the overlap
@@ -463,7 +470,7 @@ class ShellModel:
         if c.plate_stiffness != 0.0 and zf is not None:
             o, do, d2o = _ramp(zf - z, self.opt.wall_smoothing)
             walls.append((o, -do, d2o))
-        for o, do, d2o in walls:
+        for o, do, d2o in walls if energy else ():
             e_ext = e_ext + A * 0.5 * c.plate_stiffness * o * o
         dens = {"E_s": e_mem, "E_b": e_bend, "W": e_adh, "E_ext": e_ext}
         if order == 0:
@@ -508,8 +515,12 @@ class ShellModel:
         return float(min(zq.min(), self.m.nodal(u)[:, 1].min()))
 
     def assemble(self, u: np.ndarray, c: Coefficients, order: int = 2,
-                 apply_bc: bool = True, dc: Coefficients | None = None) -> Assembly:
+                 apply_bc: bool = True, dc: Coefficients | None = None, energy: bool = True) -> Assembly:
         """Energy, gradient (order >= 1) and band tangent (order 2) at ``u``.
+
+        ``energy=False`` (order >= 1): the energy is not evaluated (``energy`` NaN,
+        ``parts`` empty), for Newton's residuals and tangents; gradient and tangent are
+        the same numbers.
 
         The gradient is zeroed and the tangent replaced by a scaled identity on the
         symmetry-fixed unknowns, so the returned objects act on the free unknowns only.
@@ -529,19 +540,23 @@ class ShellModel:
         qf = m.full.fields(U)
         if c.adhesion != 0.0 and qf[2].min() <= 0.0:
             raise ParameterError("a point of the shell is at z <= 0 (inside the substrate)")
-        dens, Gf, Hf = self._full_point(qf, c, order)
+        energy = energy or order == 0
+        dens, Gf, Hf = self._full_point(qf, c, order, energy=energy)
         qr = m.reduced.fields(U)
         esh, Gr, Hr = self._shear_point(qr, c, order)
         wf, wr = m.full.w, m.reduced.w
-        parts = {k: float(np.sum(v * wf)) for k, v in dens.items()}
-        parts["E_shear"] = float(np.sum(esh * wr))
-        if self.opt.bending == "zero-spontaneous":
-            parts["E_b"] -= 8.0 * math.pi * c.kappa
-        # point forces at the poles: potential of the loads
-        parts["E_ext"] += c.force_top * u[self._ztop] - c.force_bottom * u[self._zbot]
-        parts["E_gauss_const"] = 4.0 * math.pi * c.kappa_bar if self.opt.bending == "zero-spontaneous" else 0.0
-        energy = parts["E_s"] + parts["E_shear"] + parts["E_b"] + parts["W"] + parts["E_ext"]
-        out = Assembly(energy=energy, parts=parts)
+        if energy:
+            parts = {k: float(np.sum(v * wf)) for k, v in dens.items()}
+            parts["E_shear"] = float(np.sum(esh * wr))
+            if self.opt.bending == "zero-spontaneous":
+                parts["E_b"] -= 8.0 * math.pi * c.kappa
+            # point forces at the poles: potential of the loads
+            parts["E_ext"] += c.force_top * u[self._ztop] - c.force_bottom * u[self._zbot]
+            parts["E_gauss_const"] = 4.0 * math.pi * c.kappa_bar if self.opt.bending == "zero-spontaneous" else 0.0
+            out = Assembly(energy=parts["E_s"] + parts["E_shear"] + parts["E_b"] + parts["W"] + parts["E_ext"],
+                           parts=parts)
+        else:
+            out = Assembly(energy=math.nan, parts={})
         if order == 0:
             return out
         ge = self._element_vector(Gf, wf, m.full) + self._element_vector(Gr, wr, m.reduced)
@@ -552,9 +567,12 @@ class ShellModel:
             g[self.fixed] = 0.0
         out.grad = g
         if dc is not None:
-            _, Gf2, _ = self._full_point(qf, dc, 1)
-            _, Gr2, _ = self._shear_point(qr, dc, 1)
-            g2 = m.assemble_vector(self._element_vector(Gf2, wf, m.full) + self._element_vector(Gr2, wr, m.reduced))
+            _, Gf2, _ = self._full_point(qf, dc, 1, energy=False)
+            ge2 = self._element_vector(Gf2, wf, m.full)
+            if dc.Yh != 0.0:  # else the shear term's gradient is zero
+                _, Gr2, _ = self._shear_point(qr, dc, 1)
+                ge2 = ge2 + self._element_vector(Gr2, wr, m.reduced)
+            g2 = m.assemble_vector(ge2)
             g2[self._ztop] += dc.force_top
             g2[self._zbot] -= dc.force_bottom
             if apply_bc:
@@ -566,7 +584,7 @@ class ShellModel:
             add_tangent_band(np.ascontiguousarray(Hr), wr, m.reduced.phi, m.reduced.dphi, band)
             if apply_bc:
                 scale = float(np.max(np.abs(band[HALF_BANDWIDTH]))) or 1.0
-                band[self._dirichlet_mask] = 0.0
+                band.reshape(-1)[self._dirichlet_flat] = 0.0
                 band[HALF_BANDWIDTH, self.fixed] = scale
             out.band = band
         return out

@@ -95,8 +95,8 @@ class LocalModuliModel(BeadSampledModel):
             self._stretch = (_profile(ms, al[0], Q.s) - 1.0, _profile(ms, al[1], Q.s) - 1.0,
                              nu * (_profile(ms, al[2], Q.s) - 1.0))
 
-    def _full_point(self, q: np.ndarray, c, order: int):
-        dens, G, H = super()._full_point(q, c, order)
+    def _full_point(self, q: np.ndarray, c, order: int, energy: bool = True):
+        dens, G, H = super()._full_point(q, c, order, energy)
         stretch = self._stretch is not None and c.Yh != 0.0
         if not stretch and c.kappa == 0.0:
             return dens, G, H

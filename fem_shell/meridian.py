@@ -329,7 +329,8 @@ class Meridian:
         # Lagrange P2 on [0,1] with nodes 0, 1/2, 1 in node order (left, mid, right)
         N = np.stack([(1 - xi) * (1 - 2 * xi), 4 * xi * (1 - xi), xi * (2 * xi - 1)], axis=-1)
         U = np.asarray(u)[self.elem_dofs].reshape(self.n_el, 3, NFIELD)  # (e, node, field)
-        X = np.einsum("pa,eaf->epf", N, U).reshape(-1, NFIELD)
+        # (p, a) @ (e, a, f): a batched product; einsum's generic loop costs ~20x here
+        X = np.matmul(N, U).reshape(-1, NFIELD)
         xv = self.mesh.p[0]
         s = (xv[:-1, None] + (xv[1:] - xv[:-1])[:, None] * xi[None, :]).ravel()
         X = np.vstack([X, self.nodal(u)[-1]])

@@ -177,7 +177,7 @@ def newton(problem: Problem, u0: np.ndarray, lam0: float, *, constraint: tuple |
             reason = "non-finite tangent"
             code = "non_finite"
             break
-        floor = problem.roundoff_floor(J, u) if hasattr(problem, "roundoff_floor") else 0.0
+        floor = floor0 if it == 0 else (problem.roundoff_floor(J, u) if hasattr(problem, "roundoff_floor") else 0.0)
         c_ok = abs(gc) <= ctol_of(u, lam)
         if nrm <= tol and c_ok:
             converged = True

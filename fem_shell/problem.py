@@ -104,12 +104,12 @@ class ShellProblem:
         self.from_param = lambda x: x
 
     def residual(self, u: np.ndarray, lam: float) -> np.ndarray:
-        return self.model.assemble(u, self.coefficients(lam), order=1).grad
+        return self.model.assemble(u, self.coefficients(lam), order=1, energy=False).grad
 
     def residual_jacobian(self, u: np.ndarray, lam: float) -> tuple[np.ndarray, np.ndarray]:
         # dR/dlam is computed in the same pass and cached: Newton on the bordered system
         # asks for it at the same point right after
-        a = self.model.assemble(u, self.coefficients(lam), order=2, dc=self.dcoefficients(lam))
+        a = self.model.assemble(u, self.coefficients(lam), order=2, dc=self.dcoefficients(lam), energy=False)
         self._cache = (u.copy(), lam, a.grad_dc)
         return a.grad, a.band
 
@@ -121,7 +121,10 @@ class ShellProblem:
 
     def roundoff_floor(self, J: np.ndarray, u: np.ndarray) -> float:
         """Residual norm that double precision can resolve: eps * max|K| * ||u||."""
-        return float(np.finfo(float).eps * np.max(np.abs(J)) * np.linalg.norm(u))
+        # max|K| from the two extremes (exactly the same number, without an |K| temporary:
+        # Newton asks at every iterate); a NaN propagates through both
+        hi, lo = J.max(), J.min()
+        return float(np.finfo(float).eps * (hi if hi >= -lo else -lo) * np.linalg.norm(u))
 
     def dcoefficients(self, lam: float) -> Coefficients:
         """dc/dlam (central difference of ``coefficients``, exact for the linear maps)."""
@@ -136,7 +139,7 @@ class ShellProblem:
         cu = getattr(self, "_cache", None)
         if cu is not None and cu[1] == lam and np.array_equal(cu[0], u):
             return cu[2]
-        return self.model.assemble(u, self.dcoefficients(lam), order=1).grad
+        return self.model.assemble(u, self.dcoefficients(lam), order=1, energy=False).grad
 
     def solve(self, J: np.ndarray, rhs: np.ndarray) -> np.ndarray:
         return band_solve(J, rhs)

@@ -96,8 +96,8 @@ class ShellSetup:
         return _meridian_cache(self.R, self.n_el, self.grading)
 
     def model(self) -> ShellModel:
-        return ShellModel(self.meridian(), ShellModelOptions(nu=self.continuum().nu, bending=self.bending,
-                                                             shear_penalty=self.shear_penalty))
+        opt = ShellModelOptions(nu=self.continuum().nu, bending=self.bending, shear_penalty=self.shear_penalty)
+        return _model_cache(self.meridian(), opt)
 
     def problem(self, param: str = "Cb", log: bool = True) -> ShellProblem:
         """One-parameter problem in ``param`` (Cb, Cs or eps).
@@ -134,6 +134,7 @@ class ShellSetup:
 
 
 _MERIDIANS: dict = {}
+_MODELS: dict = {}
 
 
 def _meridian_cache(R: float, n_el: int, grading: float) -> Meridian:
@@ -143,3 +144,17 @@ def _meridian_cache(R: float, n_el: int, grading: float) -> Meridian:
             _MERIDIANS.clear()
         _MERIDIANS[key] = Meridian(R, n_el, grading)
     return _MERIDIANS[key]
+
+
+def _model_cache(meridian: Meridian, opt: ShellModelOptions) -> ShellModel:
+    """The model on ``meridian`` with options ``opt``, built once: a branch asks for
+    it at every point (its observables), and building it (the fixed unknowns, the
+    Dirichlet mask) costs a third of an assembly. A model holds no state that a solve
+    changes, so one instance serves every caller."""
+    key = (id(meridian), opt)
+    hit = _MODELS.get(key)
+    if hit is None or hit.m is not meridian:  # an id may be reused once a meridian is gone
+        if len(_MODELS) > 16:
+            _MODELS.clear()
+        hit = _MODELS[key] = ShellModel(meridian, opt)
+    return hit
