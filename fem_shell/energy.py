@@ -611,5 +611,5 @@ class ShellModel:
             if not np.any(cc.as_array()):
                 out[name] = 0.0
                 continue
-            out[name] = float(np.linalg.norm(self.assemble(u, cc, order=1).grad))
+            out[name] = float(np.linalg.norm(self.assemble(u, cc, order=1, energy=False).grad))
         return out

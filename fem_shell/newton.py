@@ -142,11 +142,13 @@ def newton(problem: Problem, u0: np.ndarray, lam0: float, *, constraint: tuple |
             return 0.0
         return float(constraint[0] @ u + constraint[1] * lam - constraint[2])
 
+    abs_cu = np.abs(constraint[0]) if constraint is not None else None
+
     def ctol_of(u: np.ndarray, lam: float) -> float:
         # round-off level of the (linear) constraint: 1e-12 of the size of its terms
         if constraint is None:
             return 1.0
-        return 1e-12 * (abs(constraint[2]) + float(np.abs(constraint[0]) @ np.abs(u))
+        return 1e-12 * (abs(constraint[2]) + float(abs_cu @ np.abs(u))
                         + abs(constraint[1] * lam)) + 1e-300
 
     g, J = problem.residual_jacobian(u, lam)
