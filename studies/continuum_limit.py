@@ -184,8 +184,8 @@ TRANSITION_DEFAULTS = {
     "buckled_end_N_values": (812, 2432, 7292, 21872),
     "buckled_end_sites": ("five-fold",),
     "buckled_end_Cb": {"five-fold": ((6.0, 4.6, 4.0, 3.6, 3.4, 3.2, 3.0, 2.8, 2.4),
-                                     (2.8, 3.2, 3.6, 3.8, 4.0, 4.2, 4.3, 4.4, 4.45, 4.5, 4.55, 4.6, 4.65, 4.7,
-                                      4.75, 4.8, 4.9, 5.0))},
+                                     (2.8, 3.2, 3.6, 3.8, 4.0, 4.2, 4.3, 4.4, 4.44, 4.48, 4.5, 4.52, 4.54, 4.56,
+                                      4.58, 4.6, 4.62, 4.64, 4.66, 4.68, 4.7, 4.72, 4.75, 4.8, 4.9, 5.0))},
 }
 TRANSITION_COLUMNS = ("N", "L0", "R", "rest_on", "Cs_ref", "model", "variant", "Cb_low", "Cb_low_err", "Cb_high",
                       "Cb_high_err", "maxwell_Cb", "Cb_inflection", "Cb_inflection_err", "left_site_down",
@@ -775,8 +775,8 @@ def branch_end(N: int, rest_on: str, Cs_ref: float, Cb_path_ref: Sequence[float]
     # are not the branch's end); and it is simple at the last state: a saddle-node needs a
     # simple eigenvalue, while a pair degenerate by the rest site's rotational symmetry is a
     # symmetry-breaking (rolling or polygonal) mode, whose crossing does not end the branch
-    last = vals[-1]
-    simple = np.array([np.sum(np.abs(last - v) <= DEGENERATE_RTOL * abs(v)) == 1 for v in last])
+    last, spectrum = vals[-1], np.asarray(states[-1]["eigenvalues"])
+    simple = np.array([np.sum(np.abs(spectrum - v) <= DEGENERATE_RTOL * abs(v)) == 1 for v in last])
     peak = vals.max(axis=0)
     rel = np.where((vals[0] > 0) & simple, last / np.where(peak > 0, peak, 1.0), np.inf)
     if not np.isfinite(rel).any():   # no simple mode among the k: fall back to every positive one
