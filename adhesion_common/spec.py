@@ -208,11 +208,12 @@ COMMON: tuple[Option, ...] = (
 
 #: minimizers of the discrete model (``discrete.minimize.METHODS`` registers exactly these)
 DISCRETE_METHODS = ("lbfgs-jit", "lbfgs", "cg-jit", "cg", "newton", "lbfgs-pre", "lbfgs-polish", "scipy-cg")
-#: the discrete model's default minimizer: it follows ``lbfgs-jit``'s path down to
-#: max|g| = 1e-2 and descends the last basin with the factorized Hessian; at every point
-#: of the N = 812 benchmark sweep and the benchmark points it reaches ``lbfgs-jit``'s state
-#: (E_tot to 1e-13 relative) in about half the time (docs/performance.md, eighth round)
-DEFAULT_DISCRETE_METHOD = "lbfgs-polish"
+#: the discrete model's default minimizer. ``lbfgs-polish`` (the same path down to
+#: max|g| = 1e-2, then the factorized Hessian) is about twice as fast and reaches the same
+#: state at 79 of the 80 N = 812 sweep points audited, but not at all: where lbfgs-jit
+#: crawls for thousands of iterations below 1e-2 it can roll on to another stable state
+#: (docs/performance.md, eighth round), so it stays an explicit option
+DEFAULT_DISCRETE_METHOD = "lbfgs-jit"
 PROTOCOLS = ("pole-balanced", "true-minimum")
 BACKENDS = ("auto", "numba", "numpy")
 BENDING_MODELS = ("zero-spontaneous", "classical")
@@ -260,10 +261,10 @@ OPTIONS: dict[str, tuple[Option, ...]] = {
         Option("rest_on", str, "five-fold", REST_ON_HELP + "; default five-fold", choices=REST_SITES),
         Option("protocol", str, "pole-balanced", "pole-balanced (default) or true-minimum", choices=PROTOCOLS),
         Option("method", str, DEFAULT_DISCRETE_METHOD,
-               "minimizer: lbfgs-polish (default; compiled L-BFGS to max|g| = 1e-2, then the "
-               "Hessian-preconditioned L-BFGS: the state of lbfgs-jit, about twice as fast), lbfgs-jit "
-               "(compiled L-BFGS), lbfgs, cg-jit or cg (the publication's conjugate gradients), newton, "
-               "lbfgs-pre (Hessian-preconditioned L-BFGS from the start), scipy-cg",
+               "minimizer: lbfgs-jit (default; compiled L-BFGS), lbfgs, cg-jit or cg (the publication's "
+               "conjugate gradients), newton, lbfgs-pre (Hessian-preconditioned L-BFGS), lbfgs-polish "
+               "(lbfgs-jit to max|g| = 1e-2, then lbfgs-pre: about twice as fast at N = 812, the same "
+               "state at nearly every point; docs/performance.md), scipy-cg",
                choices=DISCRETE_METHODS),
         Option("gtol", float, 1e-7, "stop when max|dE/dx| <= gtol (eps/sigma); default 1e-7", positive),
         Option("max_iterations", int, 200_000, "iteration limit per minimization; default 200000", at_least(1)),

@@ -92,9 +92,9 @@ def _best_of(f, repeats: int) -> tuple[float, object]:
     return best, out
 
 
-#: the default minimizer of rounds 1-7 (the eighth round's default, ``lbfgs-polish``, follows its
-#: path to max|g| = 1e-2): the reference of the same-state checks of ``relax`` and ``sweep_states``
-PREVIOUS_METHOD = "lbfgs-jit"
+#: the faster minimizer measured beside the default (``lbfgs-jit``) in ``relax`` and
+#: ``sweep_states``: it follows the default's path down to max|g| = 1e-2; same state?
+OPTION_METHOD = "lbfgs-polish"
 
 
 def _same_state(a: dict, b: dict, rtol: float = 1e-9) -> bool:
@@ -127,9 +127,10 @@ def bench_relax(N: int = 812, repeats: int = 3) -> list[dict]:
         k = min(len(w_old), len(b.eigenvalues))
         same = bool(m_old == b.n_negative and np.allclose(w_old[:k], b.eigenvalues[:k], rtol=1e-6, atol=1e-9))
         prev_total = t_relax - t_new + t_old  # the same run with the previous verdict
-        # the previous default minimizer (rounds 1-7), end to end in the same process
-        t_jit, r_jit = _best_of(lambda: relax(N=N, Cs=Cs, Cb=Cb, method=PREVIOUS_METHOD), repeats)
-        d_new, d_jit = r.as_dict(), r_jit.as_dict()
+        # the faster option, end to end in the same process
+        relax(N=N, Cs=Cs, Cb=Cb, method=OPTION_METHOD)
+        t_opt, r_opt = _best_of(lambda: relax(N=N, Cs=Cs, Cb=Cb, method=OPTION_METHOD), repeats)
+        d_new, d_opt = r.as_dict(), r_opt.as_dict()
         rows.append(dict(N=N, Cs=Cs, Cb=Cb, relax_s=t_relax, minimize_s=t_min, hessian_s=t_hess,
                          verdict_s=t_new, previous_verdict_s=t_old, verdict_speedup=t_old / t_new,
                          superlu_verdict_s=t_slu, superlu_verdict_speedup=t_slu / t_new,
@@ -142,11 +143,11 @@ def bench_relax(N: int = 812, repeats: int = 3) -> list[dict]:
                          morse_index=b.n_negative, eigenvalues=[float(v) for v in b.eigenvalues],
                          same_verdict_as_previous=same, E_tot=d_new["E_tot"], stable=r.stability.stable,
                          method=d_new["method"], iterations=d_new["iterations"],
-                         previous_method=PREVIOUS_METHOD, previous_method_relax_s=t_jit,
-                         previous_method_minimize_s=r_jit.minimization.seconds,
-                         previous_method_iterations=d_jit["iterations"], previous_method_E_tot=d_jit["E_tot"],
-                         relax_speedup_over_previous_method=t_jit / t_relax,
-                         same_state_as_previous_method=_same_state(d_new, d_jit),
+                         option_method=OPTION_METHOD, option_relax_s=t_opt,
+                         option_minimize_s=r_opt.minimization.seconds, option_verdict_fraction=(
+                             (t_new + t_hess) / r_opt.minimization.seconds),
+                         option_iterations=d_opt["iterations"], option_E_tot=d_opt["E_tot"],
+                         option_speedup=t_relax / t_opt, option_same_state=_same_state(d_opt, d_new),
                          target_s=TARGETS["relax_812_s"].get(f"({Cs:g}, {Cb:g})")))
     return rows
 
@@ -154,35 +155,41 @@ def bench_relax(N: int = 812, repeats: int = 3) -> list[dict]:
 # ---------------------------------------------------------------- same states over a sweep
 def bench_sweep_states(N: int = 812, n_cb: int = 8) -> dict:
     """The points of the ``sweep_cli`` section (C_s in {100, ..., 900} x n_cb values of C_b
-    from 50 to 1, each from the sphere) relaxed in this process with the default minimizer
-    and with :data:`PREVIOUS_METHOD`: same state at every point? (E_tot to 1e-9, Morse
-    index), and the time of each (relax end to end, minimization alone)."""
+    from 50 to 1, each from the sphere, C_b rounded as the benchmark passes it) relaxed in
+    this process with the default minimizer and with :data:`OPTION_METHOD`: same state at
+    every point? (E_tot to 1e-9, Morse index), and the time of each (relax end to end,
+    minimization alone). Rows where they differ carry the lowest eigenvalues and the pole
+    offset of both states."""
     from discrete.relax import relax
 
     relax(N=N, Cs=150.0, Cb=9.0)
-    relax(N=N, Cs=150.0, Cb=9.0, method=PREVIOUS_METHOD)
+    relax(N=N, Cs=150.0, Cb=9.0, method=OPTION_METHOD)
     rows = []
     for Cs in (100.0, 300.0, 500.0, 700.0, 900.0):
         for Cb in (float(f"{v:.6g}") for v in np.geomspace(50.0, 1.0, n_cb)):
             row: dict = {"Cs": Cs, "Cb": Cb}
-            for label, method in (("default", None), ("previous", PREVIOUS_METHOD)):
+            for label, method in (("default", None), ("option", OPTION_METHOD)):
                 t = time.perf_counter()
                 r = relax(N=N, Cs=Cs, Cb=Cb, **({"method": method} if method else {}))
                 d = r.as_dict()
                 row[label] = dict(method=d["method"], relax_s=time.perf_counter() - t,
                                   minimize_s=r.minimization.seconds, iterations=d["iterations"],
                                   E_tot=d["E_tot"], morse_index=d["morse_index"], regime=d["regime"],
-                                  converged=d["converged"])
-            row["relative_E_difference"] = abs(row["default"]["E_tot"] - row["previous"]["E_tot"]) / abs(
-                row["previous"]["E_tot"])
-            row["same_state"] = _same_state(row["default"], row["previous"])
+                                  converged=d["converged"], stable=d["stable"],
+                                  lowest_eigenvalues=d["lowest_eigenvalues"], pole_offset=d["pole_offset"],
+                                  contact_site=d["contact_site"])
+            row["relative_E_difference"] = abs(row["default"]["E_tot"] - row["option"]["E_tot"]) / abs(
+                row["default"]["E_tot"])
+            row["same_state"] = _same_state(row["option"], row["default"])
             rows.append(row)
-    tot = {k: {q: float(sum(r[k][q] for r in rows)) for q in ("relax_s", "minimize_s")} for k in ("default", "previous")}
-    return dict(N=N, points=len(rows), previous_method=PREVIOUS_METHOD, rows=rows, totals=tot,
+    tot = {k: {q: float(sum(r[k][q] for r in rows)) for q in ("relax_s", "minimize_s")} for k in ("default", "option")}
+    return dict(N=N, points=len(rows), option_method=OPTION_METHOD, rows=rows, totals=tot,
                 same_states=sum(r["same_state"] for r in rows),
+                different=[{"Cs": r["Cs"], "Cb": r["Cb"], "default": r["default"], "option": r["option"]}
+                           for r in rows if not r["same_state"]],
                 max_relative_E_difference=max(r["relative_E_difference"] for r in rows),
-                relax_speedup=tot["previous"]["relax_s"] / tot["default"]["relax_s"],
-                minimize_speedup=tot["previous"]["minimize_s"] / tot["default"]["minimize_s"])
+                relax_speedup=tot["default"]["relax_s"] / tot["option"]["relax_s"],
+                minimize_speedup=tot["default"]["minimize_s"] / tot["option"]["minimize_s"])
 
 
 # ---------------------------------------------------------------- true minimum
@@ -573,12 +580,12 @@ def format_product(res: dict) -> list[str]:
                         f"{r['superlu_verdict_solves']:>6} {'yes' if r['same_verdict_as_superlu'] else 'NO':>5}"
                         if "superlu_verdict_s" in r else ""))
         for r in res["relax"]:
-            if "previous_method_relax_s" in r:
-                L.append(f"{'':>10} {r['method']}: {r['iterations']} iterations, minimization {r['minimize_s']:.3f} s; "
-                         f"{r['previous_method']}: relax {r['previous_method_relax_s']:.3f} s (x"
-                         f"{r['relax_speedup_over_previous_method']:.2f}), {r['previous_method_iterations']} iterations, "
-                         f"minimization {r['previous_method_minimize_s']:.3f} s; same state "
-                         f"{'yes' if r['same_state_as_previous_method'] else 'NO'} (E_tot {r['E_tot']:.13g})")
+            if "option_relax_s" in r:
+                L.append(f"{'':>10} --method {r['option_method']}: relax {r['option_relax_s']:.3f} s "
+                         f"(x{r['option_speedup']:.2f}), {r['option_iterations']} iterations (default "
+                         f"{r['iterations']}), minimization {r['option_minimize_s']:.3f} s, v/min "
+                         f"{r['option_verdict_fraction']:.2f}; same state {'yes' if r['option_same_state'] else 'NO'} "
+                         f"(E_tot {r['option_E_tot']:.13g})")
     if "true_minimum" in res:
         t = res["true_minimum"]
         L += ["", f"7. true-minimum protocol, N = {t['N']}, ({t['Cs']:g}, {t['Cb']:g}), target {t['target_s']} s"]
@@ -621,12 +628,17 @@ def format_product(res: dict) -> list[str]:
         L.append("   growth " + ", ".join(f"{m} N^{e:.2f}" for m, e in g["exponents"].items() if e is not None))
     if "sweep_states" in res:
         s = res["sweep_states"]
-        L += ["", f"10a. the sweep's {s['points']} points in process, default minimizer vs {s['previous_method']}: "
+        L += ["", f"10a. the sweep's {s['points']} points in process, --method {s['option_method']} vs the default: "
               f"same state at {s['same_states']} of {s['points']} (max relative E_tot difference "
-              f"{s['max_relative_E_difference']:.1e}); relax {s['totals']['default']['relax_s']:.1f} s vs "
-              f"{s['totals']['previous']['relax_s']:.1f} s (x{s['relax_speedup']:.2f}), minimization "
-              f"{s['totals']['default']['minimize_s']:.1f} s vs {s['totals']['previous']['minimize_s']:.1f} s "
+              f"{s['max_relative_E_difference']:.1e}); relax {s['totals']['option']['relax_s']:.1f} s vs "
+              f"{s['totals']['default']['relax_s']:.1f} s (x{s['relax_speedup']:.2f}), minimization "
+              f"{s['totals']['option']['minimize_s']:.1f} s vs {s['totals']['default']['minimize_s']:.1f} s "
               f"(x{s['minimize_speedup']:.2f})"]
+        for d in s.get("different", []):
+            L.append(f"     differs at ({d['Cs']:g}, {d['Cb']:g}): " + "; ".join(
+                f"{k} E_tot {d[k]['E_tot']:.10f}, {d[k]['iterations']} iterations, Morse {d[k]['morse_index']}, "
+                f"lowest {d[k]['lowest_eigenvalues'][0]:.4g}, pole offset {d[k]['pole_offset']:.3f}"
+                for k in ("default", "option")))
     if "sweep_cli" in res:
         s = res["sweep_cli"]
         L += ["", f"10. shell-adhesion sweep, N = {s['N']}, {s['points']} points, {s['workers']} workers: "

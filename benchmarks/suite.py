@@ -433,7 +433,7 @@ def run_suite(out: str | Path, quick: bool = False, sections: tuple[str, ...] | 
         res["fresh"] = bp.bench_fresh()
         save()
     if "sweep_states" in sections:
-        log("== the sweep's points, default minimizer vs the previous one, N = 812")
+        log("== the sweep's points, the default minimizer vs lbfgs-polish, N = 812")
         res["sweep_states"] = bp.bench_sweep_states(n_cb=8 if quick else 40)
         save()
     if "sweep_cli" in sections:

@@ -26,9 +26,8 @@ from .sites import check_rest_on, contact_site, rest_site
 from .minimize import METHODS, MinimizeResult, minimize
 from .stability import EIG_TOL, StabilityReport, check_stability, escape_step
 
-#: compiled L-BFGS down to max|g| = 1e-2, then L-BFGS preconditioned by the factorized
-#: Hessian ("lbfgs-polish"): the path of "lbfgs-jit" to the last basin, so its state; about
-#: twice as fast at N = 812 (docs/performance.md, eighth round)
+#: the compiled L-BFGS: the same algorithm, memory and line search as "lbfgs", 1.5-2.5x
+#: faster; at N = 812 every method reaches the same states (docs/performance.md)
 DEFAULT_METHOD = DEFAULT_DISCRETE_METHOD
 #: the minimizer after a negative-curvature escape (true-minimum protocol): L-BFGS with the
 #: factorized Hessian as initial inverse Hessian (discrete.precondition); same minima as

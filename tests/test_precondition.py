@@ -61,7 +61,7 @@ def test_true_minimum_escape_method_gives_the_same_minimum() -> None:
     a = relax(N=92, Cs=900, Cb=3, protocol="true-minimum")
     b = relax(N=92, Cs=900, Cb=3, protocol="true-minimum", escape_method="lbfgs-jit")
     ra, rb = a.as_dict(), b.as_dict()
-    assert ra["escapes"] >= 1 and ra["escape_method"] == "lbfgs-pre" and ra["method"] == "lbfgs-polish"
+    assert ra["escapes"] >= 1 and ra["escape_method"] == "lbfgs-pre" and ra["method"] == "lbfgs-jit"
     assert rb["escape_method"] == "lbfgs-jit"
     assert ra["stable"] and rb["stable"] and ra["converged"] and rb["converged"]
     assert ra["E_tot"] == pytest.approx(rb["E_tot"], rel=1e-9)
@@ -138,16 +138,16 @@ def test_chained_sweep_takes_the_preconditioned_methods() -> None:
 
 
 @pytest.mark.parametrize("Cs,Cb", [(150.0, 9.0), (900.0, 3.0), (150.0, 2.0)])
-def test_relax_default_reaches_the_lbfgs_jit_state(Cs: float, Cb: float) -> None:
-    """The default minimizer of relax (and so of the CLI and the sweeps) is ``lbfgs-polish``;
-    from the sphere it ends in the state of the previous default ``lbfgs-jit``: the same
-    E_tot, Morse index, regime and lowest eigenvalues (N = 272, the benchmark points)."""
+def test_relax_with_polish_reaches_the_default_state(Cs: float, Cb: float) -> None:
+    """``relax(method="lbfgs-polish")`` end to end (minimization, verdict, observables)
+    ends in the state of the default ``lbfgs-jit`` at the benchmark points (N = 272): the
+    same E_tot, Morse index, regime and lowest eigenvalues, in fewer iterations."""
     from adhesion_common.spec import DEFAULT_DISCRETE_METHOD
     from discrete.relax import DEFAULT_METHOD
 
-    assert DEFAULT_METHOD == DEFAULT_DISCRETE_METHOD == "lbfgs-polish"
-    new = relax(N=272, Cs=Cs, Cb=Cb).as_dict()
-    old = relax(N=272, Cs=Cs, Cb=Cb, method="lbfgs-jit").as_dict()
+    assert DEFAULT_METHOD == DEFAULT_DISCRETE_METHOD == "lbfgs-jit"
+    new = relax(N=272, Cs=Cs, Cb=Cb, method="lbfgs-polish").as_dict()
+    old = relax(N=272, Cs=Cs, Cb=Cb).as_dict()
     assert new["method"] == "lbfgs-polish" and old["method"] == "lbfgs-jit"
     assert new["converged"] and old["converged"]
     assert new["E_tot"] == pytest.approx(old["E_tot"], rel=1e-9)
