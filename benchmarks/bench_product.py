@@ -405,13 +405,14 @@ def _large_result(point, series, methods, rows) -> dict:
 
 
 # ---------------------------------------------------------------- sweep command
-def bench_sweep_cli(N: int = 812, n_cb: int = 40, workers: int = 2) -> dict:
-    """The sweep command in a subprocess: C_s in {100, ..., 900} x n_cb values of C_b."""
+def bench_sweep_cli(N: int = 812, n_cb: int = 40, workers: int = 2, method: str | None = None) -> dict:
+    """The sweep command in a subprocess: C_s in {100, ..., 900} x n_cb values of C_b
+    (``method``: its ``--method``, default the command's)."""
     cbs = [f"{v:.6g}" for v in np.geomspace(50.0, 1.0, n_cb)]
     with tempfile.TemporaryDirectory() as tmp:
         cmd = [sys.executable, "-m", "studies.cli.main", "sweep", "--n", str(N), "--cs", "100", "300", "500",
                "700", "900", "--cb", *cbs, "--workers", str(workers), "--out", str(Path(tmp) / "sw"),
-               "--no-progress"]
+               "--no-progress"] + (["--method", method] if method else [])
         t = time.perf_counter()
         run = subprocess.run(cmd, cwd=REPO, env=_env(), capture_output=True, text=True, timeout=7200)
         wall = time.perf_counter() - t
@@ -419,7 +420,7 @@ def bench_sweep_cli(N: int = 812, n_cb: int = 40, workers: int = 2) -> dict:
         p = Path(tmp) / "sw" / "results.jsonl"
         if p.exists():
             recs = [json.loads(line) for line in p.read_text().splitlines() if line.strip()]
-    return dict(N=N, points=5 * n_cb, workers=workers, wall_seconds=wall, returncode=run.returncode,
+    return dict(N=N, points=5 * n_cb, workers=workers, method=method, wall_seconds=wall, returncode=run.returncode,
                 converged=sum(bool(r.get("converged")) for r in recs),
                 stable=sum(bool(r.get("stable")) for r in recs),
                 point_seconds_sum=float(sum(r.get("wall_seconds") or 0.0 for r in recs)),
@@ -639,9 +640,12 @@ def format_product(res: dict) -> list[str]:
                 f"{k} E_tot {d[k]['E_tot']:.10f}, {d[k]['iterations']} iterations, Morse {d[k]['morse_index']}, "
                 f"lowest {d[k]['lowest_eigenvalues'][0]:.4g}, pole offset {d[k]['pole_offset']:.3f}"
                 for k in ("default", "option")))
-    if "sweep_cli" in res:
-        s = res["sweep_cli"]
-        L += ["", f"10. shell-adhesion sweep, N = {s['N']}, {s['points']} points, {s['workers']} workers: "
+    for key in ("sweep_cli", "sweep_cli_option"):
+        if key not in res:
+            continue
+        s = res[key]
+        L += ["", f"10. shell-adhesion sweep{' --method ' + s['method'] if s.get('method') else ''}, "
+              f"N = {s['N']}, {s['points']} points, {s['workers']} workers: "
               f"{s['wall_seconds']:.1f} s wall (projected 200: {s['projected_200_point_seconds']:.1f} s, target "
               f"{s['target_s']} s); {s['converged']} converged, {s['stable']} stable; exit {s['returncode']}"]
     if "fem_branch" in res:

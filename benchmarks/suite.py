@@ -440,6 +440,10 @@ def run_suite(out: str | Path, quick: bool = False, sections: tuple[str, ...] | 
         log("== shell-adhesion sweep, N = 812")
         res["sweep_cli"] = bp.bench_sweep_cli(n_cb=8 if quick else 40, workers=sweep_workers)
         save()
+        log(f"== shell-adhesion sweep --method {bp.OPTION_METHOD}, N = 812")
+        res["sweep_cli_option"] = bp.bench_sweep_cli(n_cb=8 if quick else 40, workers=sweep_workers,
+                                                     method=bp.OPTION_METHOD)
+        save()
     if "fem_branch" in sections:
         log("== FEM branch C_b 50 -> 1 at C_s = 900")
         res["fem_branch"] = bp.bench_fem_branch(n_el=100 if quick else 200)
