@@ -256,7 +256,7 @@ def continuation(problem: Problem, u0: np.ndarray, lam0: float, *, lam_stop: tup
             q.extra["morse_jump"] = int(dm)
         if method == "arclength" and tl * tl_n < 0 and locate_folds:
             try:
-                f = locate_fold(problem, points[-1], q, (tu, tl), sc, rtol=rtol, warm=dict(warm))
+                f = locate_fold(problem, points[-1], q, (tu, tl), sc, rtol=rtol, warm=dict(warm), scale=scale)
                 folds.append(f)
                 points.append(f)
                 if callback:
@@ -281,7 +281,7 @@ def continuation(problem: Problem, u0: np.ndarray, lam0: float, *, lam_stop: tup
 
 def locate_fold(problem: Problem, a: BranchPoint, b: BranchPoint, t: tuple, sc: _Scaler,
                 rtol: float = 1e-10, tol: float = 1e-10, maxiter: int = 30,
-                warm: dict | None = None) -> BranchPoint:
+                warm: dict | None = None, scale: float | None = None) -> BranchPoint:
     """Locate the fold between branch points ``a`` and ``b`` (tangent_lam changes sign).
 
     Extended system: R(u, lam) = 0 with the linear constraint <t, y> = eta, and the
@@ -295,6 +295,8 @@ def locate_fold(problem: Problem, a: BranchPoint, b: BranchPoint, t: tuple, sc: 
         If the fold cannot be bracketed or located.
 
     ``warm``: the eigenpair of a neighbouring point for the fold's lowest eigenvalue.
+    ``scale``: the force scale of the residual test (``problem.residual_scale``), as the
+    continuation's correctors use it; default: measured at each solve's start.
     """
     tu, tl = t
     cu, cl = sc.wu * tu, sc.wl * tl
@@ -309,11 +311,11 @@ def locate_fold(problem: Problem, a: BranchPoint, b: BranchPoint, t: tuple, sc: 
         # the same predictor that reached b in the continuation step
         try:
             r = newton(problem, a.u + (eta - e_a) * tu, a.lam + (eta - e_a) * tl,
-                       constraint=(cu, cl, eta), rtol=rtol, maxiter=20)
+                       constraint=(cu, cl, eta), rtol=rtol, maxiter=20, scale=scale)
         except ConvergenceError:
             if guess is None:
                 raise
-            r = newton(problem, guess.u, guess.lam, constraint=(cu, cl, eta), rtol=rtol, maxiter=20)
+            r = newton(problem, guess.u, guess.lam, constraint=(cu, cl, eta), rtol=rtol, maxiter=20, scale=scale)
         X = problem.solve(r.J, np.column_stack([problem.dres_dlam(r.u, r.lam)]))
         bb = X[:, 0]
         dlam = 1.0 / (cl - cu @ bb)  # dlam/deta on the constrained system
