@@ -288,11 +288,23 @@ def element_parts(Hs, ws, phis, dphis, rows, signs, r0f, mass_weight):
     theta-derivative parts per unit m (cos/sin), and class B cos/sin at m = 0.
     ``r0f`` (n_el, n_q) the reference radius on the full rule, ``mass_weight`` (6,) the
     metric weight of each field.  Returns K0, K1, K2 (class A), K0B, M1 with
-    ``K(m) = pi (K0 + m K1 + m^2 K2)`` (m >= 1), ``K(0) = 2 pi K0`` / ``2 pi K0B``.
+    ``K(m) = pi (K0 + m K1 + m^2 K2)`` (m >= 1), ``K(0) = 2 pi K0`` / ``2 pi K0B``; K0B is
+    K0 itself (the same array) when the class-B maps are class A's cos and sin maps
+    swapped (those of :func:`fem_shell.fourier._selection_maps`).
     """
     n_el = Hs[0].shape[0]
-    # (K0, K1, K2, K0B): the cos and sin selection pairs of each, K1 symmetrized
-    K = np.zeros((4, n_el, 18, 18))
+    # (K0, K1, K2, K0B): the cos and sin selection pairs of each, K1 symmetrized.  Class B
+    # at m = 0 selects what class A's sin and cos parts select, in swapped order (the
+    # torsion fields constant in theta are class A's sin fields at their values and
+    # s-derivatives); the sum of the same two sandwiches in either order is the same
+    # float, so K0B is then K0 itself, bitwise, and is not accumulated again
+    same_b = True
+    for i in range(12):
+        if rows[4, i] != rows[1, i] or signs[4, i] != signs[1, i] or rows[5, i] != rows[0, i] \
+                or signs[5, i] != signs[0, i]:
+            same_b = False
+    nt = 3 if same_b else 4
+    K = np.zeros((nt, n_el, 18, 18))
     M1 = np.zeros((n_el, 18, 18))
     pairs = ((0, 0, 1, 1), (0, 2, 1, 3), (2, 2, 3, 3), (4, 4, 5, 5))
     A = np.zeros((12, 12))
@@ -308,7 +320,7 @@ def element_parts(Hs, ws, phis, dphis, rows, signs, r0f, mass_weight):
         H, w, phi, dphi = Hs[rule], ws[rule], phis[rule], dphis[rule]
         for e in range(n_el):
             for q in range(w.shape[1]):
-                for t in range(4):
+                for t in range(nt):
                     ca, cb, sa, sb = pairs[t]
                     A[:, :] = 0.0
                     _select(H[e, q], rows[ca], signs[ca], rows[cb], signs[cb], A)
@@ -331,7 +343,7 @@ def element_parts(Hs, ws, phis, dphis, rows, signs, r0f, mass_weight):
                     x = w[e, q] * r0f[e, q] * phi[e, q, n1] * phi[e, q, n2]
                     for f in range(6):
                         M1[e, 6 * n1 + f, 6 * n2 + f] += mass_weight[f] * x
-    return K[0], K[1], K[2], K[3], M1
+    return K[0], K[1], K[2], (K[0] if same_b else K[3]), M1
 
 
 @njit(cache=True)
