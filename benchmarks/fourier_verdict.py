@@ -5,10 +5,12 @@ load changes by factors of 2 between runs, two processes measure different machi
 every call is timed in rotation (a Newton solve of the same equilibrium from the previous
 branch state, the verdict, the previous structure, warm and cold spectra), wall-clock and
 CPU time, so that each round's ratios share its load.  The previous structure is rebuilt
-from the kept reference pieces: m = 0 and 1 through their blocks (the rolling vector by
-three inverse iterations on a factorization of its own), m >= 2 by the fused pass on
-separately scattered bands; it shares this tree's pointwise Hessians and element
-matrices.  States C_b = 3 x 0.98^k (k = 1..3), C_s = 900, 200 elements.
+from the kept pieces: the pointwise Hessians and the element matrices stored in fresh
+arrays (:func:`fem_shell.fourier.harmonic_parts`), their bands scattered in upper band
+storage, m = 0 from its two bands, m = 1 and the m >= 2 principal submatrices through
+:func:`fem_shell.banded.quadratic_family_factor` (a factor array per m), the symmetry
+modes only with negative pivots.  It shares this tree's element-matrix kernel (K0B not
+accumulated again).  States C_b = 3 x 0.98^k (k = 1..3), C_s = 900, 200 elements.
 """
 from __future__ import annotations
 
@@ -20,20 +22,28 @@ import time
 import numpy as np
 
 from fem_shell import api, fourier
-from fem_shell.banded import quadratic_family_inertias
+from fem_shell.banded import principal_band, quadratic_family_factor, quadratic_family_inertias
 from fem_shell.energy import pinned_key
 from fem_shell.newton import newton
 from fem_shell.shell_setup import ShellSetup
 
 
 def previous_verdict(model, u, c, modes: int = 12) -> np.ndarray:
-    """The previous verdict's structure (module docstring), from the kept reference pieces."""
-    parts = fourier.harmonic_parts(model, u, c)
-    out = [sum(fourier._block_negatives(fourier.harmonic_block(model, u, c, m, cls, parts=parts))
-               for cls in (("A", "B") if m == 0 else ("A",))) for m in (0, 1)]
-    plan = fourier._scatter_plan(model.m.n_nodes, 2, "A", model.opt.fix_bottom_z, pinned_key(model.opt.pinned_poles))
-    B0, B1, B2, Mb = parts.scattered(2, "A", plan)
-    out.extend(int(x) for x in quadratic_family_inertias(B0, B1, B2, Mb, np.arange(2, modes + 1), fourier._VERDICT_SHIFT))
+    """The previous verdict's structure (module docstring), from the kept pieces."""
+    key = (model.m.n_nodes, model.opt.fix_bottom_z, pinned_key(model.opt.pinned_poles))
+    parts = fourier.harmonic_parts(model, u, c, fourier.pointwise_hessians(model, u, c))
+    total = 0
+    for cls in ("A", "B"):
+        Kb, Mb = parts.bands(0, cls, fourier._scatter_plan(key[0], 0, cls, *key[1:]))
+        scale = float(np.max(np.abs(Kb[fourier.KU6])) / np.max(Mb[fourier.KU6]))
+        n = fourier._negatives_band(Kb, Mb, -fourier._VERDICT_SHIFT * scale)
+        total += fourier._default_shift_negatives(model, u, c, 0, cls, parts, n)
+    bands = parts.scattered(1, "A", fourier._scatter_plan(key[0], 1, "A", *key[1:]))
+    nneg = quadratic_family_factor(*bands, 1.0, fourier._VERDICT_SHIFT)[1]
+    out = [total, fourier._default_shift_negatives(model, u, c, 1, "A", parts, int(nneg))]
+    lo, hi = fourier._family_range(*key)
+    sub = [principal_band(b, lo, hi) for b in bands]
+    out.extend(int(x) for x in quadratic_family_inertias(*sub, np.arange(2, modes + 1), fourier._VERDICT_SHIFT))
     return np.array(out)
 
 

@@ -749,3 +749,101 @@ def principal_band(ab: np.ndarray, lo: int, hi: int) -> np.ndarray:
     for j in range(min(ku, out.shape[1])):
         out[: ku - j, j] = 0.0
     return out
+
+
+# ---------------------------------------------------------------------------- lower column storage
+# The Fourier verdict keeps its bands as the factors do, ``L[j, k] = A[j + k, j]`` (n, ku + 1):
+# the scatter writes along rows and the combination of a family member is elementwise.
+
+@njit(cache=True)
+def lower_to_upper(L: np.ndarray) -> np.ndarray:
+    """Upper band storage ``U[ku + i - j, j] = A[i, j]`` (i <= j) of a lower column storage
+    ``L[j, k] = A[j + k, j]`` of the same symmetric matrix (for the tests and the
+    reference paths)."""
+    n, w = L.shape
+    ku = w - 1
+    U = np.zeros((w, n))
+    for j in range(n):
+        for k in range(w):
+            if j + k < n:
+                U[ku - k, j + k] = L[j, k]
+    return U
+
+
+@njit(cache=True)
+def _ldlt_workspace(buf: np.ndarray, n: int, ku: int) -> np.ndarray:
+    """A C-contiguous (n, ku + 1) view of the flat buffer ``buf`` (no fresh pages per call)."""
+    return buf[: n * (ku + 1)].reshape((n, ku + 1))
+
+
+@njit(cache=True)
+def lower_shifted_negatives(K: np.ndarray, M: np.ndarray, sigma: float, buf: np.ndarray) -> int:
+    """Negative pivots of the band LDL^T of ``K - sigma M`` (lower column storages) on the
+    bandwidth the pair occupies, factored in the flat buffer ``buf``: the numbers of
+    :func:`band_ldlt_factor_shifted` on the upper storages with their occupied bandwidth,
+    the same operations on every entry."""
+    n, w = K.shape
+    ku = 0
+    for k in range(w - 1, -1, -1):
+        hit = False
+        for j in range(n - k):
+            if K[j, k] != 0.0 or M[j, k] != 0.0:
+                hit = True
+                break
+        if hit:
+            ku = k
+            break
+    W = _ldlt_workspace(buf, n, ku)
+    for j in range(n):
+        for k in range(ku + 1):
+            W[j, k] = K[j, k] - sigma * M[j, k] if j + k < n else 0.0
+    return _ldlt_in_place(W, ku)
+
+
+@njit(cache=True)
+def lower_family_negatives(B0: np.ndarray, B1: np.ndarray, B2: np.ndarray, Mb: np.ndarray, ms: np.ndarray,
+                           lo: int, hi: int, rel_shift: float, buf: np.ndarray) -> np.ndarray:
+    """Negative pivots of ``K(m) - sigma_m M`` on the unknowns ``lo .. hi - 1`` for every m
+    of ``ms``, ``K(m) = pi ((B0 + m B1) + m^2 B2)`` of lower column storages.
+
+    Per m :func:`quadratic_family_factor` on the principal submatrix (its shift
+    ``sigma_m = -rel_shift max_i |K_ii| / max_i M_ii`` over those unknowns, its occupied
+    bandwidth): the combination written straight into one reused factor buffer ``buf``
+    and factored; the same operations on every entry, so the same counts and factors.
+    """
+    n = hi - lo
+    w = B0.shape[1]
+    out = np.zeros(ms.shape[0], dtype=np.int64)
+    pi = np.pi
+    for i in range(ms.shape[0]):
+        m = float(ms[i])
+        mm = m * m
+        mmax = -np.inf
+        kmax = 0.0
+        for j in range(lo, hi):
+            if Mb[j, 0] > mmax:
+                mmax = Mb[j, 0]
+            v = abs(pi * ((B0[j, 0] + m * B1[j, 0]) + mm * B2[j, 0]))
+            if v > kmax:
+                kmax = v
+        sigma = -(rel_shift * (kmax / mmax))
+        ku = 0
+        for k in range(w - 1, -1, -1):
+            hit = False
+            for j in range(lo, hi - k):
+                if pi * ((B0[j, k] + m * B1[j, k]) + mm * B2[j, k]) != 0.0 or Mb[j, k] != 0.0:
+                    hit = True
+                    break
+            if hit:
+                ku = k
+                break
+        W = _ldlt_workspace(buf, n, ku)
+        for j in range(n):
+            g = lo + j
+            for k in range(ku + 1):
+                if j + k < n:
+                    W[j, k] = pi * ((B0[g, k] + m * B1[g, k]) + mm * B2[g, k]) - sigma * Mb[g, k]
+                else:
+                    W[j, k] = 0.0
+        out[i] = _ldlt_in_place(W, ku)
+    return out

@@ -46,10 +46,10 @@ from scipy.sparse.linalg import LinearOperator, eigsh
 from adhesion_common.errors import ParameterError
 
 from .banded import band_ldlt_solve as _band_ldlt_solve
-from .banded import (band_ldlt_factor_shifted, band_ldlt_solve_block, principal_band, quadratic_family_factor,
-                     quadratic_family_inertias, sym_band_matvec)
+from .banded import (band_ldlt_factor_shifted, band_ldlt_solve_block, lower_family_negatives,
+                     lower_shifted_negatives, sym_band_matvec)
 from .energy import Coefficients, ShellModel, pinned_key
-from .fourier_kernels import combine_bands, element_parts, occupied_bandwidth, scatter_band
+from .fourier_kernels import combine_bands, element_parts, occupied_bandwidth, scatter_band, verdict_bands
 from .fourier_density import (FIELD_NAMES, NF, NLOC, _FIELD_MAP, energy_3d,  # noqa: F401  (re-exported)
                               pointwise_hessians, pointwise_hessians_reference)
 
@@ -1041,20 +1041,8 @@ def _family_range(n_nodes: int, fix_bottom_z: bool, pinned: str) -> tuple[int, i
     return lo, hi
 
 
-def _m0_negatives(model: ShellModel, u: np.ndarray, c: Coefficients, parts: "HarmonicParts") -> int:
-    """The m = 0 verdict, both classes, from their bands (:func:`_default_shift_negatives`)."""
-    pinned = pinned_key(model.opt.pinned_poles)
-    total = 0
-    for cls in ("A", "B"):
-        Kb, Mb = parts.bands(0, cls, _scatter_plan(model.m.n_nodes, 0, cls, model.opt.fix_bottom_z, pinned))
-        scale = float(np.max(np.abs(Kb[KU6])) / np.max(Mb[KU6]))
-        n = _negatives_band(Kb, Mb, -_VERDICT_SHIFT * scale)
-        total += _default_shift_negatives(model, u, c, 0, cls, parts, n)
-    return total
-
-
 def _default_shift_negatives(model: ShellModel, u: np.ndarray, c: Coefficients, m: int, cls: str,
-                             parts: "HarmonicParts", nneg: int) -> int:
+                             parts: "HarmonicParts | None", nneg: int) -> int:
     """The verdict of harmonic (m, cls) from the negative count ``nneg`` of its band LDL^T
     at the default shift ``sigma_0 = -1e-12 |K|/|M|``.
 
@@ -1063,12 +1051,96 @@ def _default_shift_negatives(model: ShellModel, u: np.ndarray, c: Coefficients, 
     is subtracted) and the reference's shift ``-max(-sigma_0, 10 |z|) <= sigma_0`` has
     no eigenvalue below it; the symmetry modes (the rolling near-null vector, the
     exact fields' quotients) matter only with negative pivots, and then the reference
-    path decides (:func:`_block_negatives` of the block).  Without symmetry modes the
-    reference's shift is sigma_0 itself and ``nneg`` its count.
+    path decides (:func:`_block_negatives` of the block; ``parts`` None: computed
+    then).  Without symmetry modes the reference's shift is sigma_0 itself and ``nneg``
+    its count.
     """
     if nneg == 0 or not _symmetry_names(model, c, m, cls):
         return int(nneg)
+    if parts is None:
+        parts = harmonic_parts(model, u, c)
     return _block_negatives(harmonic_block(model, u, c, m, cls, parts=parts))
+
+
+@lru_cache(maxsize=8)
+def _verdict_plans(n_nodes: int, fix_bottom_z: bool, pinned: str):
+    """The scatter plans of the verdict's bands (m >= 1, m = 0 class A, class B): per plan
+    (rs, c0, nc, dense_of, dense element indices, their Te), and the pole elements."""
+    out = []
+    for mk, cls in ((1, "A"), (0, "A"), (0, "B")):
+        rs, dense, Td, _, _, n_free, c0, nc, dense_of = _scatter_plan(n_nodes, mk, cls, fix_bottom_z, pinned)
+        out.append((rs, c0, nc, dense_of, dense, Td, n_free))
+    poles = np.unique(np.concatenate([p[4] for p in out])).astype(np.int64)
+    return tuple(out), poles
+
+
+@lru_cache(maxsize=4)
+def _verdict_workspace(shape_full: tuple, shape_reduced: tuple, sizes: tuple) -> dict:
+    """Buffers of the verdict kept between calls (pointwise Hessians, the bands, the
+    factors): an equilibrium after the first costs no fresh pages (on this machine the
+    page faults of the previous arrays' 7 MB were a third of the verdict's time)."""
+    n1, na, nb = sizes
+    w = KU6 + 1
+    return {"H": (np.zeros(shape_full), np.zeros(shape_reduced)),
+            "b1": tuple(np.zeros((n1, w)) for _ in range(4)),
+            "b0a": (np.zeros((na, w)), np.zeros((na, w))),
+            "b0b": (np.zeros((nb, w)), np.zeros((nb, w))),
+            "factor": np.zeros(max(sizes) * w)}
+
+
+def _pole_transformed(pole_parts: tuple, pos: np.ndarray, Td: np.ndarray, scale: float | None) -> np.ndarray:
+    """Td^T (Ke + Ke^T)/2 Td of the pole elements at ``pos`` of ``pole_parts`` for every
+    matrix of a plan, stacked (k, n_matrices, 18, 18): the numbers of
+    :func:`_scatter_band_compiled` (``scale``: the factor 2 pi of m = 0 applied first)."""
+    out = []
+    for Ke in pole_parts:
+        Ke = Ke[pos] if scale is None else scale * Ke[pos]
+        Ks = 0.5 * (Ke + np.swapaxes(Ke, 1, 2))
+        out.append(np.swapaxes(Td, 1, 2) @ Ks @ Td)
+    return np.ascontiguousarray(np.stack(out, axis=1).reshape(len(pos), len(pole_parts), 3 * NF, 3 * NF))
+
+
+def verdict_band_storage(model: ShellModel, u: np.ndarray, c: Coefficients, hessians: tuple | None = None) -> dict:
+    """The bands of the verdict in lower column storage (``L[j, k] = A[j + k, j]``):
+    ``"b1"`` = (B0, B1, B2, pi M1) of m >= 1 on the m = 1 unknowns, ``"b0a"``/``"b0b"`` =
+    (K, M) of m = 0, class A / B; bitwise the bands of :meth:`HarmonicParts.scattered`
+    (test).  The arrays are the verdict's buffers, overwritten by the next call.
+
+    Compiled element by element (:func:`fourier_kernels.verdict_bands`), no element
+    matrices stored; only the two pole elements' matrices (whose free unknowns of m = 1
+    are combinations) come first through :func:`fourier_kernels.element_parts`.
+    """
+    F, Rq = model.m.full, model.m.reduced
+    pinned = pinned_key(model.opt.pinned_poles)
+    plans, poles = _verdict_plans(model.m.n_nodes, model.opt.fix_bottom_z, pinned)
+    ws = _verdict_workspace(F.w.shape + (NLOC, NLOC), Rq.w.shape + (NLOC, NLOC), tuple(p[6] for p in plans))
+    if hessians is None:
+        hessians = pointwise_hessians(model, u, c, out=ws["H"])
+    Hf, Hr = (np.ascontiguousarray(x) for x in hessians)
+    rows, signs = _selection_maps()
+    mw = _mass_weights(metric_length2(c, model.opt.nu, model.R))
+    arrays = ((F.w, Rq.w), (F.phi, Rq.phi), (F.dphi, Rq.dphi))
+    ws_, phis, dphis = (tuple(np.ascontiguousarray(x) for x in a) for a in arrays)
+    r0f = np.ascontiguousarray(F.r0)
+    pole_parts = ()
+    if len(poles):
+        K0, K1, K2, _, M1 = element_parts((Hf[poles], Hr[poles]), tuple(x[poles] for x in ws_),
+                                          tuple(x[poles] for x in phis), tuple(x[poles] for x in dphis),
+                                          rows, signs, np.ascontiguousarray(r0f[poles]), mw)
+        pole_parts = (K0, K1, K2, M1)
+    kplans = []
+    for i, (rs, c0, nc, dense_of, dense, Td, _) in enumerate(plans):
+        nmat = 4 if i == 0 else 2
+        if len(dense):
+            pos = np.searchsorted(poles, dense)
+            src = pole_parts if i == 0 else (pole_parts[0], pole_parts[3])
+            Kd = _pole_transformed(src, pos, Td, None if i == 0 else 2.0 * math.pi)
+        else:
+            Kd = np.zeros((0, nmat, 3 * NF, 3 * NF))
+        kplans.append((rs, c0, nc, dense_of, Kd))
+    verdict_bands((Hf, Hr), ws_, phis, dphis, rows, signs, r0f, mw, kplans[0], kplans[1], kplans[2],
+                  ws["b1"], ws["b0a"], ws["b0b"])
+    return {"b1": ws["b1"], "b0a": ws["b0a"], "b0b": ws["b0b"], "factor": ws["factor"]}
 
 
 def harmonic_negatives(model: ShellModel, u: np.ndarray, c: Coefficients, modes: int = 12,
@@ -1082,19 +1154,19 @@ def harmonic_negatives(model: ShellModel, u: np.ndarray, c: Coefficients, modes:
     may sit below: it is the discrete mode itself, its quotient its eigenvalue); m = 0
     sums both classes.  No eigenvalues are computed.
 
-    Every harmonic is first factored at the default shift ``-1e-12 |K|/|M|``: m = 0 from
-    its two bands (:func:`_m0_negatives`), every m >= 1 through the compiled
-    factorization of the m-independent bands
-    (:func:`fem_shell.banded.quadratic_family_factor`), which combines, shifts and
-    factors without a band or a block per m, the m >= 2 ones on the principal submatrix
-    of the m = 1 unknowns (:func:`_family_range`, :func:`fem_shell.banded.principal_band`),
-    so that one scatter serves every m >= 1.  A harmonic with symmetry modes (m = 0
-    torsion, m = 1) needs them only if that factorization has negative pivots
-    (:func:`_default_shift_negatives`, the reference path then).  The same counts as
-    :func:`harmonic_negatives_reference` (tests).
+    The bands come straight from the pointwise Hessians (:func:`verdict_band_storage`:
+    m = 0 per class, and the m-independent bands of every m >= 1 on the m = 1
+    unknowns, in the factors' lower column storage).  Every harmonic is first factored
+    at the default shift ``-1e-12 |K|/|M|`` (:func:`fem_shell.banded.lower_shifted_negatives`
+    for m = 0; for m >= 1 :func:`fem_shell.banded.lower_family_negatives`, which combines
+    ``pi ((B0 + m B1) + m^2 B2) - sigma M`` straight into one reused factor buffer, m >= 2
+    on the principal submatrix of the m = 1 unknowns, :func:`_family_range`).  A harmonic
+    with symmetry modes (m = 0 torsion, m = 1) needs them only if that factorization has
+    negative pivots (:func:`_default_shift_negatives`, the reference path then).  The
+    same counts as :func:`harmonic_negatives_reference` (tests).
 
     ``timings``: if a dict, the wall-clock seconds of the stages are stored in it
-    (``hessians``, ``element_matrices``, ``m0``, ``m1`` (its bands, factorization and
+    (``hessians``, ``element_matrices`` (the bands), ``m0``, ``m1`` (its factorization and
     symmetry modes), ``m_ge2``), for the benchmarks.
     """
     if int(modes) != modes or modes < 0:
@@ -1107,23 +1179,32 @@ def harmonic_negatives(model: ShellModel, u: np.ndarray, c: Coefficients, modes:
             timings[name] = now - clock[0]
         clock[0] = now
 
-    H = pointwise_hessians(model, u, c)
+    F, Rq = model.m.full, model.m.reduced
+    pinned = pinned_key(model.opt.pinned_poles)
+    plans, _ = _verdict_plans(model.m.n_nodes, model.opt.fix_bottom_z, pinned)
+    ws = _verdict_workspace(F.w.shape + (NLOC, NLOC), Rq.w.shape + (NLOC, NLOC), tuple(p[6] for p in plans))
+    H = pointwise_hessians(model, u, c, out=ws["H"])
     stage("hessians")
-    parts = harmonic_parts(model, u, c, H)
+    bands = verdict_band_storage(model, u, c, H)
     stage("element_matrices")
-    out = [_m0_negatives(model, u, c, parts)]
+    buf = bands["factor"]
+    total = 0
+    for cls, (Kl, Ml) in (("A", bands["b0a"]), ("B", bands["b0b"])):
+        scale = float(np.max(np.abs(Kl[:, 0])) / np.max(Ml[:, 0]))
+        n = lower_shifted_negatives(Kl, Ml, -_VERDICT_SHIFT * scale, buf)
+        total += _default_shift_negatives(model, u, c, 0, cls, None, int(n))
+    out = [total]
     stage("m0")
     if modes >= 1:
-        pinned = pinned_key(model.opt.pinned_poles)
-        key = (model.m.n_nodes, model.opt.fix_bottom_z, pinned)
-        bands = parts.scattered(1, "A", _scatter_plan(key[0], 1, "A", *key[1:]))
-        nneg = quadratic_family_factor(*bands, 1.0, _VERDICT_SHIFT)[1]
-        out.append(_default_shift_negatives(model, u, c, 1, "A", parts, int(nneg)))
+        b1 = bands["b1"]
+        n1 = b1[0].shape[0]
+        nneg = lower_family_negatives(*b1, np.ones(1), 0, n1, _VERDICT_SHIFT, buf)[0]
+        out.append(_default_shift_negatives(model, u, c, 1, "A", None, int(nneg)))
         stage("m1")
     if modes >= 2:
-        lo, hi = _family_range(*key)
-        sub = [principal_band(b, lo, hi) for b in bands]
-        out.extend(int(x) for x in quadratic_family_inertias(*sub, np.arange(2, int(modes) + 1), _VERDICT_SHIFT))
+        lo, hi = _family_range(model.m.n_nodes, model.opt.fix_bottom_z, pinned)
+        out.extend(int(x) for x in lower_family_negatives(*b1, np.arange(2, int(modes) + 1).astype(float), lo, hi,
+                                                          _VERDICT_SHIFT, buf))
         stage("m_ge2")
     return np.array(out)
 

@@ -67,7 +67,7 @@ from adhesion_common.errors import ParameterError
 from adhesion_common.potential import wall_curvature_per_bead, wall_energy_per_bead, wall_force_per_bead
 
 from .energy import Coefficients, ShellModel, _ramp
-from .fourier_kernels import STRAIN_NAMES, strain_hessians
+from .fourier_kernels import STRAIN_NAMES, strain_hessians, strain_hessians_into
 
 #: local quantities of the pointwise Hessian: 6 fields, 6 s-derivatives, 6 theta-derivatives
 NLOC = 18
@@ -433,7 +433,8 @@ def _strain_coefficients(model: ShellModel, c: Coefficients, rule: str) -> tuple
     return D, L
 
 
-def pointwise_hessians(model: ShellModel, u: np.ndarray, c: Coefficients) -> tuple[np.ndarray, np.ndarray]:
+def pointwise_hessians(model: ShellModel, u: np.ndarray, c: Coefficients,
+                       out: tuple | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Hessians of the 3-D density per ds dtheta in the 18 local quantities at every point.
 
     Returns (H_full, H_reduced) of shapes (n_el, 4, 18, 18) and (n_el, 2, 18, 18).
@@ -443,13 +444,20 @@ def pointwise_hessians(model: ShellModel, u: np.ndarray, c: Coefficients) -> tup
     compiled point by point: :func:`fourier_kernels.strain_hessians`) plus the terms of
     the height and of the enclosed volume; equal to round-off to the generic
     second-order Taylor arithmetic of :func:`pointwise_hessians_reference` (test).
+    ``out``: two C-contiguous arrays of those shapes to write into (buffers kept between
+    calls); the same numbers.
     """
     check_harmonic_support(model)
-    out = []
-    for rule in ("full", "reduced"):
+    res = []
+    for i, rule in enumerate(("full", "reduced")):
         b = _base(model, u, rule)
         D, L = _strain_coefficients(model, c, rule)
-        H = strain_hessians(b.r, b.dr, b.z, b.dz, b.psi, b.dpsi, b.r0, b.a0, b.g0, b.psi0, b.dpsi0, D, L, b.r0)
+        args = (b.r, b.dr, b.z, b.dz, b.psi, b.dpsi, b.r0, b.a0, b.g0, b.psi0, b.dpsi0, D, L, b.r0)
+        if out is None:
+            H = strain_hessians(*args)
+        else:
+            H = out[i].reshape((-1, NLOC, NLOC))
+            strain_hessians_into(*args, H)
         if rule == "full":
             if c.adhesion != 0.0:
                 H[:, 2, 2] += c.adhesion * b.r0 * wall_curvature_per_bead(b.z)
@@ -458,8 +466,8 @@ def pointwise_hessians(model: ShellModel, u: np.ndarray, c: Coefficients) -> tup
             if c.pressure != 0.0:
                 H += (-c.pressure / 3.0) * _triple_product_hessian(b)
         Q = getattr(model.m, rule)
-        out.append(H.reshape(Q.w.shape + (NLOC, NLOC)))
-    return out[0], out[1]
+        res.append(H.reshape(Q.w.shape + (NLOC, NLOC)))
+    return res[0], res[1]
 
 
 def _triple_product_hessian(b: _Base) -> np.ndarray:

@@ -106,8 +106,17 @@ def strain_hessians(r, dr, z, dz, psi, dpsi, r0, a0, g0, psi0, dpsi0, D, lin, we
     Inputs are the axisymmetric state and reference at the P points (arrays (P,)), the
     symmetric (10, 10) matrix D and the (10,) linear coefficients ``lin``.
     """
+    H = np.empty((r.shape[0], NLOC, NLOC))
+    strain_hessians_into(r, dr, z, dz, psi, dpsi, r0, a0, g0, psi0, dpsi0, D, lin, weight, H)
+    return H
+
+
+@njit(cache=True)
+def strain_hessians_into(r, dr, z, dz, psi, dpsi, r0, a0, g0, psi0, dpsi0, D, lin, weight, H) -> None:
+    """:func:`strain_hessians` written into ``H`` (P, 18, 18), which it overwrites (a
+    buffer kept between calls: no fresh pages per equilibrium)."""
     P = r.shape[0]
-    H = np.zeros((P, NLOC, NLOC))
+    H[:, :, :] = 0.0
     v0 = np.zeros(3)
     gv = np.zeros((3, NLOC))
     cx, gx, bx = np.zeros(3), np.zeros((3, NLOC)), np.zeros((3, 3, NLOC))
@@ -227,7 +236,6 @@ def strain_hessians(r, dr, z, dz, psi, dpsi, r0, a0, g0, psi0, dpsi0, D, lin, we
         for a in range(NLOC):
             for bb in range(NLOC):
                 Hp[a, bb] *= wp
-    return H
 
 
 @njit(cache=True)
@@ -394,3 +402,96 @@ def occupied_bandwidth(Kb: np.ndarray, Mb: np.ndarray) -> int:
             if Kb[top, j] != 0.0 or Mb[top, j] != 0.0:
                 return ku - top
     return 0
+
+
+@njit(cache=True)
+def _scatter_lower(Ke, scale: float, rs, c0: int, nc: int, de: int, Kd, out) -> None:
+    """Add element e's ``(scale Ke + (scale Ke)^T)/2`` on its free unknowns (or, for a
+    pole element, ``Kd[de]``) into the lower column storage ``out[gi, gj - gi]``: the
+    values and the order (element by element) of :func:`scatter_band`."""
+    for a in range(nc):
+        gi = c0 + a
+        for b in range(a, nc):
+            if de >= 0:
+                v = Kd[de, a, b]
+            else:
+                ra, rb = rs[a], rs[b]
+                v = 0.5 * (scale * Ke[ra, rb] + scale * Ke[rb, ra])
+            out[gi, b - a] += v
+
+
+@njit(cache=True)
+def verdict_bands(Hs, ws, phis, dphis, rows, signs, r0f, mass_weight, plan1, plan0a, plan0b,
+                  out1, out0a, out0b) -> None:
+    """The bands of the verdict straight from the pointwise Hessians, element by element.
+
+    Per element the matrices of :func:`element_parts` (K0, K1, K2 and the metric M1, the
+    same operations in the same order) are accumulated in local arrays and added at once
+    into the lower column storages (``L[j, k] = A[j + k, j]``): ``out1`` = (B0, B1, B2,
+    M1) on the free unknowns of m >= 1 (``plan1``), ``out0a`` and ``out0b`` = (K, M) of
+    m = 0, class A and B, from ``2 pi K0`` and ``2 pi M1`` (K0B is K0, see
+    :func:`element_parts`).  A plan is (rs, c0, nc, dense_of, Kd) as for
+    :func:`scatter_band`, Kd the pole elements' transformed matrices (k, n_matrices, 18, 18).
+    The outputs are overwritten.  The bands equal those of :func:`scatter_band` applied
+    to :func:`element_parts` bitwise (test); no element matrices are stored.
+    """
+    n_el = Hs[0].shape[0]
+    for o in out1:
+        o[:, :] = 0.0
+    for o in out0a:
+        o[:, :] = 0.0
+    for o in out0b:
+        o[:, :] = 0.0
+    K = np.zeros((3, 18, 18))
+    Me = np.zeros((18, 18))
+    pairs = ((0, 0, 1, 1), (0, 2, 1, 3), (2, 2, 3, 3))
+    A = np.zeros((12, 12))
+    C = np.zeros((12, 18))
+    values_only = True
+    for x in (2, 3):
+        for i in range(1, 12, 2):
+            if signs[x, i] != 0.0:
+                values_only = False
+    tp = 2.0 * np.pi
+    rs1, c01, nc1, de1, Kd1 = plan1
+    rsa, c0a, nca, dea, Kda = plan0a
+    rsb, c0b, ncb, deb, Kdb = plan0b
+    for e in range(n_el):
+        K[:, :, :] = 0.0
+        Me[:, :] = 0.0
+        for rule in range(2):
+            H, w, phi, dphi = Hs[rule], ws[rule], phis[rule], dphis[rule]
+            for q in range(w.shape[1]):
+                for t in range(3):
+                    ca, cb, sa, sb = pairs[t]
+                    A[:, :] = 0.0
+                    _select(H[e, q], rows[ca], signs[ca], rows[cb], signs[cb], A)
+                    _select(H[e, q], rows[sa], signs[sa], rows[sb], signs[sb], A)
+                    if t == 1:
+                        for i in range(12):
+                            for j in range(i, 12):
+                                s = A[i, j] + A[j, i]
+                                A[i, j] = s
+                                A[j, i] = s
+                    if t == 2 and values_only:
+                        _accumulate_values(A, w[e, q], phi[e, q], C, K[t])
+                    else:
+                        _accumulate(A, w[e, q], phi[e, q], dphi[e, q], C, K[t])
+        phi, w = phis[0], ws[0]
+        for q in range(w.shape[1]):
+            for n1 in range(3):
+                for n2 in range(3):
+                    x = w[e, q] * r0f[e, q] * phi[e, q, n1] * phi[e, q, n2]
+                    for f in range(6):
+                        Me[6 * n1 + f, 6 * n2 + f] += mass_weight[f] * x
+        for t in range(3):
+            _scatter_lower(K[t], 1.0, rs1[e], c01[e], nc1[e], de1[e], Kd1[:, t], out1[t])
+        _scatter_lower(Me, 1.0, rs1[e], c01[e], nc1[e], de1[e], Kd1[:, 3], out1[3])
+        _scatter_lower(K[0], tp, rsa[e], c0a[e], nca[e], dea[e], Kda[:, 0], out0a[0])
+        _scatter_lower(Me, tp, rsa[e], c0a[e], nca[e], dea[e], Kda[:, 1], out0a[1])
+        _scatter_lower(K[0], tp, rsb[e], c0b[e], ncb[e], deb[e], Kdb[:, 0], out0b[0])
+        _scatter_lower(Me, tp, rsb[e], c0b[e], ncb[e], deb[e], Kdb[:, 1], out0b[1])
+    for o in (out1[3],):
+        for j in range(o.shape[0]):
+            for k in range(o.shape[1]):
+                o[j, k] = np.pi * o[j, k]

@@ -509,6 +509,75 @@ def test_family_inertias_equal_the_factorizations_of_the_combined_bands(adhering
     assert seen == {False, True}
 
 
+def _verdict_bands_cases(adhering, plate_state):
+    """(model, u, c) of the band checks: an adhering state, the plate-compressed state
+    (walls), the same with both poles pinned (other pole transforms) and a pressurized
+    sphere (the volume term, the bottom pole held)."""
+    S, eq, model, c, H = adhering
+    pm, pu, pc = plate_state
+    sm, _, coef = _pressure_problem(50.0, 20)
+    return [(model, eq.u, c), (pm, pu, pc), (pm.with_options(pinned_poles="both"), pu, pc),
+            (sm, sm.m.reference_state(), coef(0.9))]
+
+
+def test_verdict_bands_equal_the_scattered_element_matrices(adhering, plate_state):
+    """The verdict's bands, compiled straight from the pointwise Hessians element by
+    element without storing element matrices (lower column storage), are bitwise the
+    bands of the stored element matrices scattered per pole transform (m >= 1: B0, B1,
+    B2 and the metric; m = 0 class A and B, the torsion class from its own element
+    matrix K0B)."""
+    from fem_shell.banded import lower_to_upper
+    from fem_shell.energy import pinned_key
+
+    for model, u, c in _verdict_bands_cases(adhering, plate_state):
+        key = (model.m.n_nodes, model.opt.fix_bottom_z, pinned_key(model.opt.pinned_poles))
+        parts = fourier.harmonic_parts(model, u, c)
+        new = fourier.verdict_band_storage(model, u, c)
+        ref = {"b1": parts.scattered(1, "A", fourier._scatter_plan(key[0], 1, "A", *key[1:])),
+               "b0a": parts.bands(0, "A", fourier._scatter_plan(key[0], 0, "A", *key[1:])),
+               "b0b": parts.bands(0, "B", fourier._scatter_plan(key[0], 0, "B", *key[1:]))}
+        for name, bands in ref.items():
+            for a, b in zip(new[name], bands):
+                assert np.array_equal(lower_to_upper(a), b), name
+        assert np.array_equal(fourier.harmonic_negatives(model, u, c, modes=6),
+                              fourier.harmonic_negatives_reference(model, u, c, modes=6))
+
+
+def test_lower_storage_inertias_equal_the_band_factorizations(adhering):
+    """The verdict's factorizations from lower column storage (one reused buffer) count
+    the negative pivots of the upper-storage factorizations they replace: m >= 2 on the
+    principal submatrix, m = 1 on all unknowns, m = 0 with its occupied bandwidth, at
+    shifts below the spectrum and above many eigenvalues."""
+    from fem_shell.banded import (lower_family_negatives, lower_shifted_negatives, principal_band,
+                                  quadratic_family_factor)
+    from fem_shell.energy import pinned_key
+
+    S, eq, model, c, H = adhering
+    key = (model.m.n_nodes, model.opt.fix_bottom_z, pinned_key(model.opt.pinned_poles))
+    parts = fourier.harmonic_parts(model, eq.u, c, H)
+    b1 = parts.scattered(1, "A", fourier._scatter_plan(key[0], 1, "A", *key[1:]))
+    new = fourier.verdict_band_storage(model, eq.u, c)
+    lo, hi = fourier._family_range(*key)
+    sub = [principal_band(b, lo, hi) for b in b1]
+    buf = np.zeros(new["factor"].size)
+    ms = np.arange(2.0, 9.0)
+    seen = set()
+    for rel in (1e-12, -1e-6, -1e-4):
+        counts = lower_family_negatives(*new["b1"], ms, lo, hi, rel, buf)
+        for m, n in zip(ms, counts):
+            assert n == quadratic_family_factor(*sub, m, rel)[1]
+            seen.add(int(n) > 0)
+        assert lower_family_negatives(*new["b1"], np.ones(1), 0, b1[0].shape[1], rel, buf)[0] == \
+            quadratic_family_factor(*b1, 1.0, rel)[1]
+        for cls, name in (("A", "b0a"), ("B", "b0b")):
+            Kb, Mb = parts.bands(0, cls, fourier._scatter_plan(key[0], 0, cls, *key[1:]))
+            sigma = -rel * float(np.max(np.abs(Kb[fourier.KU6])) / np.max(Mb[fourier.KU6]))
+            n = lower_shifted_negatives(*new[name], sigma, buf)
+            assert n == fourier._negatives_band(Kb, Mb, sigma)
+            seen.add(int(n) > 0)
+    assert seen == {False, True}
+
+
 def test_band_ldlt_equals_the_reference_loop_bitwise(adhering):
     """The row-wise band LDL^T (trimmed to each column's envelope) gives the factors of the
     column-by-column reference bit for bit, at definite and indefinite shifts."""
