@@ -807,14 +807,29 @@ def lower_family_negatives(B0: np.ndarray, B1: np.ndarray, B2: np.ndarray, Mb: n
     of ``ms``, ``K(m) = pi ((B0 + m B1) + m^2 B2)`` of lower column storages.
 
     Per m :func:`quadratic_family_factor` on the principal submatrix (its shift
-    ``sigma_m = -rel_shift max_i |K_ii| / max_i M_ii`` over those unknowns, its occupied
-    bandwidth): the combination written straight into one reused factor buffer ``buf``
-    and factored; the same operations on every entry, so the same counts and factors.
+    ``sigma_m = -rel_shift max_i |K_ii| / max_i M_ii`` over those unknowns, the bandwidth
+    the bands occupy there): the combination written straight into one reused factor
+    buffer ``buf`` and factored; the same operations on every entry, so the same counts
+    and factors.
     """
     n = hi - lo
     w = B0.shape[1]
     out = np.zeros(ms.shape[0], dtype=np.int64)
     pi = np.pi
+    # the bandwidth the four bands occupy on the range, found once: a member's own
+    # occupied bandwidth is this one (its diagonals are combinations of theirs; an exact
+    # cancellation of a whole diagonal would only leave zeros, which the factorization's
+    # envelope skips, the same counts)
+    ku = 0
+    for k in range(w - 1, -1, -1):
+        hit = False
+        for j in range(lo, hi - k):
+            if B0[j, k] != 0.0 or B1[j, k] != 0.0 or B2[j, k] != 0.0 or Mb[j, k] != 0.0:
+                hit = True
+                break
+        if hit:
+            ku = k
+            break
     for i in range(ms.shape[0]):
         m = float(ms[i])
         mm = m * m
@@ -827,16 +842,6 @@ def lower_family_negatives(B0: np.ndarray, B1: np.ndarray, B2: np.ndarray, Mb: n
             if v > kmax:
                 kmax = v
         sigma = -(rel_shift * (kmax / mmax))
-        ku = 0
-        for k in range(w - 1, -1, -1):
-            hit = False
-            for j in range(lo, hi - k):
-                if pi * ((B0[j, k] + m * B1[j, k]) + mm * B2[j, k]) != 0.0 or Mb[j, k] != 0.0:
-                    hit = True
-                    break
-            if hit:
-                ku = k
-                break
         W = _ldlt_workspace(buf, n, ku)
         for j in range(n):
             g = lo + j

@@ -253,36 +253,65 @@ def _select(H, a_row, a_sign, b_row, b_sign, A) -> None:
 
 
 @njit(cache=True)
-def _accumulate(A, w: float, phi, dphi, C, Ke) -> None:
-    """Ke += w B^T A B with B[2f, 6n + f] = phi[n], B[2f + 1, 6n + f] = dphi[n]."""
-    for i in range(12):
-        for n2 in range(3):
-            for g in range(6):
-                C[i, 6 * n2 + g] = A[i, 2 * g] * phi[n2] + A[i, 2 * g + 1] * dphi[n2]
-    for n1 in range(3):
-        for f in range(6):
-            row = 6 * n1 + f
-            x0, x1 = w * phi[n1], w * dphi[n1]
-            for col in range(18):
-                Ke[row, col] += x0 * C[2 * f, col] + x1 * C[2 * f + 1, col]
+def _block_masks(rows, signs, pairs, symmetrized: int):
+    """Which field pairs (f, g) of each selected Hessian A can be nonzero: A of pair
+    (ca, cb, sa, sb) is S_ca^T H S_cb + S_sa^T H S_sb, nonzero only in the rows of the
+    fields that S_ca (S_sa) selects and the columns of those of S_cb (S_sb); the
+    ``symmetrized`` one also in the transposed blocks.  (Class A: K0 couples cos with
+    cos and sin with sin fields, K1 cos with sin, K2 like K0 on the values.)"""
+    nt = len(pairs)
+    mask = np.zeros((nt, 6, 6), dtype=np.bool_)
+    for t in range(nt):
+        ca, cb, sa, sb = pairs[t]
+        for (x, y) in ((ca, cb), (sa, sb)):
+            for f in range(6):
+                if signs[x, 2 * f] == 0.0 and signs[x, 2 * f + 1] == 0.0:
+                    continue
+                for g in range(6):
+                    if signs[y, 2 * g] != 0.0 or signs[y, 2 * g + 1] != 0.0:
+                        mask[t, f, g] = True
+                        if t == symmetrized:
+                            mask[t, g, f] = True
+    return mask
 
 
 @njit(cache=True)
-def _accumulate_values(A, w: float, phi, C, Ke) -> None:
-    """:func:`_accumulate` for an A whose entries of derivative quantities (odd rows and
-    columns) vanish (the theta-derivative parts, K2): their products, exact zeros, are
-    left out, so Ke receives the same values."""
+def _accumulate_blocks(A, w: float, phi, dphi, mask, Ke) -> None:
+    """Ke += w B^T A B with B[2f, 6n + f] = phi[n], B[2f + 1, 6n + f] = dphi[n], on the
+    field pairs (f, g) of ``mask`` only, where A can be nonzero: per entry there
+    C[i, 6 n2 + g] = A[i, 2g] phi[n2] + A[i, 2g + 1] dphi[n2], then
+    Ke[6 n1 + f, 6 n2 + g] += w phi[n1] C[2f, .] + w dphi[n1] C[2f + 1, .], the operations
+    of the full product; elsewhere A vanishes and Ke stays +0, as under the full
+    product (which added 0 there: two fifths of its work)."""
     for f in range(6):
-        i = 2 * f
-        for n2 in range(3):
-            for g in range(6):
-                C[i, 6 * n2 + g] = A[i, 2 * g] * phi[n2]
-    for n1 in range(3):
-        for f in range(6):
-            row = 6 * n1 + f
-            x0 = w * phi[n1]
-            for col in range(18):
-                Ke[row, col] += x0 * C[2 * f, col]
+        for g in range(6):
+            if not mask[f, g]:
+                continue
+            a00, a01 = A[2 * f, 2 * g], A[2 * f, 2 * g + 1]
+            a10, a11 = A[2 * f + 1, 2 * g], A[2 * f + 1, 2 * g + 1]
+            for n2 in range(3):
+                c0 = a00 * phi[n2] + a01 * dphi[n2]
+                c1 = a10 * phi[n2] + a11 * dphi[n2]
+                col = 6 * n2 + g
+                for n1 in range(3):
+                    Ke[6 * n1 + f, col] += w * phi[n1] * c0 + w * dphi[n1] * c1
+
+
+@njit(cache=True)
+def _accumulate_blocks_values(A, w: float, phi, mask, Ke) -> None:
+    """:func:`_accumulate_blocks` for an A whose entries of derivative quantities (odd rows
+    and columns) vanish (the theta-derivative parts, K2): their products, exact zeros,
+    are left out, so Ke receives the same values."""
+    for f in range(6):
+        for g in range(6):
+            if not mask[f, g]:
+                continue
+            a00 = A[2 * f, 2 * g]
+            for n2 in range(3):
+                c0 = a00 * phi[n2]
+                col = 6 * n2 + g
+                for n1 in range(3):
+                    Ke[6 * n1 + f, col] += w * phi[n1] * c0
 
 
 @njit(cache=True)
@@ -315,8 +344,8 @@ def element_parts(Hs, ws, phis, dphis, rows, signs, r0f, mass_weight):
     K = np.zeros((nt, n_el, 18, 18))
     M1 = np.zeros((n_el, 18, 18))
     pairs = ((0, 0, 1, 1), (0, 2, 1, 3), (2, 2, 3, 3), (4, 4, 5, 5))
+    mask = _block_masks(rows, signs, pairs, 1)
     A = np.zeros((12, 12))
-    C = np.zeros((12, 18))
     # the theta-derivative selections reach values only (one factor m each): K2's A has
     # no derivative rows or columns
     values_only = True
@@ -340,9 +369,9 @@ def element_parts(Hs, ws, phis, dphis, rows, signs, r0f, mass_weight):
                                 A[i, j] = s
                                 A[j, i] = s
                     if t == 2 and values_only:
-                        _accumulate_values(A, w[e, q], phi[e, q], C, K[t, e])
+                        _accumulate_blocks_values(A, w[e, q], phi[e, q], mask[t], K[t, e])
                     else:
-                        _accumulate(A, w[e, q], phi[e, q], dphi[e, q], C, K[t, e])
+                        _accumulate_blocks(A, w[e, q], phi[e, q], dphi[e, q], mask[t], K[t, e])
     phi, w = phis[0], ws[0]
     for e in range(n_el):
         for q in range(w.shape[1]):
@@ -445,8 +474,8 @@ def verdict_bands(Hs, ws, phis, dphis, rows, signs, r0f, mass_weight, plan1, pla
     K = np.zeros((3, 18, 18))
     Me = np.zeros((18, 18))
     pairs = ((0, 0, 1, 1), (0, 2, 1, 3), (2, 2, 3, 3))
+    mask = _block_masks(rows, signs, pairs, 1)
     A = np.zeros((12, 12))
-    C = np.zeros((12, 18))
     values_only = True
     for x in (2, 3):
         for i in range(1, 12, 2):
@@ -474,9 +503,9 @@ def verdict_bands(Hs, ws, phis, dphis, rows, signs, r0f, mass_weight, plan1, pla
                                 A[i, j] = s
                                 A[j, i] = s
                     if t == 2 and values_only:
-                        _accumulate_values(A, w[e, q], phi[e, q], C, K[t])
+                        _accumulate_blocks_values(A, w[e, q], phi[e, q], mask[t], K[t])
                     else:
-                        _accumulate(A, w[e, q], phi[e, q], dphi[e, q], C, K[t])
+                        _accumulate_blocks(A, w[e, q], phi[e, q], dphi[e, q], mask[t], K[t])
         phi, w = phis[0], ws[0]
         for q in range(w.shape[1]):
             for n1 in range(3):
