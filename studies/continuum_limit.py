@@ -987,6 +987,73 @@ def parity_convergence(N: Sequence[int], L0: Sequence[float], value: Sequence[fl
     return out
 
 
+def image_ring_spread(image: Sequence[dict], key: str = "Cb_low", centre_ring: float = 2.0) -> list[dict]:
+    """The local-moduli image's spread over the ring widths of its moduli profile.
+
+    ``image`` holds :func:`local_moduli_transition` records; they are grouped by (N,
+    rest_on, stretching_moduli). Each group gives ``centre`` (``key`` at ``centre_ring``
+    bonds, None if that ring is missing), ``low`` and ``high`` (over all rings), ``rings``
+    (the ring widths, ascending), ``half_spread`` ((high - low) / 2) and ``relative_spread``
+    ((high - low) / centre).
+    """
+    groups: dict = {}
+    for r in image:
+        if r.get(key) is None:
+            continue
+        g = groups.setdefault((int(r["N"]), r["rest_on"], r.get("stretching_moduli", "uniform")), {})
+        g[float(r["ring_bonds"])] = float(r[key])
+    out = []
+    for (N, site, stretching), by_ring in sorted(groups.items()):
+        lo, hi = min(by_ring.values()), max(by_ring.values())
+        c = by_ring.get(float(centre_ring))
+        out.append({"N": N, "rest_on": site, "stretching_moduli": stretching, "key": key,
+                    "rings": sorted(by_ring), "centre": c, "low": lo, "high": hi, "half_spread": 0.5 * (hi - lo),
+                    "relative_spread": None if not c else (hi - lo) / c})
+    return out
+
+
+def fold_convergence(lattice: Sequence[dict], image: Sequence[dict], rest_on: str, *,
+                     stretching_moduli: str = "lattice-local", centre_ring: float = 2.0, N_ref: int = 812,
+                     min_N: int = 2432) -> dict:
+    """How the lattice's flattened-branch fold approaches its local-moduli image's, by parity.
+
+    ``lattice`` holds :func:`flattened_branch_end` records (``N``, ``rest_on``,
+    ``Cb_fold_ref``, ``Cb_fold_err``), ``image`` :func:`local_moduli_transition` records of
+    the same site (``Cb_low`` at several ``ring_bonds``). At every N >= ``min_N`` (below,
+    the lattice's soft mode is the pole bead, which no continuum image carries) that both
+    have, the lattice's fold is held against the image's at ``centre_ring`` bonds with
+    :func:`parity_convergence`: the lattice's error is its fold error, the image's half its
+    spread over the ring widths (:func:`image_ring_spread`), which bounds how well the
+    profile defines the image.
+
+    Returns
+    -------
+    dict
+        ``rest_on``, ``N``, ``L0`` (sigma), ``lattice``, ``lattice_err``, ``image``,
+        ``image_err``, ``difference`` (lattice - image, reference C_b) and the keys of
+        :func:`parity_convergence` (``levels``, ``parity``, ``parities_separate``,
+        ``alternation``, ``mean``).
+    """
+    from adhesion_common.errors import ParameterError
+
+    lat = {int(r["N"]): r for r in lattice if r.get("rest_on") == rest_on and r.get("Cb_fold_ref") is not None}
+    spread = {s["N"]: s for s in image_ring_spread([r for r in image if r.get("rest_on") == rest_on],
+                                               centre_ring=centre_ring)
+              if s["stretching_moduli"] == stretching_moduli and s["centre"] is not None}
+    Ns = sorted(N for N in lat if N in spread and N >= min_N)
+    if len(Ns) < 2:
+        raise ParameterError(f"fold_convergence needs the lattice's fold and the image at {centre_ring:g} bonds "
+                             f"at two N >= {min_N} for rest_on={rest_on!r}; got N = {Ns}")
+    L0 = [rescaled_spec(N, 1.0, 1.0, N_ref=N_ref).L0 for N in Ns]
+    val = [float(lat[N]["Cb_fold_ref"]) for N in Ns]
+    val_err = [float(lat[N].get("Cb_fold_err") or 0.0) for N in Ns]
+    ref = [spread[N]["centre"] for N in Ns]
+    ref_err = [spread[N]["half_spread"] for N in Ns]
+    res = parity_convergence(Ns, L0, val, ref, value_err=val_err, reference_err=ref_err)
+    return {"rest_on": rest_on, "N": Ns, "L0": L0, "lattice": val, "lattice_err": val_err, "image": ref,
+            "image_err": ref_err, "difference": [v - r for v, r in zip(val, ref)], **res}
+
+
 #: the observables whose approach to the bead-sampled FEM :func:`continuum_convergence` takes
 #: apart (``d`` is measured with the contact tolerance 0.1 L0 in both models, so it shrinks
 #: with L0 in both; their ratio is what converges)

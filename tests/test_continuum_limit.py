@@ -554,3 +554,81 @@ def test_transition_items_carry_a_registered_lattice_method_per_level():
         N, method = i["kwargs"]["N"], i["kwargs"]["method"]
         assert method in METHODS
         assert method == cfg["lattice_methods"].get(N, "lbfgs-jit")
+
+
+def _fold_records(site, Ns, dev_of, centre_of, rings=(1.0, 2.0, 4.0), ring_step=0.01):
+    """Synthetic lattice folds ``centre * (1 + dev)`` and image folds at several ring
+    widths, the image ``centre * (1 + ring_step * (ring - 2))`` (and a uniform-stretching
+    image that must be ignored)."""
+    lattice, image = [], []
+    for N in Ns:
+        c = centre_of(N)
+        lattice.append({"N": N, "rest_on": site, "Cb_fold_ref": c * (1 + dev_of(N)), "Cb_fold_err": 1e-4})
+        for rb in rings:
+            image.append({"N": N, "rest_on": site, "ring_bonds": rb, "stretching_moduli": "lattice-local",
+                          "Cb_low": c * (1 + ring_step * (rb - 2.0))})
+            image.append({"N": N, "rest_on": site, "ring_bonds": rb, "stretching_moduli": "uniform",
+                          "Cb_low": 0.5 * c})
+    return lattice, image
+
+
+def test_image_ring_spread_groups_by_level_site_and_stretching():
+    from studies.continuum_limit import image_ring_spread
+
+    _, image = _fold_records("six-fold", (2432, 7292), lambda N: 0.0, lambda N: 1.4, ring_step=0.02)
+    rows = image_ring_spread(image)
+    assert len(rows) == 4
+    for r in rows:
+        assert r["rings"] == [1.0, 2.0, 4.0]
+        if r["stretching_moduli"] == "lattice-local":
+            assert r["centre"] == pytest.approx(1.4)
+            assert (r["low"], r["high"]) == (pytest.approx(1.4 * 0.98), pytest.approx(1.4 * 1.04))
+            assert r["half_spread"] == pytest.approx(0.5 * 1.4 * 0.06)
+            assert r["relative_spread"] == pytest.approx(0.06)
+        else:
+            assert r["half_spread"] == 0.0
+    # a missing centre ring leaves the centre undefined, the range still measured
+    no_centre = image_ring_spread([r for r in image if r["ring_bonds"] != 2.0 and r["N"] == 2432
+                                   and r["stretching_moduli"] == "lattice-local"])
+    assert no_centre[0]["centre"] is None and no_centre[0]["relative_spread"] is None
+    assert no_centre[0]["high"] > no_centre[0]["low"]
+
+
+def test_fold_convergence_recovers_per_parity_rates_and_the_ring_error():
+    """Lattice folds deviating from the image's by c_p L0^b_p: the per-parity rates are the
+    exponents, the image's error is half its ring spread, levels below min_N and the other
+    site are left out."""
+    from studies.continuum_limit import fold_convergence, rescaled_spec
+
+    Ns = (812, 2432, 7292, 21872, 65612)
+    L0 = {N: rescaled_spec(N, 1.0, 1.0).L0 for N in Ns}
+    b, c = {0: 2.0, 1: 1.2}, {0: 0.8, 1: -2.5}
+    from studies.continuum_limit import refinement_parity
+
+    dev = lambda N: c[refinement_parity(N)] * L0[N] ** b[refinement_parity(N)]  # noqa: E731
+    lat, img = _fold_records("five-fold", Ns, dev, lambda N: 3.0 - 1e-3 * (N % 7))
+    lat2, img2 = _fold_records("six-fold", Ns, lambda N: 0.5, lambda N: 1.4)
+    res = fold_convergence(lat + lat2, img + img2, "five-fold")
+    assert res["N"] == [2432, 7292, 21872, 65612]
+    assert res["L0"] == pytest.approx([L0[N] for N in res["N"]])
+    for p in (0, 1):
+        assert res["parity"][p]["exponent"] == pytest.approx(b[p], rel=1e-9)
+        assert res["parity"][p]["stderr"] > 0.0
+    for N, d, e, im in zip(res["N"], res["difference"], res["image_err"], res["image"]):
+        assert d == pytest.approx(im * dev(N))
+        assert e == pytest.approx(0.5 * im * 0.03)
+    # the image's ring spread dominates the deviation's error
+    lv = res["levels"][0]
+    assert lv["deviation_err"] == pytest.approx(
+        abs(1 + lv["deviation"]) * np.hypot(1e-4 / res["lattice"][0], res["image_err"][0] / res["image"][0]))
+
+
+def test_fold_convergence_needs_two_levels():
+    from adhesion_common.errors import ParameterError
+    from studies.continuum_limit import fold_convergence
+
+    lat, img = _fold_records("six-fold", (812, 2432), lambda N: 0.01, lambda N: 1.4)
+    with pytest.raises(ParameterError, match="two N >= 2432"):
+        fold_convergence(lat, img, "six-fold")
+    with pytest.raises(ParameterError, match="two N"):
+        fold_convergence(lat, img, "six-fold", min_N=812, centre_ring=3.0)
