@@ -315,6 +315,49 @@ def _accumulate_blocks_values(A, w: float, phi, mask, Ke) -> None:
 
 
 @njit(cache=True)
+def _values_only(signs) -> bool:
+    """True when the theta-derivative selections (maps 2 and 3, one factor m each) reach
+    values only: K2's selected Hessian then has no derivative rows or columns."""
+    for x in (2, 3):
+        for i in range(1, 12, 2):
+            if signs[x, i] != 0.0:
+                return False
+    return True
+
+
+@njit(cache=True, inline="always")  # inlined where called, as the loops it replaces
+def _add_point(Hq, rows, signs, pair, t: int, values_only: bool, w: float, phi, dphi, mask_t, A, Ke) -> None:
+    """Ke += w B^T A B at one quadrature point for the selection ``pair`` (ca, cb, sa, sb)
+    of part ``t``: A = S_ca^T H S_cb + S_sa^T H S_sb, symmetrized for K1 (t = 1), and for
+    K2 (t = 2) on the values only when ``values_only``."""
+    ca, cb, sa, sb = pair
+    A[:, :] = 0.0
+    _select(Hq, rows[ca], signs[ca], rows[cb], signs[cb], A)
+    _select(Hq, rows[sa], signs[sa], rows[sb], signs[sb], A)
+    if t == 1:
+        for i in range(12):
+            for j in range(i, 12):
+                v = A[i, j] + A[j, i]
+                A[i, j] = v
+                A[j, i] = v
+    if t == 2 and values_only:
+        _accumulate_blocks_values(A, w, phi, mask_t, Ke)
+    else:
+        _accumulate_blocks(A, w, phi, dphi, mask_t, Ke)
+
+
+@njit(cache=True, inline="always")  # inlined where called, as the loops it replaces
+def _add_metric_point(w: float, r0: float, phi, mass_weight, Me) -> None:
+    """Me += the metric (mass) matrix's contribution of one quadrature point: per field f,
+    mass_weight[f] w r0 phi[n1] phi[n2]."""
+    for n1 in range(3):
+        for n2 in range(3):
+            x = w * r0 * phi[n1] * phi[n2]
+            for f in range(6):
+                Me[6 * n1 + f, 6 * n2 + f] += mass_weight[f] * x
+
+
+@njit(cache=True)
 def element_parts(Hs, ws, phis, dphis, rows, signs, r0f, mass_weight):
     """Element matrices (n_el, 18, 18) of the theta-integrated second variation.
 
@@ -346,40 +389,18 @@ def element_parts(Hs, ws, phis, dphis, rows, signs, r0f, mass_weight):
     pairs = ((0, 0, 1, 1), (0, 2, 1, 3), (2, 2, 3, 3), (4, 4, 5, 5))
     mask = _block_masks(rows, signs, pairs, 1)
     A = np.zeros((12, 12))
-    # the theta-derivative selections reach values only (one factor m each): K2's A has
-    # no derivative rows or columns
-    values_only = True
-    for x in (2, 3):
-        for i in range(1, 12, 2):
-            if signs[x, i] != 0.0:
-                values_only = False
+    values_only = _values_only(signs)
     for rule in range(2):
         H, w, phi, dphi = Hs[rule], ws[rule], phis[rule], dphis[rule]
         for e in range(n_el):
             for q in range(w.shape[1]):
                 for t in range(nt):
-                    ca, cb, sa, sb = pairs[t]
-                    A[:, :] = 0.0
-                    _select(H[e, q], rows[ca], signs[ca], rows[cb], signs[cb], A)
-                    _select(H[e, q], rows[sa], signs[sa], rows[sb], signs[sb], A)
-                    if t == 1:
-                        for i in range(12):
-                            for j in range(i, 12):
-                                s = A[i, j] + A[j, i]
-                                A[i, j] = s
-                                A[j, i] = s
-                    if t == 2 and values_only:
-                        _accumulate_blocks_values(A, w[e, q], phi[e, q], mask[t], K[t, e])
-                    else:
-                        _accumulate_blocks(A, w[e, q], phi[e, q], dphi[e, q], mask[t], K[t, e])
+                    _add_point(H[e, q], rows, signs, pairs[t], t, values_only, w[e, q], phi[e, q], dphi[e, q],
+                               mask[t], A, K[t, e])
     phi, w = phis[0], ws[0]
     for e in range(n_el):
         for q in range(w.shape[1]):
-            for n1 in range(3):
-                for n2 in range(3):
-                    x = w[e, q] * r0f[e, q] * phi[e, q, n1] * phi[e, q, n2]
-                    for f in range(6):
-                        M1[e, 6 * n1 + f, 6 * n2 + f] += mass_weight[f] * x
+            _add_metric_point(w[e, q], r0f[e, q], phi[e, q], mass_weight, M1[e])
     return K[0], K[1], K[2], (K[0] if same_b else K[3]), M1
 
 
@@ -476,11 +497,7 @@ def verdict_bands(Hs, ws, phis, dphis, rows, signs, r0f, mass_weight, plan1, pla
     pairs = ((0, 0, 1, 1), (0, 2, 1, 3), (2, 2, 3, 3))
     mask = _block_masks(rows, signs, pairs, 1)
     A = np.zeros((12, 12))
-    values_only = True
-    for x in (2, 3):
-        for i in range(1, 12, 2):
-            if signs[x, i] != 0.0:
-                values_only = False
+    values_only = _values_only(signs)
     tp = 2.0 * np.pi
     rs1, c01, nc1, de1, Kd1 = plan1
     rsa, c0a, nca, dea, Kda = plan0a
@@ -492,27 +509,11 @@ def verdict_bands(Hs, ws, phis, dphis, rows, signs, r0f, mass_weight, plan1, pla
             H, w, phi, dphi = Hs[rule], ws[rule], phis[rule], dphis[rule]
             for q in range(w.shape[1]):
                 for t in range(3):
-                    ca, cb, sa, sb = pairs[t]
-                    A[:, :] = 0.0
-                    _select(H[e, q], rows[ca], signs[ca], rows[cb], signs[cb], A)
-                    _select(H[e, q], rows[sa], signs[sa], rows[sb], signs[sb], A)
-                    if t == 1:
-                        for i in range(12):
-                            for j in range(i, 12):
-                                s = A[i, j] + A[j, i]
-                                A[i, j] = s
-                                A[j, i] = s
-                    if t == 2 and values_only:
-                        _accumulate_blocks_values(A, w[e, q], phi[e, q], mask[t], K[t])
-                    else:
-                        _accumulate_blocks(A, w[e, q], phi[e, q], dphi[e, q], mask[t], K[t])
+                    _add_point(H[e, q], rows, signs, pairs[t], t, values_only, w[e, q], phi[e, q], dphi[e, q],
+                               mask[t], A, K[t])
         phi, w = phis[0], ws[0]
         for q in range(w.shape[1]):
-            for n1 in range(3):
-                for n2 in range(3):
-                    x = w[e, q] * r0f[e, q] * phi[e, q, n1] * phi[e, q, n2]
-                    for f in range(6):
-                        Me[6 * n1 + f, 6 * n2 + f] += mass_weight[f] * x
+            _add_metric_point(w[e, q], r0f[e, q], phi[e, q], mass_weight, Me)
         for t in range(3):
             _scatter_lower(K[t], 1.0, rs1[e], c01[e], nc1[e], de1[e], Kd1[:, t], out1[t])
         _scatter_lower(Me, 1.0, rs1[e], c01[e], nc1[e], de1[e], Kd1[:, 3], out1[3])
