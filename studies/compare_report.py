@@ -213,6 +213,17 @@ def cached(out: Path, key: str, compute, resume: bool = False):
     return value
 
 
+def chain_checkpoint(out: Path, key: str, resume: bool = False) -> Path:
+    """Where a long chain of the plan (``key``) stores its finished states,
+    ``out/cache/<key>.chain.npz``: with ``resume`` an interrupted chain continues from it;
+    without, a stale file is removed first, so that the chain is computed afresh."""
+    path = Path(out) / "cache" / f"{key}.chain.npz"
+    if not resume:
+        path.unlink(missing_ok=True)
+        path.with_suffix(".buckling.npz").unlink(missing_ok=True)
+    return path
+
+
 def _decomposition_to_dict(d: C.Decomposition) -> dict:
     return {"N": d.N, "Cs": d.Cs, "Cb": d.Cb, "rest_on": d.rest_on, "H": d.H, "contributions": d.contributions,
             "records": d.records, "profiles": {k: [list(a), list(b)] for k, (a, b) in d.profiles.items()}}
@@ -446,12 +457,17 @@ def run_comparison(out: str | Path, plan: ComparisonPlan = QUICK, docs: str | Pa
         from .continuum_limit import flattened_branch_end
 
         ctrans["flattened_end"] = [cached(out, "flattened_end_" + item["key"],
-                                          lambda item=item: flattened_branch_end(log=log, **item["kwargs"]), resume)
+                                          lambda item=item: flattened_branch_end(
+                                              log=log, checkpoint=chain_checkpoint(out, "flattened_end_" + item["key"],
+                                                                                   resume),
+                                              **item["kwargs"]), resume)
                                    for item in flattened_end_items(plan.continuum_transition)]
         from .continuum_limit import buckled_branch_end
 
         ctrans["buckled_end"] = [cached(out, "buckled_end_" + item["key"],
-                                        lambda item=item: buckled_branch_end(log=log, **item["kwargs"]), resume)
+                                        lambda item=item: buckled_branch_end(
+                                            log=log, checkpoint=chain_checkpoint(out, "buckled_end_" + item["key"], resume),
+                                            **item["kwargs"]), resume)
                                  for item in buckled_end_items(plan.continuum_transition)]
         ctrans["local_moduli"] += [cached(out, "local_moduli_transition_" + item["key"],
                                           lambda item=item: local_moduli_transition(**item["kwargs"]), resume)

@@ -22,8 +22,9 @@ import math
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass
 from functools import lru_cache
+from pathlib import Path
 
-from adhesion_common.errors import ConvergenceError, check_positive_finite
+from adhesion_common.errors import ConvergenceError, ParameterError, check_positive_finite
 from adhesion_common.mapping import DEFAULT_MAPPING, continuum_to_discrete, discrete_to_continuum
 from adhesion_common.geodesic import DEFAULT_L0, geodesic_radius
 
@@ -672,8 +673,52 @@ FLATTENED_JUMP = 1.5
 DEGENERATE_RTOL = 1e-4
 
 
+def _chain_meta(kind: str, N: int, rest_on: str, Cs_ref: float, N_ref: int, method: str, k: int) -> dict:
+    return {"kind": kind, "N": N, "rest_on": rest_on, "Cs_ref": Cs_ref, "N_ref": N_ref, "method": method, "k": k}
+
+
+def _save_chain(path, meta: dict, states: list, x, vecs: list, left) -> None:
+    """Store a chain's finished states (records, last positions, eigenvectors) in one .npz,
+    written beside and renamed into place, so an interrupted write leaves the previous one."""
+    import json
+
+    import numpy as np
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp.npz")
+    np.savez(tmp, meta=json.dumps({**meta, "states": states, "left": left}),
+             x=np.zeros((0, 3)) if x is None else np.asarray(x), vecs=np.array(vecs) if vecs else np.zeros((0, 0, 0)))
+    tmp.replace(path)
+
+
+def _load_chain(path, meta: dict, path_ref: Sequence[float]):
+    """The finished part of a chain stored by :func:`_save_chain`: (states, x, vecs, left), or
+    None without a file. A file of another chain (meta) or of a C_b path that is not the
+    start of ``path_ref`` is refused."""
+    import json
+
+    import numpy as np
+
+    path = Path(path)
+    if not path.exists():
+        return None
+    with np.load(path) as z:
+        stored = json.loads(str(z["meta"]))
+        x, vecs = z["x"], z["vecs"]
+    states, left = stored.pop("states"), stored.pop("left")
+    if stored != meta:
+        raise ParameterError(f"checkpoint {path} holds another chain ({stored}); expected {meta}")
+    done = [s["Cb_ref"] for s in states] + ([left] if left is not None else [])
+    if list(path_ref[:len(done)]) != done:
+        raise ParameterError(f"checkpoint {path} holds the C_b path {done}, which does not start the path "
+                             f"{list(path_ref)}")
+    return states, (x if x.size else None), list(vecs), left
+
+
 def flattened_branch_end(N: int, rest_on: str, Cs_ref: float, Cb_down_ref: Sequence[float], *,
-                         N_ref: int = 812, k: int = 6, log=None, method: str = "lbfgs-jit") -> dict:
+                         N_ref: int = 812, k: int = 6, log=None, method: str = "lbfgs-jit",
+                         checkpoint: str | Path | None = None) -> dict:
     """How the lattice's flattened branch ends: its softening mode and the fold it runs into.
 
     The N-bead shell at the reference shell's continuum constants (:func:`rescaled_spec`) is
@@ -702,17 +747,25 @@ def flattened_branch_end(N: int, rest_on: str, Cs_ref: float, Cb_down_ref: Seque
 
     ``method`` is the lattice's minimizer (:func:`discrete.minimize.minimize`); at fixed R and
     N >= 7292, ``"lbfgs-pre"`` reaches the default's flattened states many times faster.
+    ``checkpoint`` (a .npz path) stores every finished state, and a chain started again with
+    it continues after the last one (:func:`branch_end`).
     """
-    return branch_end(N, rest_on, Cs_ref, Cb_down_ref, N_ref=N_ref, k=k, log=log, method=method)
+    return branch_end(N, rest_on, Cs_ref, Cb_down_ref, N_ref=N_ref, k=k, log=log, method=method,
+                      checkpoint=checkpoint)
 
 
 def branch_end(N: int, rest_on: str, Cs_ref: float, Cb_path_ref: Sequence[float], *, init=None,
-               N_ref: int = 812, k: int = 6, log=None, method: str = "lbfgs-jit") -> dict:
+               N_ref: int = 812, k: int = 6, log=None, method: str = "lbfgs-jit",
+               checkpoint: str | Path | None = None) -> dict:
     """How a branch of the lattice ends: the chain along ``Cb_path_ref`` (reference units) from
     ``init`` ((N, 3) positions in sigma; None: the sphere), each next state from the previous one,
     pole-balanced, while H changes by less than :data:`FLATTENED_JUMP` between neighbours; the
     soft mode and the fold as in :func:`flattened_branch_end`, which is this chain from the
     sphere down the flattened branch. Returns the same record.
+
+    With ``checkpoint`` (a .npz path) every finished state is stored as it is reached, and a
+    chain started again with the same file continues after its last stored state (a file of
+    another chain, or of a C_b path that does not start this one, is refused).
     """
     import numpy as np
 
@@ -730,7 +783,14 @@ def branch_end(N: int, rest_on: str, Cs_ref: float, Cb_path_ref: Sequence[float]
     states, vecs, v0 = [], [], None
     x = None if init is None else np.asarray(init, dtype=float).reshape(-1, 3)
     left = None
-    for cb_ref in Cb_path_ref:
+    meta = _chain_meta("branch", N, rest_on, Cs_ref, N_ref, method, k)
+    stored = None if checkpoint is None else _load_chain(checkpoint, meta, list(Cb_path_ref))
+    if stored is not None:
+        states, x_stored, vecs, left = stored
+        if states:
+            x, v0 = x_stored, vecs[-1]
+        say(f"branch_end N={N} {rest_on}: {len(states)} states from {checkpoint}")
+    for cb_ref in ([] if left is not None else Cb_path_ref[len(states):]):
         cb = cb_ref * per_ref
         r = relax(N=N, Cs=Cs, Cb=cb, L0=L0, rest_on=rest_on, init=x if x is not None else "sphere", check=False,
                   method=method)
@@ -744,6 +804,8 @@ def branch_end(N: int, rest_on: str, Cs_ref: float, Cb_path_ref: Sequence[float]
         if not 1.0 / FLATTENED_JUMP < ratio < FLATTENED_JUMP:
             left = cb_ref
             say(f"branch_end N={N} {rest_on}: left the branch at Cb_ref = {cb_ref:g}")
+            if checkpoint is not None:
+                _save_chain(checkpoint, meta, states, x, vecs, left)
             break
         x = r.x
         rep, V = check_stability(ShellEnergy(r.mesh, ElasticConstants(Cs, cb)), x.ravel(), k=k, v0=v0)
@@ -753,6 +815,8 @@ def branch_end(N: int, rest_on: str, Cs_ref: float, Cb_path_ref: Sequence[float]
                        "converged": True, "grad_norm": r.minimization.grad_max, "method": r.minimization.method,
                        "eigenvalues": list(rep.eigenvalues), "sqrtRh": math.sqrt(per.R * h)})
         vecs.append(V)
+        if checkpoint is not None:
+            _save_chain(checkpoint, meta, states, x, vecs, None)
         say(f"branch_end N={N} {rest_on}: Cb_ref = {cb_ref:g}, H/R = {o['H'] / per.R:.5f}, "
             f"eigenvalues {', '.join(f'{e:.4g}' for e in rep.eigenvalues)}")
     out = {"N": N, "rest_on": rest_on, "Cs_ref": Cs_ref, "L0": L0, "method": method, "states": states,
@@ -802,7 +866,7 @@ def branch_end(N: int, rest_on: str, Cs_ref: float, Cb_path_ref: Sequence[float]
 
 def buckled_branch_end(N: int, rest_on: str, Cs_ref: float, Cb_buckle_ref: Sequence[float],
                        Cb_up_ref: Sequence[float], *, N_ref: int = 812, k: int = 6, log=None,
-                       method: str = "lbfgs-jit") -> dict:
+                       method: str = "lbfgs-jit", checkpoint: str | Path | None = None) -> dict:
     """How the lattice's buckled branch ends, going up in C_b: the other end of the hysteresis
     loop, located as a fold like the flattened branch's (:func:`branch_end`).
 
@@ -810,7 +874,8 @@ def buckled_branch_end(N: int, rest_on: str, Cs_ref: float, Cb_buckle_ref: Seque
     without eigenpairs) until it has jumped onto the buckled branch, H growing by more than
     :data:`FLATTENED_JUMP` from one state to the next, and on to the last value there; from that
     buckled state :func:`branch_end` follows ``Cb_up_ref`` (increasing) while the shell stays
-    buckled.
+    buckled. ``checkpoint`` (a .npz path) stores both chains as they go (the first one beside
+    it, ``*.buckling.npz``), and a run started again with it continues where it stopped.
 
     Returns
     -------
@@ -830,7 +895,14 @@ def buckled_branch_end(N: int, rest_on: str, Cs_ref: float, Cb_buckle_ref: Seque
     per = rescaled_spec(N, Cs_ref, 1.0, N_ref=N_ref)
     Cs, per_ref = code_units(per)
     chain, x, buckled_at = [], None, None
-    for cb_ref in Cb_buckle_ref:
+    first = None if checkpoint is None else Path(checkpoint).with_suffix(".buckling.npz")
+    meta = _chain_meta("buckling", N, rest_on, Cs_ref, N_ref, method, k)
+    stored = None if first is None else _load_chain(first, meta, list(Cb_buckle_ref))
+    if stored is not None:
+        chain, x, _, _ = stored
+        buckled_at = next((b["Cb_ref"] for a, b in zip(chain, chain[1:])
+                           if b["H_over_R"] > FLATTENED_JUMP * a["H_over_R"]), None)
+    for cb_ref in Cb_buckle_ref[len(chain):]:
         r = relax(N=N, Cs=Cs, Cb=cb_ref * per_ref, L0=per.L0, rest_on=rest_on,
                   init=x if x is not None else "sphere", check=False, method=method)
         if not r.minimization.converged:
@@ -841,11 +913,14 @@ def buckled_branch_end(N: int, rest_on: str, Cs_ref: float, Cb_buckle_ref: Seque
             buckled_at = cb_ref
         chain.append({"Cb_ref": cb_ref, "H_over_R": h, "grad_norm": r.minimization.grad_max})
         x = r.x
+        if first is not None:
+            _save_chain(first, meta, chain, x, [], None)
     if buckled_at is None:
         raise ConvergenceError(f"buckled_branch_end: the chain down to Cb_ref = {Cb_buckle_ref[-1]:g} never "
                                f"buckled (H/R {chain[-1]['H_over_R']:.4g}); give a Cb_buckle_ref below the "
                                f"flattened branch's end")
-    out = branch_end(N, rest_on, Cs_ref, Cb_up_ref, init=x, N_ref=N_ref, k=k, log=log, method=method)
+    out = branch_end(N, rest_on, Cs_ref, Cb_up_ref, init=x, N_ref=N_ref, k=k, log=log, method=method,
+                     checkpoint=checkpoint)
     out.update(buckling=chain, Cb_buckled_ref=buckled_at)
     return out
 

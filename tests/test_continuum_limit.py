@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from adhesion_common.errors import ParameterError
 from adhesion_common.mapping import discrete_to_continuum
 from studies.continuum_limit import rescaled_spec, rescaling_exponents, sphere_energies_per_area
 
@@ -222,6 +223,50 @@ def test_the_lattice_buckled_branch_ends_at_the_fold_of_its_simple_soft_mode():
     assert np.sum(np.abs(eig - soft[-1]) <= DEGENERATE_RTOL * soft[-1]) == 1
     assert r["Cb_fold_ref"] - r["Cb_fold_err"] < r["Cb_left_ref"]
     assert last["Cb_ref"] < r["Cb_fold_ref"] + r["Cb_fold_err"] and r["Cb_fold_err"] < 0.05
+
+
+def test_an_interrupted_branch_chain_resumes_where_it_stopped(tmp_path, monkeypatch):
+    """A chain stopped after three states and started again with its checkpoint gives the
+    uninterrupted chain's record, minimizing only the states it had not reached; a finished
+    file is read back without minimizing; a file of another chain or path is refused."""
+    import discrete.relax as R
+    from studies.continuum_limit import branch_end, buckled_branch_end, flattened_branch_end
+
+    path = [4.0, 2.0, 1.8, 1.6, 1.4, 1.2, 1.0]
+    ref = flattened_branch_end(272, "six-fold", 900.0, path)
+    assert ref["Cb_left_ref"] is not None and len(ref["states"]) > 3
+    calls = []
+    relax = R.relax
+    monkeypatch.setattr(R, "relax", lambda *a, **kw: calls.append(kw["Cb"]) or relax(*a, **kw))
+    f = tmp_path / "chain.npz"
+    branch_end(272, "six-fold", 900.0, path[:3], checkpoint=f)
+    assert len(calls) == 3
+    calls.clear()
+    got = flattened_branch_end(272, "six-fold", 900.0, path, checkpoint=f)
+    assert len(calls) == len(ref["states"]) + 1 - 3
+    assert [s["H_over_R"] for s in got["states"]] == pytest.approx([s["H_over_R"] for s in ref["states"]],
+                                                                  rel=1e-12)
+    assert [s["soft_eigenvalue"] for s in got["states"]] == pytest.approx(
+        [s["soft_eigenvalue"] for s in ref["states"]], rel=1e-9)
+    assert got["Cb_left_ref"] == ref["Cb_left_ref"]
+    assert got["Cb_fold_ref"] == pytest.approx(ref["Cb_fold_ref"], rel=1e-9)
+    calls.clear()
+    again = flattened_branch_end(272, "six-fold", 900.0, path, checkpoint=f)
+    assert calls == [] and again["Cb_fold_ref"] == got["Cb_fold_ref"]
+    with pytest.raises(ParameterError, match="another chain"):
+        flattened_branch_end(272, "five-fold", 900.0, path, checkpoint=f)
+    with pytest.raises(ParameterError, match="does not start"):
+        flattened_branch_end(272, "six-fold", 900.0, [4.0, 1.9, 1.8], checkpoint=f)
+    # the buckled chain: its first chain and the chain up resume alike
+    down, up = [6.0, 2.4], [3.6, 4.0, 4.4, 4.6]
+    bref = buckled_branch_end(272, "five-fold", 900.0, down, up)
+    g = tmp_path / "buckled.npz"
+    buckled_branch_end(272, "five-fold", 900.0, down, up[:2], checkpoint=g)
+    calls.clear()
+    bgot = buckled_branch_end(272, "five-fold", 900.0, down, up, checkpoint=g)
+    assert len(calls) == 2 and bgot["Cb_buckled_ref"] == bref["Cb_buckled_ref"]
+    assert [s["H_over_R"] for s in bgot["states"]] == pytest.approx([s["H_over_R"] for s in bref["states"]],
+                                                                   rel=1e-12)
 
 
 def test_a_buckled_branch_end_needs_a_chain_that_buckles():
