@@ -1421,6 +1421,24 @@ def _render_local_moduli(L: list, ct: dict, climit=()) -> None:
     L.append("")
 
 
+def _num(v, fmt: str) -> str:
+    """``v`` formatted by ``fmt``, "-" when undefined."""
+    return "-" if v is None else format(v, fmt)
+
+
+def _fold_cell(end: dict) -> str:
+    """A lattice branch end's fold (:func:`studies.continuum_limit.branch_end`) and its error."""
+    if end.get("Cb_fold_ref") is None:
+        return "-"
+    return f"{end['Cb_fold_ref']:.4f} +- {end['Cb_fold_err']:.1g}"
+
+
+def _full_local_images(ct: dict) -> dict:
+    """The FEM images with the lattice's local bending and stretching moduli, by (N, site, C_s)."""
+    return {(r["N"], r["rest_on"], r["Cs_ref"]): r for r in ct.get("local_moduli") or []
+            if r.get("stretching_moduli") == "lattice-local"}
+
+
 def _render_flattened_end(L: list, ct: dict, bending_only: list) -> None:
     """How the lattice's flattened branch ends (the fold of its soft Hessian mode), against the
     flattened-branch folds of the FEM with the lattice's local moduli."""
@@ -1439,22 +1457,17 @@ def _render_flattened_end(L: list, ct: dict, bending_only: list) -> None:
     L.append("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     bend = {(r["N"], r["rest_on"], r["Cs_ref"], r["ring_bonds"]): r for r in bending_only}
     # the plan runs the stretching variant at one ring width; the bending-only column uses the same
-    full = {(r["N"], r["rest_on"], r["Cs_ref"]): r for r in ct["local_moduli"]
-            if r.get("stretching_moduli") == "lattice-local"}
-
-    def num(v, fmt):
-        return "-" if v is None else format(v, fmt)
-
+    full = _full_local_images(ct)
     for r in sorted(ends, key=lambda r: (r["Cs_ref"], r["rest_on"], r["N"])):
         key = (r["N"], r["rest_on"], r["Cs_ref"])
         f = full.get(key)
         b = bend.get(key + (f["ring_bonds"] if f else 2.0,))
-        fold = "-" if r.get("Cb_fold_ref") is None else f"{r['Cb_fold_ref']:.4f} +- {r['Cb_fold_err']:.1g}"
-        L.append(f"| {r['Cs_ref']:g} | {r['rest_on']} | {r['N']} | {num(r.get('sqrtRh_over_L0'), '.2f')} | {fold} | "
-                 f"{num(r.get('Cb_left_ref'), 'g')} | {num(r.get('soft_m0'), '.2f')} | {num(r.get('soft_m6'), '.2f')} | "
-                 f"{num(r.get('soft_within_1.5L0'), '.2f')} | {num(r.get('soft_within_3L0'), '.2f')} | "
-                 f"{num(r.get('soft_within_sqrtRh'), '.2f')} | {num(b and b.get('Cb_low'), '.3f')} | "
-                 f"{num(f and f.get('Cb_low'), '.3f')} |")
+        L.append(f"| {r['Cs_ref']:g} | {r['rest_on']} | {r['N']} | {_num(r.get('sqrtRh_over_L0'), '.2f')} | "
+                 f"{_fold_cell(r)} | "
+                 f"{_num(r.get('Cb_left_ref'), 'g')} | {_num(r.get('soft_m0'), '.2f')} | {_num(r.get('soft_m6'), '.2f')} | "
+                 f"{_num(r.get('soft_within_1.5L0'), '.2f')} | {_num(r.get('soft_within_3L0'), '.2f')} | "
+                 f"{_num(r.get('soft_within_sqrtRh'), '.2f')} | {_num(b and b.get('Cb_low'), '.3f')} | "
+                 f"{_num(f and f.get('Cb_low'), '.3f')} |")
     L.append("")
 
 
@@ -1474,20 +1487,15 @@ def _render_buckled_end(L: list, ct: dict) -> None:
     L.append("| C_s | rest on | N | minimizer | buckled at | lattice: fold | left at | m = 0 | "
              "FEM local bending and stretching | lattice / FEM - 1 |")
     L.append("|---|---|---|---|---|---|---|---|---|---|")
-    full = {(r["N"], r["rest_on"], r["Cs_ref"]): r for r in ct.get("local_moduli") or []
-            if r.get("stretching_moduli") == "lattice-local"}
+    full = _full_local_images(ct)
     for r in sorted(ends, key=lambda r: (r["Cs_ref"], r["rest_on"], r["N"])):
         f = full.get((r["N"], r["rest_on"], r["Cs_ref"]))
         fold = r.get("Cb_fold_ref")
         image = f.get("Cb_high") if f else None
         rel = f"{fold / image - 1:+.1%}" if fold is not None and image else "-"
-        fold_s = "-" if fold is None else f"{fold:.4f} +- {r['Cb_fold_err']:.1g}"
         L.append(f"| {r['Cs_ref']:g} | {r['rest_on']} | {r['N']} | {r.get('method', '-')} | "
-                 f"{r.get('Cb_buckled_ref', '-')} | "
-                 f"{fold_s} | "
-                 f"{'-' if r.get('Cb_left_ref') is None else format(r['Cb_left_ref'], 'g')} | "
-                 f"{'-' if r.get('soft_m0') is None else format(r['soft_m0'], '.2f')} | "
-                 f"{'-' if image is None else format(image, '.3f')} | {rel} |")
+                 f"{r.get('Cb_buckled_ref', '-')} | {_fold_cell(r)} | {_num(r.get('Cb_left_ref'), 'g')} | "
+                 f"{_num(r.get('soft_m0'), '.2f')} | {_num(image, '.3f')} | {rel} |")
     L.append("")
 
 
